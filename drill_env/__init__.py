@@ -1,0 +1,16 @@
+"""drill_env: a drill-string vibration environment and benchmark.
+
+The physics core (:mod:`drill_env.params`, :mod:`drill_env.bitrock`,
+:mod:`drill_env.profile`, :mod:`drill_env.dynamics`, :mod:`drill_env.simulator`,
+:mod:`drill_env.metrics`) knows nothing of Gymnasium.
+"""
+
+from .params import RigParams
+from .simulator import (DEFAULT_DT, RPM, Inputs, Recording, Scenario, SimState,
+                        SimulationDiverged, Simulator, steady_start, summarize)
+
+__version__ = "0.1.0"
+
+__all__ = ["RigParams", "Scenario", "Simulator", "Inputs", "Recording", "SimState",
+           "SimulationDiverged", "steady_start", "summarize", "DEFAULT_DT", "RPM",
+           "__version__"]

@@ -1,0 +1,566 @@
+"""Right-hand side and integrator of the 14-state rig model (numba kernels).
+
+State vector ``y`` (SI; axial positions positive down, ordered so that the
+Jacobian is banded with 3 sub- and 2 super-diagonals)::
+
+    0 I      drawworks armature current [A]      7  x_bit  bit position [m]
+    1 th_dw  drum angle [rad]                    8  v_bit  bit velocity [m/s]
+    2 w_dw   drum speed [rad/s]                  9  th     bit angle (unwrapped) [rad]
+    3 x_top  top (suspension) mass position [m]  10 w      bit speed [rad/s]
+    4 v_top  top mass velocity [m/s]             11 th_rt  table angle [rad]
+    5 x_a    BHA + pipe lump position [m]        12 w_rt   table speed [rad/s]
+    6 v_a    BHA velocity [m/s]                  13 I_m    table armature current [A]
+
+plus the bottom-hole profile (:mod:`drill_env.profile`).  Inputs
+``u = (V_CD [V], V_c [V], K_mr [N/m], C_mr [N s/m])``.  The equations are those
+of ``MODEL.md`` (positions measured from the unstretched reference, so every
+spring force is stiffness times relative position)::
+
+    L_c I' = V_c - R_m I - K_m n_dw w_dw
+    J_dw,eff w_dw' = F_hook R_dw/N + n_dw K_m I - T_fr tanh(w_dw / w_brake)
+    F_hook = K_s max(x_top - th_dw R_dw/N, 0),  K_s = N E_s A / (L_o + th_dw R_dw/N)
+    m_top v_top' = m_top g - F_hook - C_ds (v_top - v_a) - k_ds (x_top - x_a)
+    m_a v_a' = m_a g - C_ds (v_a - v_top) - k_ds (x_a - x_top) - F_mr
+    m_bit v_bit' = m_bit g + F_mr - WOB,   F_mr = C_mr (v_a - v_bit) + K_mr (x_a - x_bit)
+    L_i I_m' = V_CD - R_mo I_m - K_mo n_o w_rt
+    J_rt,eff w_rt' = n_o K_mo I_m - K (th_rt - th) - C_rt w_rt
+    J w' = -C_v w - K (th - th_rt) - TOB
+    d = n (x_bit - S(th))       (WOB, TOB from :mod:`drill_env.bitrock`)
+
+Choices beyond the paper: the drill line cannot push (slack line carries no
+force); the drum brake is Coulomb friction regularised with ``w_brake``.
+
+Integrator
+----------
+ROS2, the two-stage Rosenbrock-W method of Verwer, Spee, Blom & Hundsdorfer
+(SIAM J. Sci. Comput. 20, 1999), ``gamma = 1 + 1/sqrt(2)``::
+
+    (I - gamma h J) k1 = f(y_n)
+    (I - gamma h J) k2 = f(y_n + h k1) - 2 k1
+    y_{n+1} = y_n + 3/2 h k1 + 1/2 h k2
+
+It is second order for *any* matrix ``J`` (a W-method) and L-stable when ``J``
+is the exact Jacobian.  ``J`` is the analytic Jacobian at ``y_n`` (the bit-rock
+slopes included), so the stiff local terms -- the paper's friction smoothing
+(local eigenvalues down to about -1e7 1/s), the absorber's bit-on-absorber mode
+(1.3 kHz at 100 %) and the regularised drum brake -- are treated implicitly and
+the step is chosen for the slow dynamics (default ``DEFAULT_DT``), not for them.
+Modes far above ``1/h`` are damped numerically (L-stability) instead of being
+resolved; the tests show the metrics converge under step halving.  One step
+costs two right-hand sides, one Jacobian and one 8x8 tridiagonal factorisation:
+the six position states obey ``x' = v`` exactly and are eliminated from the
+stage equations, which leaves the chain ``I - w_dw - v_top - v_a - v_bit - w -
+w_rt - I_m`` (no pivoting: the matrix has the mechanical
+``M + gamma h C + (gamma h)^2 K`` pattern; a vanishing pivot is reported as
+divergence).  The step adapts to an embedded error estimate (see :func:`advance`).  Inputs are held constant within a step
+except the drawworks ramp, which is evaluated at each stage time (the W-method
+stays second order with the ``t`` column left out of ``J``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .bitrock import F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB, F_WOB, NF
+from .bitrock import bit_forces
+from .params import (P_BW, P_CDS, P_CRT, P_CV, P_ESA, P_G, P_J, P_JDW, P_JRT, P_K, P_KDS, P_KM,
+                     P_KMO, P_LC, P_LI, P_LO, P_MA, P_MBIT, P_MTOP, P_N, P_NDW, P_NL, P_NO,
+                     P_RDW, P_RM, P_RMO, P_TFR, P_WBR)
+from .profile import read_surface, sweep
+
+NX = 14
+(I_DW, TH_DW, W_DW, X_TOP, V_TOP, X_A, V_A, X_BIT, V_BIT, TH, W, TH_RT, W_RT, I_RT) = range(NX)
+STATE_NAMES = ("I", "th_dw", "w_dw", "x_top", "v_top", "x_a", "v_a", "x_bit", "v_bit",
+               "th", "w", "th_rt", "w_rt", "I_m")
+KL, KU = 3, 2  # Jacobian bandwidths
+
+# drive vector: held inputs plus the drawworks start-up ramp
+U_VCD, U_VC, U_KMR, U_CMR, U_RAMP_ON, U_RAMP_T0, U_RAMP_B, U_VHOLD = range(8)
+NU = 8
+
+# recorded observables (columns of the record array)
+OBS_NAMES = ("t", "w", "w_rt", "v_bit", "v_a", "v_top", "wob", "tob", "doc", "hook_load",
+             "surface_torque", "motor_torque", "phase", "x_bit", "x_a", "x_top", "w_dw",
+             "I", "I_m", "k_mr", "c_mr", "v_cd", "v_c", "th")
+NOBS = len(OBS_NAMES)
+(O_T, O_W, O_WRT, O_VBIT, O_VA, O_VTOP, O_WOB, O_TOB, O_DOC, O_HOOK, O_STQ, O_MTQ, O_PHASE,
+ O_XBIT, O_XA, O_XTOP, O_WDW, O_I, O_IM, O_KMR, O_CMR, O_VCD, O_VC, O_TH) = range(NOBS)
+
+# accumulators (exact trapezoid integrals over every step)
+ACC_NAMES = ("int_ew2", "int_eva2", "int_evbit2", "work_tob", "work_wob", "stick_time",
+             "off_bottom_time", "time", "w_max", "w_min", "wob_max", "tob_max")
+NACC = len(ACC_NAMES)
+(A_EW2, A_EVA2, A_EVB2, A_WTOB, A_WWOB, A_STICK, A_OFF, A_TIME, A_WMAX, A_WMIN, A_WOBMAX,
+ A_TOBMAX) = range(NACC)
+STICK_THRESHOLD = 0.01  # a stick is w < 1 % of the speed set-point
+
+# status codes of advance()
+OK, NONFINITE, SWEEP, BOUNDS, PIVOT = range(5)
+STATUS_TEXT = ("ok", "non-finite state", "bit swept more than half a blade spacing in one step",
+               "state beyond physical bounds", "singular implicit matrix")
+W_LIMIT = 2000.0  # |bit or table speed| beyond this [rad/s] is divergence
+V_LIMIT = 50.0  # |axial velocity| beyond this [m/s] is divergence
+
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+@nb.njit(cache=True)
+def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
+    """Evaluate ``f = dy/dt`` (and the banded Jacobian into ``jac`` if ``want_jac``)
+    for surface height ``S`` [m] and slope ``Sp = dS/dtheta`` under the bit.
+
+    ``u`` holds ``(V_CD, V_c, K_mr, C_mr)`` in its first four slots; ``frc`` receives
+    the bit forces (see :func:`drill_env.bitrock.bit_forces`).  Returns the depth
+    of cut [m] and the hook load [N].
+    """
+    V_CD = u[0]
+    V_c = u[1]
+    K_mr = u[2]
+    C_mr = u[3]
+    I = y[I_DW]
+    th_dw = y[TH_DW]
+    w_dw = y[W_DW]
+    x_top = y[X_TOP]
+    v_top = y[V_TOP]
+    x_a = y[X_A]
+    v_a = y[V_A]
+    x_bit = y[X_BIT]
+    v_bit = y[V_BIT]
+    th = y[TH]
+    w = y[W]
+    th_rt = y[TH_RT]
+    w_rt = y[W_RT]
+    I_m = y[I_RT]
+    g = p[P_G]
+    # drawworks and drill line
+    RN = p[P_RDW] / p[P_NL]
+    L = p[P_LO] + th_dw * RN
+    if L < 0.05 * p[P_LO]:
+        L = 0.05 * p[P_LO]
+    Ks = p[P_ESA] / L
+    stretch = x_top - th_dw * RN
+    if stretch > 0.0:
+        F_hook = Ks * stretch
+        dF_dx = Ks
+        dF_dth = -Ks * RN - stretch * Ks * RN / L
+    else:
+        F_hook = 0.0
+        dF_dx = 0.0
+        dF_dth = 0.0
+    tb = math.tanh(w_dw / p[P_WBR])
+    Kn = p[P_KM] * p[P_NDW]
+    f[I_DW] = (V_c - p[P_RM] * I - Kn * w_dw) / p[P_LC]
+    f[TH_DW] = w_dw
+    f[W_DW] = (F_hook * RN + Kn * I - p[P_TFR] * tb) / p[P_JDW]
+    # axial chain
+    m_top = p[P_MTOP]
+    m_a = p[P_MA]
+    m_bit = p[P_MBIT]
+    k_ds = p[P_KDS]
+    C_ds = p[P_CDS]
+    F_ds = C_ds * (v_top - v_a) + k_ds * (x_top - x_a)
+    F_mr = C_mr * (v_a - v_bit) + K_mr * (x_a - x_bit)
+    n = p[P_N]
+    d = n * (x_bit - S)
+    bit_forces(d, v_bit, w, p, frc)
+    f[X_TOP] = v_top
+    f[V_TOP] = g - (F_hook + F_ds) / m_top
+    f[X_A] = v_a
+    f[V_A] = g + (F_ds - F_mr) / m_a
+    f[X_BIT] = v_bit
+    f[V_BIT] = g + (F_mr - frc[F_WOB]) / m_bit
+    # torsion
+    K = p[P_K]
+    J = p[P_J]
+    J_rt = p[P_JRT]
+    Kmo = p[P_KMO] * p[P_NO]
+    twist = th_rt - th
+    f[TH] = w
+    f[W] = (-p[P_CV] * w + K * twist - frc[F_TOB]) / J
+    f[TH_RT] = w_rt
+    f[W_RT] = (Kmo * I_m - K * twist - p[P_CRT] * w_rt) / J_rt
+    f[I_RT] = (V_CD - p[P_RMO] * I_m - Kmo * w_rt) / p[P_LI]
+    if want_jac:
+        for i in range(NX):
+            for j in range(max(0, i - KL), min(NX, i + KU + 1)):
+                jac[i, j] = 0.0
+        Jdw = p[P_JDW]
+        jac[I_DW, I_DW] = -p[P_RM] / p[P_LC]
+        jac[I_DW, W_DW] = -Kn / p[P_LC]
+        jac[TH_DW, W_DW] = 1.0
+        jac[W_DW, I_DW] = Kn / Jdw
+        jac[W_DW, TH_DW] = dF_dth * RN / Jdw
+        jac[W_DW, W_DW] = -p[P_TFR] * (1.0 - tb * tb) / p[P_WBR] / Jdw
+        jac[W_DW, X_TOP] = dF_dx * RN / Jdw
+        jac[X_TOP, V_TOP] = 1.0
+        jac[V_TOP, TH_DW] = -dF_dth / m_top
+        jac[V_TOP, X_TOP] = -(dF_dx + k_ds) / m_top
+        jac[V_TOP, V_TOP] = -C_ds / m_top
+        jac[V_TOP, X_A] = k_ds / m_top
+        jac[V_TOP, V_A] = C_ds / m_top
+        jac[X_A, V_A] = 1.0
+        jac[V_A, X_TOP] = k_ds / m_a
+        jac[V_A, V_TOP] = C_ds / m_a
+        jac[V_A, X_A] = -(k_ds + K_mr) / m_a
+        jac[V_A, V_A] = -(C_ds + C_mr) / m_a
+        jac[V_A, X_BIT] = K_mr / m_a
+        jac[V_A, V_BIT] = C_mr / m_a
+        jac[X_BIT, V_BIT] = 1.0
+        dW_dd = frc[F_DWOB_DD]
+        dT_dd = frc[F_DTOB_DD]
+        jac[V_BIT, X_A] = K_mr / m_bit
+        jac[V_BIT, V_A] = C_mr / m_bit
+        jac[V_BIT, X_BIT] = -(K_mr + dW_dd * n) / m_bit
+        jac[V_BIT, V_BIT] = -(C_mr + frc[F_DWOB_DV]) / m_bit
+        jac[V_BIT, TH] = dW_dd * n * Sp / m_bit
+        jac[TH, W] = 1.0
+        jac[W, X_BIT] = -dT_dd * n / J
+        jac[W, V_BIT] = -frc[F_DTOB_DV] / J
+        jac[W, TH] = (-K + dT_dd * n * Sp) / J
+        jac[W, W] = (-p[P_CV] - frc[F_DTOB_DW]) / J
+        jac[W, TH_RT] = K / J
+        jac[TH_RT, W_RT] = 1.0
+        jac[W_RT, TH] = K / J_rt
+        jac[W_RT, TH_RT] = -K / J_rt
+        jac[W_RT, W_RT] = -p[P_CRT] / J_rt
+        jac[W_RT, I_RT] = Kmo / J_rt
+        jac[I_RT, W_RT] = -Kmo / p[P_LI]
+        jac[I_RT, I_RT] = -p[P_RMO] / p[P_LI]
+    return d, F_hook
+
+
+# The six position-like states obey x' = v exactly, so the stage equations
+# (I - gamma h J) k = r give k_x = r_x + gamma h k_v: eliminating them leaves a
+# tridiagonal system in the chain I - w_dw - v_top - v_a - v_bit - w - w_rt - I_m.
+RED = np.array([I_DW, W_DW, V_TOP, V_A, V_BIT, W, W_RT, I_RT])  # reduced unknowns
+NRED = 8
+POS = np.array([TH_DW, X_TOP, X_A, X_BIT, TH, TH_RT])  # position states, velocity = index + 1
+IS_POS = np.zeros(NX, dtype=np.bool_)
+IS_POS[POS] = True
+RED_OF = np.full(NX, -1)
+RED_OF[RED] = np.arange(NRED)
+
+
+@nb.njit(cache=True)
+def tri_factor(m, gh, lo, dg, up):
+    """Factor the reduced tridiagonal form of ``m = I - gh J`` (banded, see KL/KU).
+
+    Writes the Thomas multipliers into ``lo``, the reciprocal pivots into ``dg``
+    and the super-diagonal into ``up``.  Returns False on a vanishing pivot (no
+    pivoting: the matrix has the mechanical ``M + gh C + gh^2 K`` pattern)."""
+    for a in range(NRED):
+        lo[a] = 0.0
+        dg[a] = 0.0
+        up[a] = 0.0
+        r = RED[a]
+        for c in range(max(0, r - KL), min(NX, r + KU + 1)):
+            val = m[r, c]
+            if val == 0.0:
+                continue
+            col = c
+            if IS_POS[c]:
+                val *= gh
+                col = c + 1
+            b = RED_OF[col]
+            if b == a:
+                dg[a] += val
+            elif b == a - 1:
+                lo[a] += val
+            else:
+                up[a] += val
+    for a in range(NRED):
+        if a > 0:
+            lo[a] *= dg[a - 1]
+            dg[a] -= lo[a] * up[a - 1]
+        if not abs(dg[a]) > 1e-300:
+            return False
+        dg[a] = 1.0 / dg[a]
+    return True
+
+
+@nb.njit(cache=True)
+def tri_solve(m, gh, lo, dg, up, b, z):
+    """Solve ``m k = b`` in place in ``b`` with the factors of :func:`tri_factor`
+    (``z`` is work space of length ``NRED``)."""
+    for a in range(NRED):
+        r = RED[a]
+        s = b[r]
+        for c in range(max(0, r - KL), min(NX, r + KU + 1)):
+            if IS_POS[c]:
+                s -= m[r, c] * b[c]
+        z[a] = s
+    for a in range(1, NRED):
+        z[a] -= lo[a] * z[a - 1]
+    z[NRED - 1] *= dg[NRED - 1]
+    for a in range(NRED - 2, -1, -1):
+        z[a] = (z[a] - up[a] * z[a + 1]) * dg[a]
+    for a in range(NRED):
+        b[RED[a]] = z[a]
+    for c in POS:
+        b[c] += gh * b[c + 1]
+
+
+@nb.njit(cache=True)
+def drawworks_voltage(drive, t):
+    """Drawworks voltage at time ``t``: held, or the paper's ``tanh`` ramp from the
+    holding voltage ``V_hold`` to ``V_c``."""
+    if drive[U_RAMP_ON] > 0.0:
+        s = t - drive[U_RAMP_T0]
+        if s <= 0.0:
+            return drive[U_VHOLD]
+        return drive[U_VHOLD] + (drive[U_VC] - drive[U_VHOLD]) * math.tanh(drive[U_RAMP_B] * s)
+    return drive[U_VC]
+
+
+@nb.njit(cache=True)
+def _integrand(y, frc, wd, vd, out):
+    w = y[W]
+    ew = 1.0 - w / wd
+    ea = 1.0 - y[V_A] / vd
+    eb = 1.0 - y[V_BIT] / vd
+    out[0] = ew * ew
+    out[1] = ea * ea
+    out[2] = eb * eb
+    out[3] = frc[F_TOB] * w
+    out[4] = frc[F_WOB] * y[V_BIT]
+    out[5] = 1.0 if w < STICK_THRESHOLD * wd else 0.0
+    out[6] = 1.0 if frc[F_PHASE] == 0.0 else 0.0
+
+
+@nb.njit(cache=True)
+def _accumulate(acc, g0, g1, h, y, frc):
+    for k in range(7):
+        acc[k] += 0.5 * h * (g0[k] + g1[k])
+    acc[A_TIME] += h
+    w = y[W]
+    if w > acc[A_WMAX]:
+        acc[A_WMAX] = w
+    if w < acc[A_WMIN]:
+        acc[A_WMIN] = w
+    if frc[F_WOB] > acc[A_WOBMAX]:
+        acc[A_WOBMAX] = frc[F_WOB]
+    if frc[F_TOB] > acc[A_TOBMAX]:
+        acc[A_TOBMAX] = frc[F_TOB]
+
+
+@nb.njit(cache=True)
+def observe(y, u, prof, period, p, row, t):
+    """Fill one record row (see ``OBS_NAMES``) for state ``y`` at time ``t``."""
+    f = np.empty(NX)
+    jac = np.empty((1, 1))
+    frc = np.empty(NF)
+    S, Sp = read_surface(prof, y[TH], period)
+    d, hook = rhs_core(y, u, S, Sp, p, f, jac, frc, False)
+    row[O_T] = t
+    row[O_W] = y[W]
+    row[O_WRT] = y[W_RT]
+    row[O_VBIT] = y[V_BIT]
+    row[O_VA] = y[V_A]
+    row[O_VTOP] = y[V_TOP]
+    row[O_WOB] = frc[F_WOB]
+    row[O_TOB] = frc[F_TOB]
+    row[O_DOC] = d
+    row[O_HOOK] = hook
+    row[O_STQ] = p[P_K] * (y[TH_RT] - y[TH])
+    row[O_MTQ] = p[P_KMO] * p[P_NO] * y[I_RT]
+    row[O_PHASE] = frc[F_PHASE]
+    row[O_XBIT] = y[X_BIT]
+    row[O_XA] = y[X_A]
+    row[O_XTOP] = y[X_TOP]
+    row[O_WDW] = y[W_DW]
+    row[O_I] = y[I_DW]
+    row[O_IM] = y[I_RT]
+    row[O_KMR] = u[2]
+    row[O_CMR] = u[3]
+    row[O_VCD] = u[0]
+    row[O_VC] = u[1]
+    row[O_TH] = y[TH]
+
+
+@nb.njit(cache=True)
+def _check(y):
+    for i in range(NX):
+        if not math.isfinite(y[i]):
+            return NONFINITE
+    if abs(y[W]) > W_LIMIT or abs(y[W_RT]) > W_LIMIT:
+        return BOUNDS
+    if abs(y[V_BIT]) > V_LIMIT or abs(y[V_A]) > V_LIMIT or abs(y[V_TOP]) > V_LIMIT:
+        return BOUNDS
+    return OK
+
+
+# error-norm scales: tolerance * typical magnitude of each state [SI]
+ERR_SCALE = np.array([100.0, 1e-2, 1e-1, 1e-3, 7e-3, 1e-3, 7e-3, 1e-3, 7e-3,
+                      1.0, 12.0, 1.0, 12.0, 100.0])
+# components whose scale also grows with |y| (currents and speeds, not positions/angles)
+ERR_REL = np.array([1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0])
+DEFAULT_TOL = 1e-4
+H_MIN = 1e-9
+
+
+@nb.njit(cache=True)
+def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sample_dt,
+            rec, acc):
+    """Integrate from ``t`` to ``t_end`` [s] in place with adaptive ROS2 steps.
+
+    The step is chosen by the embedded first-order error estimate
+    ``h/2 (k1 + k2)`` measured against ``tol * ERR_SCALE`` (relative for currents
+    and speeds), never above ``h_max`` [s]; steps end exactly on every multiple of
+    ``sample_dt`` after ``t`` (when ``sample_dt > 0``), where a row of ``rec`` is
+    written, and exactly at ``t_end``.  ``hstate[0]`` carries the controller's
+    step between calls (0: start at ``h_max``); ``hstate[1]`` counts accepted and
+    ``hstate[2]`` rejected steps.  ``y``, ``prof``/``meta`` and ``acc`` are updated
+    in place.  Returns ``(status, t, rows_written)``; on a non-zero status ``y``
+    holds the last good state.
+    """
+    period = 2.0 * math.pi / p[P_N]
+    f1 = np.empty(NX)
+    f2 = np.empty(NX)
+    k1 = np.empty(NX)
+    y2 = np.empty(NX)
+    yn = np.empty(NX)
+    m = np.zeros((NX, NX))
+    frc = np.empty(NF)
+    frc2 = np.empty(NF)
+    u1 = np.empty(4)
+    u2 = np.empty(4)
+    g0 = np.empty(7)
+    g1 = np.empty(7)
+    lo = np.empty(NRED)
+    dg = np.empty(NRED)
+    up = np.empty(NRED)
+    z = np.empty(NRED)
+    for k in range(4):
+        u1[k] = drive[k]
+        u2[k] = drive[k]
+    h = hstate[0]
+    if not (h > 0.0) or h > h_max:
+        h = h_max
+    t0 = t
+    n_sample = 0
+    t_sample = t_end + 1.0
+    if sample_dt > 0.0:
+        n_sample = 1
+        t_sample = t0 + sample_dt
+    nrow = 0
+    status = OK
+    have_prev = False
+    h_acc = 0.0
+    eps_t = 1e-12 * max(1.0, abs(t_end))
+    while t_end - t > eps_t:
+        target = min(t_end, t_sample)
+        hh = min(h, target - t)
+        clipped = hh < h
+        if target - t - hh < eps_t:
+            hh = target - t
+        u1[1] = drawworks_voltage(drive, t)
+        u2[1] = drawworks_voltage(drive, t + hh)
+        S, Sp = read_surface(prof, y[TH], period)
+        rhs_core(y, u1, S, Sp, p, f1, m, frc, True)
+        if not have_prev:
+            _integrand(y, frc, wd, vd, g1)
+            if h_acc > 0.0:
+                _accumulate(acc, g0, g1, h_acc, y, frc)
+            for k in range(7):
+                g0[k] = g1[k]
+            have_prev = True
+        gh = GAMMA * hh
+        for i in range(NX):
+            for j in range(max(0, i - KL), min(NX, i + KU + 1)):
+                m[i, j] = -gh * m[i, j]
+            m[i, i] += 1.0
+        if not tri_factor(m, gh, lo, dg, up):
+            status = PIVOT
+            break
+        for i in range(NX):
+            k1[i] = f1[i]
+        tri_solve(m, gh, lo, dg, up, k1, z)
+        for i in range(NX):
+            y2[i] = y[i] + hh * k1[i]
+        S2, Sp2 = read_surface(prof, y2[TH], period)
+        rhs_core(y2, u2, S2, Sp2, p, f2, m, frc2, False)
+        for i in range(NX):
+            f2[i] -= 2.0 * k1[i]
+        tri_solve(m, gh, lo, dg, up, f2, z)
+        err = 0.0
+        for i in range(NX):
+            yn[i] = y[i] + hh * (1.5 * k1[i] + 0.5 * f2[i])
+            sc = tol * (ERR_SCALE[i] + ERR_REL[i] * abs(y[i]))
+            e = 0.5 * hh * (k1[i] + f2[i]) / sc
+            err += e * e
+        err = math.sqrt(err / NX)
+        finite = _check(yn) == OK and math.isfinite(err)
+        if finite and abs(yn[TH] - y[TH]) > 0.25 * period:
+            finite = False
+        if not finite or err > 1.0:
+            # reject: shrink and retry
+            if not finite:
+                fac = 0.25
+            else:
+                fac = max(0.2, 0.9 / math.sqrt(err))
+            h = hh * fac
+            hstate[2] += 1.0
+            if h < H_MIN:
+                status = _check(yn)
+                if status == OK:
+                    status = NONFINITE if not math.isfinite(err) else SWEEP
+                break
+            continue
+        if not sweep(prof, meta, y[TH], y[X_BIT], yn[TH], yn[X_BIT], period):
+            status = SWEEP
+            break
+        for i in range(NX):
+            y[i] = yn[i]
+        t = t + hh
+        if target - t < eps_t:
+            t = target
+        hstate[1] += 1.0
+        h_acc = hh
+        have_prev = False
+        fac = 5.0 if err < 1e-10 else min(5.0, 0.9 / math.sqrt(err))
+        hnew = hh * fac
+        if clipped and hnew < h:
+            hnew = h  # a step shortened to land on a sample does not shrink the controller
+        h = min(hnew, h_max)
+        if sample_dt > 0.0 and t >= t_sample - eps_t:
+            if nrow < rec.shape[0]:
+                u1[1] = drawworks_voltage(drive, t)
+                observe(y, u1, prof, period, p, rec[nrow], t)
+                nrow += 1
+            n_sample += 1
+            t_sample = t0 + n_sample * sample_dt
+    if status == OK and h_acc > 0.0:
+        # close the last trapezoid interval at the final state
+        u1[1] = drawworks_voltage(drive, t)
+        S, Sp = read_surface(prof, y[TH], period)
+        rhs_core(y, u1, S, Sp, p, f1, m, frc, False)
+        _integrand(y, frc, wd, vd, g1)
+        _accumulate(acc, g0, g1, h_acc, y, frc)
+    hstate[0] = h
+    return status, t, nrow
+
+
+@nb.njit(cache=True)
+def advance_batch(Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS,
+                  OBS):
+    """:func:`advance` for a batch of independent rigs (row ``i`` of every array),
+    each to its own ``t_end[i]``, without sample records; writes each rig's final
+    observables into ``OBS[i]`` and its status into ``STATUS[i]``.  Rigs whose
+    status is non-zero on entry are skipped.  Each rig runs exactly the scalar
+    code path, so a batch reproduces scalar runs bit for bit."""
+    rec = np.empty((1, NOBS))
+    u = np.empty(4)
+    for i in range(Y.shape[0]):
+        if STATUS[i] != OK:
+            continue
+        status, t, _ = advance(Y[i], PROF[i], META[i], T[i], t_end[i], h_max, tol, HST[i],
+                               DRIVE[i], P[i], WD[i], VD[i], 0.0, rec, ACC[i])
+        T[i] = t
+        STATUS[i] = status
+        for k in range(4):
+            u[k] = DRIVE[i, k]
+        u[1] = drawworks_voltage(DRIVE[i], t)
+        observe(Y[i], u, PROF[i], 2.0 * math.pi / P[i, P_N], P[i], OBS[i], t)

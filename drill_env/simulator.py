@@ -1,0 +1,487 @@
+"""The simulator API: scenarios, saved states, advancing under inputs, recording.
+
+Examples
+--------
+>>> from drill_env.simulator import Scenario, Simulator
+>>> sc = Scenario.paper(wd_rpm=120, vd_mm_s=7, kmr_pct=100, cmr_pct=100)
+>>> sim = Simulator(sc)
+>>> sim.reset_hanging()
+>>> rec = sim.run(5.0, sample_dt=0.01)       # the paper's start: lower the string
+>>> rec.t[-1]
+5.0
+>>> state = sim.state                         # continuous state + profile, restorable
+>>> rec2 = sim.advance(1.0, Inputs(sc.v_cd, sc.v_c, sc.k_mr, sc.c_mr), sample_dt=0.1)
+>>> sim.reset(state)                          # back to t = 5 s exactly
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import os
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import dynamics as dyn
+from . import metrics
+from .params import RigParams
+from .profile import DEFAULT_CELLS, new_profile
+
+DEFAULT_DT = 1e-3  #: default largest integrator step [s] (the step adapts below it)
+DEFAULT_TOL = dyn.DEFAULT_TOL  #: default local error tolerance (see drill_env.dynamics)
+RPM = math.pi / 30.0  #: rad/s per rpm
+CACHE_VERSION = "1"
+
+
+class SimulationDiverged(FloatingPointError):
+    """The integration left the physical domain (NaN/inf, runaway speed...)."""
+
+    def __init__(self, reason: str, t: float, state: "SimState"):
+        super().__init__(f"simulation diverged at t = {t:.6g} s: {reason}")
+        self.reason = reason
+        self.t = t
+        self.state = state
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a real number, got {value!r}") from exc
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """Actuator inputs held over an interval: voltages [V], absorber K [N/m], C [N s/m]."""
+
+    v_cd: float
+    v_c: float
+    k_mr: float
+    c_mr: float
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _finite(f"Inputs.{f.name}", getattr(self, f.name)))
+        if self.k_mr < 0 or self.c_mr < 0:
+            raise ValueError(f"absorber coefficients must be >= 0, got K_mr={self.k_mr}, "
+                             f"C_mr={self.c_mr}")
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.v_cd, self.v_c, self.k_mr, self.c_mr])
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """An operating point: table speed ``wd`` [rad/s], top feed ``vd`` [m/s], the
+    absorber setting as fractions of its 100 % values, and the rig parameters."""
+
+    wd: float = 120 * RPM
+    vd: float = 7e-3
+    k_frac: float = 1.0
+    c_frac: float = 1.0
+    params: RigParams = field(default_factory=RigParams)
+    rock_gap: float = 0.0  #: initial distance bit-to-rock when hanging [m]
+
+    def __post_init__(self):
+        for name in ("wd", "vd", "k_frac", "c_frac", "rock_gap"):
+            _finite(f"Scenario.{name}", getattr(self, name))
+        if not self.wd > 0:
+            raise ValueError(f"Scenario.wd (table speed) must be > 0 rad/s, got {self.wd}")
+        if not self.vd > 0:
+            raise ValueError(f"Scenario.vd (feed) must be > 0 m/s, got {self.vd}")
+        if not (0 < self.k_frac <= 1 and 0 < self.c_frac <= 1):
+            raise ValueError(f"absorber fractions must be in (0, 1], got K {self.k_frac}, "
+                             f"C {self.c_frac}")
+        if self.rock_gap < 0:
+            raise ValueError(f"Scenario.rock_gap must be >= 0, got {self.rock_gap}")
+
+    @classmethod
+    def paper(cls, wd_rpm: float = 120.0, vd_mm_s: float = 7.0, kmr_pct: float = 100.0,
+              cmr_pct: float = 100.0, params: RigParams | None = None, **param_changes):
+        """The paper's units: rpm, mm/s, percent; extra keywords change rig parameters."""
+        p = params or RigParams()
+        if param_changes:
+            p = p.replace(**param_changes)
+        return cls(wd=_finite("wd_rpm", wd_rpm) * RPM, vd=_finite("vd_mm_s", vd_mm_s) * 1e-3,
+                   k_frac=_finite("kmr_pct", kmr_pct) / 100.0,
+                   c_frac=_finite("cmr_pct", cmr_pct) / 100.0, params=p)
+
+    def replace(self, **changes) -> "Scenario":
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def v_cd(self) -> float:
+        """Nominal rotary-table voltage [V]."""
+        return self.params.v_cd_for(self.wd)
+
+    @property
+    def v_c(self) -> float:
+        """Nominal drawworks voltage [V]."""
+        return self.params.v_c_for(self.vd)
+
+    @property
+    def k_mr(self) -> float:
+        return self.params.k_mr(self.k_frac)
+
+    @property
+    def c_mr(self) -> float:
+        return self.params.c_mr(self.c_frac)
+
+    @property
+    def nominal_inputs(self) -> Inputs:
+        return Inputs(self.v_cd, self.v_c, self.k_mr, self.c_mr)
+
+    def key(self) -> str:
+        """A stable hash of everything that determines the physics."""
+        h = hashlib.sha1()
+        h.update(self.params.to_array().tobytes())
+        h.update(np.array([self.wd, self.vd, self.k_frac, self.c_frac, self.rock_gap]).tobytes())
+        return h.hexdigest()[:16]
+
+
+@dataclass
+class SimState:
+    """A restorable simulator state: time, continuous state, profile, drive."""
+
+    t: float
+    y: np.ndarray
+    profile: np.ndarray
+    meta: np.ndarray
+    drive: np.ndarray
+
+    def copy(self) -> "SimState":
+        return SimState(self.t, self.y.copy(), self.profile.copy(), self.meta.copy(),
+                        self.drive.copy())
+
+    def to_npz(self, path) -> None:
+        np.savez(path, t=self.t, y=self.y, profile=self.profile, meta=self.meta,
+                 drive=self.drive)
+
+    @classmethod
+    def from_npz(cls, path) -> "SimState":
+        with np.load(path) as z:
+            return cls(float(z["t"]), z["y"].copy(), z["profile"].copy(), z["meta"].copy(),
+                       z["drive"].copy())
+
+
+class Recording:
+    """Observables sampled during a run; each name of ``OBS_NAMES`` is an array
+    attribute (``rec.t, rec.w, rec.wob ...``), plus ``rec.acc``: exact integrals
+    over every integrator step (see ``drill_env.dynamics.ACC_NAMES``)."""
+
+    names = dyn.OBS_NAMES
+
+    def __init__(self, data: np.ndarray, acc: dict | None = None):
+        self.data = np.asarray(data, dtype=np.float64).reshape(-1, dyn.NOBS)
+        self.acc = dict(acc or {})
+
+    def __getattr__(self, name):
+        try:
+            i = dyn.OBS_NAMES.index(name)
+        except ValueError:
+            raise AttributeError(name) from None
+        return self.data[:, i]
+
+    def __len__(self):
+        return self.data.shape[0]
+
+    @property
+    def off_bottom(self) -> np.ndarray:
+        return self.data[:, dyn.O_PHASE] == 0
+
+    def window(self, t0=None, t1=None) -> "Recording":
+        mask = metrics.window_mask(self.t, t0, t1)
+        return Recording(self.data[mask])
+
+    def as_dict(self) -> dict:
+        return {n: self.data[:, i] for i, n in enumerate(dyn.OBS_NAMES)}
+
+    @classmethod
+    def concat(cls, recs) -> "Recording":
+        recs = list(recs)
+        acc = {}
+        for r in recs:
+            for k, v in r.acc.items():
+                if k == "w_min":
+                    acc[k] = min(acc.get(k, math.inf), v)
+                elif k.endswith("_max"):
+                    acc[k] = max(acc.get(k, -math.inf), v)
+                else:
+                    acc[k] = acc.get(k, 0.0) + v
+        return cls(np.concatenate([r.data for r in recs]) if recs else np.empty((0, dyn.NOBS)), acc)
+
+
+def hanging_state(sc: Scenario) -> tuple[np.ndarray, float]:
+    """The static hanging equilibrium with the bit spinning off bottom.
+
+    The drum is at rest (``th_dw = 0``) with the motor carrying the static line
+    torque (``I_0 = -F_hook R_dw / (N K_m n_dw)``, holding voltage
+    ``V_hold = R_m I_0``), so the regularised brake is unloaded and the state is an
+    exact fixed point.  The table and bit turn at the speed the nominal voltage
+    gives against the fluid damping (``w = V_CD / (K_mo n_o + R_mo (C_v + C_rt) /
+    (K_mo n_o))``), the pipe twisted by ``C_v w / K``.  Returns ``(y, V_hold)``.
+    """
+    p = sc.params
+    y = np.zeros(dyn.NX)
+    W_tot = p.total_weight
+    x_top = W_tot / p.k_line()
+    x_a = x_top + (p.m_a + p.m_bit) * p.g / p.k_ds
+    x_bit = x_a + p.m_bit * p.g / sc.k_mr
+    RN = p.R_dw / p.N_lines
+    I0 = -W_tot * RN / (p.K_m * p.n_dw)
+    kmo = p.K_mo * p.n_o
+    w = sc.v_cd / (kmo + p.R_mo * (p.C_v + p.C_rt) / kmo)
+    y[dyn.I_DW] = I0
+    y[dyn.X_TOP], y[dyn.X_A], y[dyn.X_BIT] = x_top, x_a, x_bit
+    y[dyn.W] = y[dyn.W_RT] = w
+    y[dyn.TH_RT] = p.C_v * w / p.K
+    y[dyn.I_RT] = (p.C_v + p.C_rt) * w / kmo
+    return y, p.R_m * I0
+
+
+class Simulator:
+    """Integrates the rig model (see :mod:`drill_env.dynamics`) for one scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Operating point, absorber setting and rig parameters.
+    dt : float
+        Largest integrator step [s] (default :data:`DEFAULT_DT`); the adaptive
+        controller takes smaller steps where the error estimate asks for them.
+    tol : float
+        Local error tolerance of the step controller (default :data:`DEFAULT_TOL`).
+    n_cells : int
+        Cells of the bottom-hole profile over one blade spacing.
+    """
+
+    def __init__(self, scenario: Scenario | None = None, dt: float = DEFAULT_DT,
+                 tol: float = DEFAULT_TOL, n_cells: int = DEFAULT_CELLS):
+        self.scenario = scenario or Scenario()
+        self.dt = _finite("dt", dt)
+        if not 0 < self.dt <= 0.01:
+            raise ValueError(f"dt must be in (0, 0.01] s, got {dt}")
+        self.tol = _finite("tol", tol)
+        if not 0 < self.tol <= 1e-1:
+            raise ValueError(f"tol must be in (0, 0.1], got {tol}")
+        self.n_cells = int(n_cells)
+        self.p = self.scenario.params.to_array()
+        self._state: SimState | None = None
+        self._hstate = np.zeros(3)
+
+    # -- state ------------------------------------------------------------------
+    def reset_hanging(self) -> None:
+        """Hanging equilibrium at t = 0, flat rock ``rock_gap`` below the bit, and the
+        paper's drive: nominal ``V_CD`` and the drawworks ramp ``V_hold -> V_c``
+        as ``tanh(b_o t)``, ``b_o = 5 1/s``."""
+        sc = self.scenario
+        y, v_hold = hanging_state(sc)
+        prof, meta = new_profile(self.n_cells, y[dyn.X_BIT] + sc.rock_gap)
+        drive = np.zeros(dyn.NU)
+        drive[:4] = sc.nominal_inputs.as_array()
+        drive[dyn.U_RAMP_ON], drive[dyn.U_RAMP_T0], drive[dyn.U_RAMP_B] = 1.0, 0.0, 5.0
+        drive[dyn.U_VHOLD] = v_hold
+        self._state = SimState(0.0, y, prof, meta, drive)
+        self._hstate[:] = 0.0
+
+    def reset(self, state: SimState) -> None:
+        """Restore a saved state (copied)."""
+        if state.profile.shape[0] != self.n_cells:
+            raise ValueError(f"state has {state.profile.shape[0]} profile cells, simulator "
+                             f"{self.n_cells}")
+        if state.y.shape != (dyn.NX,) or not np.all(np.isfinite(state.y)):
+            raise ValueError("state.y must be 14 finite values")
+        self._state = state.copy()
+        self._hstate[:] = 0.0
+
+    @property
+    def steps(self) -> tuple[int, int]:
+        """Accepted and rejected integrator steps since the last reset."""
+        return int(self._hstate[1]), int(self._hstate[2])
+
+    @property
+    def state(self) -> SimState:
+        """A copy of the current state."""
+        return self._require().copy()
+
+    @property
+    def t(self) -> float:
+        return self._require().t
+
+    def _require(self) -> SimState:
+        if self._state is None:
+            raise RuntimeError("call reset_hanging() or reset(state) first")
+        return self._state
+
+    # -- integration --------------------------------------------------------------
+    def set_inputs(self, inputs: Inputs) -> None:
+        """Hold ``inputs`` from now on (ends the start-up ramp)."""
+        st = self._require()
+        if not isinstance(inputs, Inputs):
+            inputs = Inputs(*inputs)
+        st.drive[:4] = inputs.as_array()
+        st.drive[dyn.U_RAMP_ON] = 0.0
+
+    @staticmethod
+    def _duration(name: str, value: float) -> float:
+        value = _finite(name, value)
+        if value < 0:
+            raise ValueError(f"{name} must be >= 0, got {value}")
+        return value
+
+    def advance(self, duration: float, inputs: Inputs | None = None,
+                sample_dt: float | None = None, schedule=None, progress: bool = False
+                ) -> Recording:
+        """Integrate for ``duration`` [s].
+
+        Parameters
+        ----------
+        inputs : Inputs, optional
+            Held over the whole interval (ends the start-up ramp).  ``None`` keeps
+            the current drive (e.g. the paper's ramp after :meth:`reset_hanging`).
+        sample_dt : float, optional
+            Record the observables every ``sample_dt`` [s]; the integrator lands on
+            each sample time exactly.
+        schedule : sequence of (t_offset [s], Inputs), optional
+            Piecewise-constant inputs: each entry holds from ``t_offset`` after the
+            start until the next entry (the first offset must be 0).
+        progress : bool
+            Show a progress bar (tqdm) over simulated time.
+
+        Raises
+        ------
+        SimulationDiverged
+            When the state leaves the physical domain; the simulator keeps the
+            last good state.
+        """
+        if schedule is not None:
+            if inputs is not None:
+                raise ValueError("give inputs or schedule, not both")
+            sched = sorted(((float(o), i if isinstance(i, Inputs) else Inputs(*i))
+                            for o, i in schedule), key=lambda e: e[0])
+            if not sched or sched[0][0] != 0.0:
+                raise ValueError("schedule must start at offset 0")
+            ends = [o for o, _ in sched[1:]] + [duration]
+            recs = []
+            for (o, inp), e in zip(sched, ends):
+                if e > o:
+                    recs.append(self.advance(e - o, inp, sample_dt, progress=progress))
+            return Recording.concat(recs)
+        st = self._require()
+        if inputs is not None:
+            self.set_inputs(inputs)
+        duration = self._duration("duration", duration)
+        sdt = 0.0
+        if sample_dt is not None:
+            sdt = self._duration("sample_dt", sample_dt)
+            if sdt <= 0:
+                raise ValueError("sample_dt must be > 0")
+        t_start, t_stop = st.t, st.t + duration
+        chunk = duration
+        if progress:  # about one simulated second per bar update, whole samples per chunk
+            chunk = max(1, round(1.0 / sdt)) * sdt if sdt > 0 else 1.0
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=round(duration, 6), unit="sim s", leave=False)
+        rows = []
+        acc = np.zeros(dyn.NACC)
+        acc[dyn.A_WMAX] = acc[dyn.A_WOBMAX] = acc[dyn.A_TOBMAX] = -np.inf
+        acc[dyn.A_WMIN] = np.inf
+        sc = self.scenario
+        k = 0
+        try:
+            while st.t < t_stop - 1e-12 * max(1.0, t_stop):
+                k += 1
+                t_end = min(t_stop, t_start + k * chunk) if progress else t_stop
+                seg = t_end - st.t
+                nrec = int(math.floor(seg / sdt + 1e-9)) + 1 if sdt > 0 else 1
+                rec = np.empty((nrec, dyn.NOBS))
+                t_before = st.t
+                status, t, nrow = dyn.advance(
+                    st.y, st.profile, st.meta, st.t, t_end, self.dt, self.tol, self._hstate,
+                    st.drive, self.p, sc.wd, sc.vd, sdt, rec, acc)
+                st.t = t
+                rows.append(rec[:nrow])
+                if bar is not None:
+                    bar.update(round(t - t_before, 6))
+                if status != dyn.OK:
+                    raise SimulationDiverged(dyn.STATUS_TEXT[status], t, st.copy())
+        finally:
+            if bar is not None:
+                bar.close()
+        return Recording(np.concatenate(rows) if rows else np.empty((0, dyn.NOBS)),
+                         dict(zip(dyn.ACC_NAMES, acc.tolist())))
+
+    def run(self, t_end: float, sample_dt: float | None = 0.01, progress: bool = False
+            ) -> Recording:
+        """Advance under the current drive until ``t = t_end`` [s]."""
+        return self.advance(t_end - self.t, None, sample_dt, progress=progress)
+
+
+# -- steady drilling start ------------------------------------------------------------
+_MEMO: dict = {}
+_MEMO_LOCK = threading.Lock()
+
+
+def cache_dir() -> Path:
+    """Where steady starts are cached on disk: ``$DRILL_ENV_CACHE`` or
+    ``~/.cache/drill_env``."""
+    return Path(os.environ.get("DRILL_ENV_CACHE", Path.home() / ".cache" / "drill_env"))
+
+
+def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_DT,
+                 tol: float = DEFAULT_TOL, n_cells: int = DEFAULT_CELLS,
+                 use_disk: bool = True) -> SimState:
+    """The state after the paper's lowering and phase-I transient at ``scenario``.
+
+    Simulates the paper's start (hanging, ramped feed) for ``settle`` seconds once,
+    then serves copies from memory and from ``cache_dir()`` (an ``.npz`` per
+    scenario key, dt, cells and settle time).  The returned state's time is reset
+    to 0 and its drive holds the nominal inputs (ramp finished).
+    """
+    key = f"steady-v{CACHE_VERSION}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
+    with _MEMO_LOCK:
+        hit = _MEMO.get(key)
+    if hit is not None:
+        return hit.copy()
+    path = cache_dir() / f"{key}.npz"
+    state = None
+    if use_disk and path.exists():
+        try:
+            state = SimState.from_npz(path)
+        except (OSError, ValueError, KeyError):
+            state = None
+    if state is None:
+        sim = Simulator(scenario, dt=dt, tol=tol, n_cells=n_cells)
+        sim.reset_hanging()
+        sim.run(settle, sample_dt=None)
+        sim.set_inputs(scenario.nominal_inputs)
+        state = sim.state
+        state.t = 0.0
+        if use_disk:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+                state.to_npz(tmp)
+                os.replace(tmp, path)
+            except OSError:
+                pass
+    with _MEMO_LOCK:
+        _MEMO[key] = state.copy()
+    return state
+
+
+def summarize(rec: Recording, scenario: Scenario, window_start: float = 60.0,
+              window_end: float | None = None, alpha: float = 0.5) -> dict:
+    """The metrics of :func:`drill_env.metrics.summary` over a recording window."""
+    return metrics.summary(rec.t, rec.w, rec.v_a, rec.v_bit, rec.x_bit, rec.wob, rec.tob,
+                           rec.off_bottom, scenario.wd, scenario.vd, scenario.params.R_b,
+                           alpha=alpha, t0=window_start, t1=window_end)
