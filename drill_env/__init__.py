@@ -14,3 +14,10 @@ __version__ = "0.1.0"
 __all__ = ["RigParams", "Scenario", "Simulator", "Inputs", "Recording", "SimState",
            "SimulationDiverged", "steady_start", "summarize", "DEFAULT_DT", "RPM",
            "__version__"]
+
+from .env import DrillStringEnv  # noqa: E402
+from .vector_env import DrillStringVectorEnv  # noqa: E402
+
+__all__ += ["DrillStringEnv", "DrillStringVectorEnv"]
+
+from . import registration as _registration  # noqa: F401,E402

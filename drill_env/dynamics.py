@@ -28,7 +28,16 @@ spring force is stiffness times relative position)::
     d = n (x_bit - S(th))       (WOB, TOB from :mod:`drill_env.bitrock`)
 
 Choices beyond the paper: the drill line cannot push (slack line carries no
-force); the drum brake is Coulomb friction regularised with ``w_brake``.
+force); the drum brake is Coulomb friction regularised with ``w_brake``; and the
+MRE-F spring is *semi-active*: a change of ``K_mr`` acts on further deformation
+and does not create force, ``F_mr = C_mr (v_a - v_bit) + K_mr (x_a - x_bit -
+z0)`` with the anchor ``z0`` re-set at every change of ``K_mr`` so that the
+spring force is continuous (:func:`apply_inputs`).  This is the incremental law
+``dF_k/dt = K_mr(t) (v_a - v_bit)`` for piecewise-constant ``K_mr``: the device
+never injects energy, as a semi-active device cannot.  (With ``F = K(t) x`` a
+jump from 0.001 % -- 0.84 m of static compression under the WOB -- to 100 %
+would create 6e9 N out of nothing.)  With ``K_mr`` held, as in the paper,
+``z0 = 0`` and the law is the paper's.
 
 Integrator
 ----------
@@ -77,9 +86,10 @@ STATE_NAMES = ("I", "th_dw", "w_dw", "x_top", "v_top", "x_a", "v_a", "x_bit", "v
                "th", "w", "th_rt", "w_rt", "I_m")
 KL, KU = 3, 2  # Jacobian bandwidths
 
-# drive vector: held inputs plus the drawworks start-up ramp
-U_VCD, U_VC, U_KMR, U_CMR, U_RAMP_ON, U_RAMP_T0, U_RAMP_B, U_VHOLD = range(8)
-NU = 8
+# drive vector: held inputs, the absorber's spring anchor, the drawworks start-up ramp
+U_VCD, U_VC, U_KMR, U_CMR, U_Z0, U_RAMP_ON, U_RAMP_T0, U_RAMP_B, U_VHOLD = range(9)
+NU = 9
+NUH = 5  # the slots rhs_core reads: V_CD, V_c, K_mr, C_mr, z0
 
 # recorded observables (columns of the record array)
 OBS_NAMES = ("t", "w", "w_rt", "v_bit", "v_a", "v_top", "wob", "tob", "doc", "hook_load",
@@ -112,7 +122,7 @@ def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
     """Evaluate ``f = dy/dt`` (and the banded Jacobian into ``jac`` if ``want_jac``)
     for surface height ``S`` [m] and slope ``Sp = dS/dtheta`` under the bit.
 
-    ``u`` holds ``(V_CD, V_c, K_mr, C_mr)`` in its first four slots; ``frc`` receives
+    ``u`` holds ``(V_CD, V_c, K_mr, C_mr, z0)`` (see ``U_*``); ``frc`` receives
     the bit forces (see :func:`drill_env.bitrock.bit_forces`).  Returns the depth
     of cut [m] and the hook load [N].
     """
@@ -162,7 +172,7 @@ def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
     k_ds = p[P_KDS]
     C_ds = p[P_CDS]
     F_ds = C_ds * (v_top - v_a) + k_ds * (x_top - x_a)
-    F_mr = C_mr * (v_a - v_bit) + K_mr * (x_a - x_bit)
+    F_mr = C_mr * (v_a - v_bit) + K_mr * (x_a - x_bit - u[U_Z0])
     n = p[P_N]
     d = n * (x_bit - S)
     bit_forces(d, v_bit, w, p, frc)
@@ -304,6 +314,24 @@ def tri_solve(m, gh, lo, dg, up, b, z):
 
 
 @nb.njit(cache=True)
+def apply_inputs(drive, y, v_cd, v_c, k_mr, c_mr):
+    """Hold new inputs in ``drive`` (ends the start-up ramp), re-anchoring the
+    absorber spring so that its force is continuous (semi-active device)."""
+    k_old = drive[U_KMR]
+    if k_mr != k_old:
+        defl = y[X_A] - y[X_BIT]
+        if k_mr > 0.0:
+            drive[U_Z0] = defl - k_old * (defl - drive[U_Z0]) / k_mr
+        else:
+            drive[U_Z0] = defl
+    drive[U_VCD] = v_cd
+    drive[U_VC] = v_c
+    drive[U_KMR] = k_mr
+    drive[U_CMR] = c_mr
+    drive[U_RAMP_ON] = 0.0
+
+
+@nb.njit(cache=True)
 def drawworks_voltage(drive, t):
     """Drawworks voltage at time ``t``: held, or the paper's ``tanh`` ramp from the
     holding voltage ``V_hold`` to ``V_c``."""
@@ -347,12 +375,12 @@ def _accumulate(acc, g0, g1, h, y, frc):
 
 
 @nb.njit(cache=True)
-def observe(y, u, prof, period, p, row, t):
-    """Fill one record row (see ``OBS_NAMES``) for state ``y`` at time ``t``."""
+def observe_core(y, u, S, Sp, p, row, t):
+    """Fill one record row (see ``OBS_NAMES``) for state ``y`` at time ``t`` with the
+    surface height ``S`` and slope ``Sp`` under the bit."""
     f = np.empty(NX)
     jac = np.empty((1, 1))
     frc = np.empty(NF)
-    S, Sp = read_surface(prof, y[TH], period)
     d, hook = rhs_core(y, u, S, Sp, p, f, jac, frc, False)
     row[O_T] = t
     row[O_W] = y[W]
@@ -380,6 +408,14 @@ def observe(y, u, prof, period, p, row, t):
     row[O_TH] = y[TH]
 
 
+
+@nb.njit(cache=True)
+def observe(y, u, prof, period, p, row, t):
+    """:func:`observe_core` with the surface read from the cell profile."""
+    S, Sp = read_surface(prof, y[TH], period)
+    observe_core(y, u, S, Sp, p, row, t)
+
+
 @nb.njit(cache=True)
 def _check(y):
     for i in range(NX):
@@ -398,21 +434,27 @@ ERR_SCALE = np.array([100.0, 1e-2, 1e-1, 1e-3, 7e-3, 1e-3, 7e-3, 1e-3, 7e-3,
 # components whose scale also grows with |y| (currents and speeds, not positions/angles)
 ERR_REL = np.array([1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0])
 DEFAULT_TOL = 1e-4
-H_MIN = 1e-9
+H_FLOOR = 1e-5  # smallest step [s]: below it a step is accepted whatever the estimate
+NHST = 4  # controller state: next step, accepted, rejected, forced (accepted at H_FLOOR)
 
 
 @nb.njit(cache=True)
 def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sample_dt,
-            rec, acc):
+            t_origin, rec, acc):
     """Integrate from ``t`` to ``t_end`` [s] in place with adaptive ROS2 steps.
 
     The step is chosen by the embedded first-order error estimate
     ``h/2 (k1 + k2)`` measured against ``tol * ERR_SCALE`` (relative for currents
-    and speeds), never above ``h_max`` [s]; steps end exactly on every multiple of
-    ``sample_dt`` after ``t`` (when ``sample_dt > 0``), where a row of ``rec`` is
-    written, and exactly at ``t_end``.  ``hstate[0]`` carries the controller's
-    step between calls (0: start at ``h_max``); ``hstate[1]`` counts accepted and
-    ``hstate[2]`` rejected steps.  ``y``, ``prof``/``meta`` and ``acc`` are updated
+    and speeds), never above ``h_max`` [s]; steps end exactly on the sample times
+    ``t_origin + k sample_dt`` (when ``sample_dt > 0``), where a row of ``rec`` is
+    written, and exactly at ``t_end`` (so one long call and several shorter ones
+    ending on sample times take the same steps).  ``hstate[0]`` carries the controller's
+    step between calls (0: start at ``h_max``); ``hstate[1]`` counts accepted,
+    ``hstate[2]`` rejected and ``hstate[3]`` forced steps: where the linearly
+    implicit step meets a kink it cannot resolve (the bit's friction switching
+    within nanoseconds while it rattles on a stiff, lightly damped absorber), the
+    estimate stops shrinking with ``h``; a step of ``H_FLOOR`` is then accepted
+    anyway (ROS2 is L-stable, so this costs local accuracy, not stability).  ``y``, ``prof``/``meta`` and ``acc`` are updated
     in place.  Returns ``(status, t, rows_written)``; on a non-zero status ``y``
     holds the last good state.
     """
@@ -425,26 +467,25 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     m = np.zeros((NX, NX))
     frc = np.empty(NF)
     frc2 = np.empty(NF)
-    u1 = np.empty(4)
-    u2 = np.empty(4)
+    u1 = np.empty(NUH)
+    u2 = np.empty(NUH)
     g0 = np.empty(7)
     g1 = np.empty(7)
     lo = np.empty(NRED)
     dg = np.empty(NRED)
     up = np.empty(NRED)
     z = np.empty(NRED)
-    for k in range(4):
+    for k in range(NUH):
         u1[k] = drive[k]
         u2[k] = drive[k]
     h = hstate[0]
     if not (h > 0.0) or h > h_max:
         h = h_max
-    t0 = t
     n_sample = 0
     t_sample = t_end + 1.0
     if sample_dt > 0.0:
-        n_sample = 1
-        t_sample = t0 + sample_dt
+        n_sample = int(math.floor((t - t_origin) / sample_dt + 1e-6)) + 1
+        t_sample = t_origin + n_sample * sample_dt
     nrow = 0
     status = OK
     have_prev = False
@@ -496,19 +537,19 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
         if finite and abs(yn[TH] - y[TH]) > 0.25 * period:
             finite = False
         if not finite or err > 1.0:
-            # reject: shrink and retry
-            if not finite:
-                fac = 0.25
-            else:
-                fac = max(0.2, 0.9 / math.sqrt(err))
-            h = hh * fac
-            hstate[2] += 1.0
-            if h < H_MIN:
+            if finite and hh <= H_FLOOR * (1.0 + 1e-9):
+                hstate[3] += 1.0  # forced: accept the smallest step
+            elif hh <= H_FLOOR * (1.0 + 1e-9):
                 status = _check(yn)
                 if status == OK:
-                    status = NONFINITE if not math.isfinite(err) else SWEEP
+                    status = SWEEP if math.isfinite(err) else NONFINITE
                 break
-            continue
+            else:
+                # reject: shrink and retry
+                fac = 0.25 if not finite else max(0.2, 0.9 / math.sqrt(err))
+                h = max(hh * fac, H_FLOOR)
+                hstate[2] += 1.0
+                continue
         if not sweep(prof, meta, y[TH], y[X_BIT], yn[TH], yn[X_BIT], period):
             status = SWEEP
             break
@@ -521,7 +562,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
         h_acc = hh
         have_prev = False
         fac = 5.0 if err < 1e-10 else min(5.0, 0.9 / math.sqrt(err))
-        hnew = hh * fac
+        hnew = max(hh * fac, H_FLOOR)
         if clipped and hnew < h:
             hnew = h  # a step shortened to land on a sample does not shrink the controller
         h = min(hnew, h_max)
@@ -531,7 +572,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
                 observe(y, u1, prof, period, p, rec[nrow], t)
                 nrow += 1
             n_sample += 1
-            t_sample = t0 + n_sample * sample_dt
+            t_sample = t_origin + n_sample * sample_dt
     if status == OK and h_acc > 0.0:
         # close the last trapezoid interval at the final state
         u1[1] = drawworks_voltage(drive, t)
@@ -552,15 +593,15 @@ def advance_batch(Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, AC
     status is non-zero on entry are skipped.  Each rig runs exactly the scalar
     code path, so a batch reproduces scalar runs bit for bit."""
     rec = np.empty((1, NOBS))
-    u = np.empty(4)
+    u = np.empty(NUH)
     for i in range(Y.shape[0]):
         if STATUS[i] != OK:
             continue
         status, t, _ = advance(Y[i], PROF[i], META[i], T[i], t_end[i], h_max, tol, HST[i],
-                               DRIVE[i], P[i], WD[i], VD[i], 0.0, rec, ACC[i])
+                               DRIVE[i], P[i], WD[i], VD[i], 0.0, 0.0, rec, ACC[i])
         T[i] = t
         STATUS[i] = status
-        for k in range(4):
+        for k in range(NUH):
             u[k] = DRIVE[i, k]
         u[1] = drawworks_voltage(DRIVE[i], t)
         observe(Y[i], u, PROF[i], 2.0 * math.pi / P[i, P_N], P[i], OBS[i], t)

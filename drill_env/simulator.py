@@ -246,6 +246,94 @@ def hanging_state(sc: Scenario) -> tuple[np.ndarray, float]:
     return y, p.R_m * I0
 
 
+@dataclass(frozen=True)
+class OperatingPoint:
+    """The analytic steady-drilling solution (phase II) of a scenario.
+
+    All masses move down at the feed ``v`` [m/s] the drawworks gives at its
+    nominal voltage (slightly above ``vd``: the motor current that balances the
+    brake drops ``R_m I`` across the armature), the bit turns at ``w`` [rad/s],
+    the depth of cut is ``d = 2 pi v / w`` [m]; forces follow the bit-rock law.
+    """
+
+    w: float  #: bit and table speed [rad/s]
+    v: float  #: axial speed of every mass [m/s]
+    doc: float  #: depth of cut per revolution [m]
+    wob: float  #: weight on bit [N]
+    tob: float  #: torque on bit [N m]
+    hook_load: float  #: [N]
+    surface_torque: float  #: pipe torque at the table K (th_rt - th) [N m]
+    I: float  #: drawworks current [A]
+    I_m: float  #: table motor current [A]
+    phase: int  #: 1 or 2
+
+
+def operating_point(sc: Scenario) -> OperatingPoint:
+    """Solve the steady drilling equilibrium of ``sc`` (fixed-point iteration)."""
+    from .bitrock import bit_forces_py
+
+    p = sc.params
+    pa = p.to_array()
+    RN = p.R_dw / p.N_lines
+    Kn = p.K_m * p.n_dw
+    kmo = p.K_mo * p.n_o
+    v, w = sc.vd, sc.wd
+    for _ in range(100):
+        d = 2.0 * math.pi * v / w
+        bf = bit_forces_py(d, v, w, pa)
+        hook = p.total_weight - bf["wob"]
+        w_dw = v / RN
+        I = (p.T_fr * math.tanh(w_dw / p.w_brake) - hook * RN) / Kn
+        v_new = (sc.v_c - p.R_m * I) / Kn * RN
+        I_m = ((p.C_v + p.C_rt) * w + bf["tob"]) / kmo
+        w_new = (sc.v_cd - p.R_mo * I_m) / kmo
+        if abs(v_new - v) < 1e-15 and abs(w_new - w) < 1e-13:
+            break
+        v, w = v_new, w_new
+    d = 2.0 * math.pi * v / w
+    bf = bit_forces_py(d, v, w, pa)
+    return OperatingPoint(w=w, v=v, doc=d, wob=bf["wob"], tob=bf["tob"],
+                          hook_load=p.total_weight - bf["wob"],
+                          surface_torque=p.C_v * w + bf["tob"], I=I, I_m=I_m,
+                          phase=bf["phase"])
+
+
+def equilibrium_state(sc: Scenario, n_cells: int = DEFAULT_CELLS) -> SimState:
+    """A state on the steady-drilling motion of :func:`operating_point`.
+
+    The drum is at ``th_dw = 0`` (line length ``L_o``), the bit at angle one cell
+    width, and the profile is the helix the previous blade left,
+    ``S = x_bit - v (P - a) / w`` at angle ``a`` ahead of the blade (the cell just
+    behind the blade is the pending write of the current pass).  Drive: nominal
+    inputs held.  At a stable operating point the motion stays there; at an
+    unstable one (stick-slip) small numerical perturbations grow.
+    """
+    op = operating_point(sc)
+    p = sc.params
+    y = np.zeros(dyn.NX)
+    hook = op.hook_load
+    y[dyn.X_TOP] = hook / p.k_line()
+    y[dyn.X_A] = y[dyn.X_TOP] + (hook - p.m_top * p.g) / p.k_ds
+    y[dyn.X_BIT] = y[dyn.X_A] + (p.m_bit * p.g - op.wob) / sc.k_mr
+    for i in (dyn.V_TOP, dyn.V_A, dyn.V_BIT):
+        y[i] = op.v
+    y[dyn.I_DW] = op.I
+    y[dyn.W_DW] = op.v * p.N_lines / p.R_dw
+    period = p.blade_angle
+    dphi = period / n_cells
+    th = dphi
+    y[dyn.TH] = th
+    y[dyn.W] = y[dyn.W_RT] = op.w
+    y[dyn.TH_RT] = th + op.surface_torque / p.K
+    y[dyn.I_RT] = op.I_m
+    a = (np.arange(n_cells) + 0.5) * dphi - th
+    prof = y[dyn.X_BIT] - op.v * (period - a) / op.w
+    meta = np.array([0.0, y[dyn.X_BIT] - op.v * (0.5 * dphi) / op.w])
+    drive = np.zeros(dyn.NU)
+    drive[:4] = sc.nominal_inputs.as_array()
+    return SimState(0.0, y, prof, meta, drive)
+
+
 class Simulator:
     """Integrates the rig model (see :mod:`drill_env.dynamics`) for one scenario.
 
@@ -274,7 +362,7 @@ class Simulator:
         self.n_cells = int(n_cells)
         self.p = self.scenario.params.to_array()
         self._state: SimState | None = None
-        self._hstate = np.zeros(3)
+        self._hstate = np.zeros(dyn.NHST)
 
     # -- state ------------------------------------------------------------------
     def reset_hanging(self) -> None:
@@ -291,6 +379,10 @@ class Simulator:
         self._state = SimState(0.0, y, prof, meta, drive)
         self._hstate[:] = 0.0
 
+    def reset_equilibrium(self) -> None:
+        """Start on the analytic steady-drilling motion (:func:`equilibrium_state`)."""
+        self.reset(equilibrium_state(self.scenario, self.n_cells))
+
     def reset(self, state: SimState) -> None:
         """Restore a saved state (copied)."""
         if state.profile.shape[0] != self.n_cells:
@@ -305,6 +397,12 @@ class Simulator:
     def steps(self) -> tuple[int, int]:
         """Accepted and rejected integrator steps since the last reset."""
         return int(self._hstate[1]), int(self._hstate[2])
+
+    @property
+    def forced_steps(self) -> int:
+        """Steps accepted at the smallest step although the error estimate was above
+        tolerance (see :func:`drill_env.dynamics.advance`)."""
+        return int(self._hstate[3])
 
     @property
     def state(self) -> SimState:
@@ -326,8 +424,7 @@ class Simulator:
         st = self._require()
         if not isinstance(inputs, Inputs):
             inputs = Inputs(*inputs)
-        st.drive[:4] = inputs.as_array()
-        st.drive[dyn.U_RAMP_ON] = 0.0
+        dyn.apply_inputs(st.drive, st.y, inputs.v_cd, inputs.v_c, inputs.k_mr, inputs.c_mr)
 
     @staticmethod
     def _duration(name: str, value: float) -> float:
@@ -384,9 +481,10 @@ class Simulator:
             if sdt <= 0:
                 raise ValueError("sample_dt must be > 0")
         t_start, t_stop = st.t, st.t + duration
-        chunk = duration
-        if progress:  # about one simulated second per bar update, whole samples per chunk
-            chunk = max(1, round(1.0 / sdt)) * sdt if sdt > 0 else 1.0
+        # progress: about one simulated second per bar update, chunks end on sample
+        # times of the same grid, so the steps taken do not depend on the bar
+        per_chunk = max(1, round(1.0 / sdt)) if sdt > 0 else 1
+        unit = sdt if sdt > 0 else 1.0
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -400,14 +498,14 @@ class Simulator:
         try:
             while st.t < t_stop - 1e-12 * max(1.0, t_stop):
                 k += 1
-                t_end = min(t_stop, t_start + k * chunk) if progress else t_stop
+                t_end = min(t_stop, t_start + k * per_chunk * unit) if progress else t_stop
                 seg = t_end - st.t
                 nrec = int(math.floor(seg / sdt + 1e-9)) + 1 if sdt > 0 else 1
                 rec = np.empty((nrec, dyn.NOBS))
                 t_before = st.t
                 status, t, nrow = dyn.advance(
                     st.y, st.profile, st.meta, st.t, t_end, self.dt, self.tol, self._hstate,
-                    st.drive, self.p, sc.wd, sc.vd, sdt, rec, acc)
+                    st.drive, self.p, sc.wd, sc.vd, sdt, t_start, rec, acc)
                 st.t = t
                 rows.append(rec[:nrow])
                 if bar is not None:

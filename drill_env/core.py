@@ -1,0 +1,926 @@
+"""The shared core of :class:`~drill_env.env.DrillStringEnv` and
+:class:`~drill_env.vector_env.DrillStringVectorEnv`.
+
+Both environments are thin shells around one :class:`DrillCore` (``N = 1`` for the
+scalar env, ``N = num_envs`` for the vector env), so there is exactly one piece of
+code per idea and a vector env reproduces ``N`` scalar envs bit for bit:
+
+:class:`RigBatch`
+    The state of ``N`` independent rigs as row-stacked arrays, advanced by *one*
+    call of :func:`drill_env.dynamics.advance_batch` (each row runs exactly the
+    scalar integrator code path).
+:class:`ActionMap`
+    Normalised actions in ``[-1, 1]`` to physical inputs ``(V_CD, V_c, K_mr,
+    C_mr)`` for an action set, with clipping, a NaN/inf check and an optional
+    actuator lag / rate limit.
+:class:`Observer`
+    Physical signals to the normalised float32 observation vector.
+:class:`SmoothnessReward`
+    Minus the control-period mean of the smoothness-index integrand, from the
+    kernel's exact accumulators.
+:class:`Termination`
+    Numerical divergence and the drill-pipe twist-off limit.
+:class:`DrillCore`
+    The episode logic over the parts: option resolution, resets of selected rows
+    (steady start or equilibrium start), the control step, the ``info`` signals.
+
+Everything is vectorised over rows with numpy ufuncs on 1-D/2-D arrays (never on
+Python scalars, whose libm results may differ from numpy's in the last bit), so a
+row's numbers do not depend on how many rows are stepped with it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from . import dynamics as dyn
+from .dynamics import apply_inputs
+from .params import RigParams
+from .profile import DEFAULT_CELLS
+from .simulator import (DEFAULT_DT, DEFAULT_TOL, RPM, Scenario, SimState, equilibrium_state,
+                        operating_point, steady_start)
+
+__all__ = ["RigBatch", "ActionMap", "Observer", "SmoothnessReward", "Termination", "DrillCore",
+           "TWIST_OFF_TORQUE", "ACTION_SETS", "OBS_SETS", "OBS_SPEC", "INPUT_NAMES",
+           "SCENARIO_OPTIONS", "RESET_OPTIONS", "INFO_KEYS", "PAPER_WD", "PAPER_VD"]
+
+PAPER_WD = 120.0 * RPM  #: the paper's table-speed set-point [rad/s] (observation reference)
+PAPER_VD = 7e-3  #: the paper's feed set-point [m/s] (observation reference)
+
+#: Twist-off limit [N m] of the pipe torque at the surface (see :class:`Termination`).
+#: The lumped pipe's own section, A_p = 3.50681e-3 m^2 and polar I_p = 1.21875e-5 m^4,
+#: is that of a 5 in x 4.276 in (127.0 mm x 108.6 mm) tube, i.e. API 5 in 19.5 lb/ft
+#: drill pipe.  Its torsional yield (API RP 7G, new pipe, von Mises shear yield
+#: 0.577 Y_m) is T = 0.577 Y_m I_p / (D/2); for the lowest grade, E-75
+#: (Y_m = 75 ksi = 517.1 MPa): 0.577 * 517.1e6 * 1.21875e-5 / 0.0635 = 57.3 kN m
+#: (RP 7G tabulates 41 200 ft lbf = 55.9 kN m for the same pipe).
+TWIST_OFF_TORQUE = 57.3e3
+
+#: physical input channels, in the order of ``Inputs`` and the kernel's drive vector
+INPUT_NAMES = ("v_cd", "v_c", "k_mr", "c_mr")
+#: the channels each action set controls (the others hold their episode start value)
+ACTION_SETS = {"full": (0, 1, 2, 3), "absorber": (2, 3), "surface": (0, 1)}
+
+# -- observation specification ------------------------------------------------------
+#: (name, group, description) of every observation entry, in order; ``obs="full"``
+#: uses all of them, ``obs="surface"`` all but the ``downhole`` group.
+OBS_SPEC = (
+    ("table_speed", "surface", "w_rt / w_op - 1"),
+    ("surface_torque", "surface", "K (th_rt - th) / T_op - 1 (pipe torque at the table)"),
+    ("motor_current", "surface", "I_m / I_m,op - 1 (rotary-table motor current)"),
+    ("hook_load", "surface", "(F_hook - F_hook,op) / WOB_op"),
+    ("drum_speed", "surface", "w_dw / w_dw,op - 1"),
+    ("block_position", "surface", "(x_top - x_top,0 - v_op t) / (v_op * 10 s)"),
+    ("bit_speed", "downhole", "w / w_op - 1"),
+    ("bit_velocity", "downhole", "v_bit / v_op - 1"),
+    ("bha_velocity", "downhole", "v_a / v_op - 1"),
+    ("wob", "downhole", "WOB / WOB_op - 1"),
+    ("tob", "downhole", "TOB / TOB_op - 1"),
+    ("doc", "downhole", "d / d_op - 1 (depth of cut)"),
+    ("v_cd", "actuator", "V_CD / V_CD,nom - 1 (held table voltage)"),
+    ("v_c", "actuator", "V_c / V_c,nom - 1 (held drawworks voltage)"),
+    ("k_mr", "actuator", "K_mr on its log scale, -1 = 0.001 %, +1 = 100 %"),
+    ("c_mr", "actuator", "C_mr on its log scale, -1 = 1 %, +1 = 100 %"),
+    ("wd", "setpoint", "w_d / (120 rpm) - 1"),
+    ("vd", "setpoint", "V_d / (7 mm/s) - 1"),
+)
+OBS_NAMES_ALL = tuple(s[0] for s in OBS_SPEC)
+OBS_SETS = {"full": tuple(range(len(OBS_SPEC))),
+            "surface": tuple(i for i, s in enumerate(OBS_SPEC) if s[1] != "downhole")}
+_BLOCK_SCALE_S = 10.0  # block-position error unit: seconds of feed
+
+# -- reset options ------------------------------------------------------------------
+#: scenario options: name -> (rig parameter or None, factor to SI, description)
+SCENARIO_OPTIONS = {
+    "wd_rpm": (None, 1.0, "table-speed set-point [rpm]"),
+    "vd_mm_s": (None, 1.0, "feed set-point [mm/s]"),
+    "kmr_pct": (None, 1.0, "absorber stiffness at the start [% of 7.54e9 N/m]"),
+    "cmr_pct": (None, 1.0, "absorber damping at the start [% of 5.13e4 N s/m]"),
+    "eps_mpa": ("eps", 1e6, "rock intrinsic specific energy [MPa]"),
+    "sigma_mpa": ("sigma", 1e6, "rock contact stress [MPa]"),
+    "kc_mn_m": ("k_c", 1e6, "rock contact stiffness [MN/m]"),
+    "ln_mm": ("l_n", 1e-3, "bit wear-flat length per blade [mm]"),
+    "lp_m": ("L_p", 1.0, "drill-pipe length [m]"),
+}
+RESET_OPTIONS = tuple(SCENARIO_OPTIONS) + ("randomize", "start", "settle_s")
+START_MODES = ("steady", "equilibrium")
+
+#: the scalar entries of ``info`` (see :meth:`DrillCore.info_table`), in order
+INFO_KEYS = ("t", "si_bha", "si_bit", "ssi", "stick", "off_bottom", "stick_fraction",
+             "off_bottom_fraction", "wob", "tob", "doc", "rop")
+INFO_BOOL_KEYS = ("stick", "off_bottom")
+_INFO_OBS_COLS = [dyn.O_WOB, dyn.O_TOB, dyn.O_DOC]
+
+
+def _real(name: str, value) -> float:
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def check_option(name: str, value, params: RigParams) -> float:
+    """Validate one scenario option value (finite, in range); return it as float."""
+    v = _real(name, value)
+    if name in ("kmr_pct", "cmr_pct"):
+        lo = 100.0 * (params.absorber.K_frac_min if name == "kmr_pct"
+                      else params.absorber.C_frac_min)
+        if not lo * (1 - 1e-12) <= v <= 100.0:
+            raise ValueError(f"{name} must lie in [{lo:g}, 100] %, got {v!r}")
+    elif not v > 0:
+        raise ValueError(f"{name} must be > 0, got {v!r}")
+    return v
+
+
+_NHST = getattr(dyn, "NHST", 3)  # step-controller state slots
+_NUH = getattr(dyn, "NUH", 4)  # drive slots the right-hand side reads
+
+
+@nb.njit(cache=True)
+def _apply_inputs_batch(DRIVE, Y, U, mask):
+    for i in range(DRIVE.shape[0]):
+        if mask[i]:
+            apply_inputs(DRIVE[i], Y[i], U[i, 0], U[i, 1], U[i, 2], U[i, 3])
+
+
+@nb.njit(cache=True)
+def _info_kernel(ACC, OBS, Y, T, WD, th0, x_bit0, alpha, out):
+    """Fill the ``INFO_KEYS`` columns of ``out`` row by row (plain IEEE arithmetic,
+    so a row's values do not depend on the batch size)."""
+    for i in range(ACC.shape[0]):
+        acc = ACC[i]
+        T_ep = acc[dyn.A_TIME]
+        w = OBS[i, dyn.O_W]
+        out[i, 0] = T[i]
+        if T_ep > 0.0:
+            ew = alpha * acc[dyn.A_EW2]
+            out[i, 1] = math.sqrt(max(ew + (1.0 - alpha) * acc[dyn.A_EVA2], 0.0) / T_ep)
+            out[i, 2] = math.sqrt(max(ew + (1.0 - alpha) * acc[dyn.A_EVB2], 0.0) / T_ep)
+            mean_w = (Y[i, dyn.TH] - th0[i]) / T_ep
+            spread = acc[dyn.A_WMAX] - acc[dyn.A_WMIN]
+            out[i, 6] = acc[dyn.A_STICK] / T_ep
+            out[i, 7] = acc[dyn.A_OFF] / T_ep
+            out[i, 11] = (Y[i, dyn.X_BIT] - x_bit0[i]) / T_ep
+        else:
+            out[i, 1] = out[i, 2] = 0.0
+            mean_w = w
+            spread = 0.0
+            out[i, 6] = out[i, 7] = out[i, 11] = 0.0
+        out[i, 3] = spread / (2.0 * mean_w) if mean_w > 0.0 else 0.0
+        out[i, 4] = 1.0 if w < dyn.STICK_THRESHOLD * WD[i] else 0.0
+        out[i, 5] = 1.0 if OBS[i, dyn.O_PHASE] == 0.0 else 0.0
+        out[i, 8] = OBS[i, dyn.O_WOB]
+        out[i, 9] = OBS[i, dyn.O_TOB]
+        out[i, 10] = OBS[i, dyn.O_DOC]
+
+
+# =====================================================================================
+class RigBatch:
+    """``N`` rigs as row-stacked kernel arrays, advanced together.
+
+    Attributes (row ``i`` is rig ``i``): ``Y (N, 14)`` state, ``PROF (N, n_cells)``
+    and ``META (N, 2)`` bottom-hole profile, ``T (N,)`` time [s], ``HST (N, 3)``
+    step-controller state, ``DRIVE (N, NU)`` held inputs, ``P (N, NP)`` packed rig
+    parameters, ``WD, VD (N,)`` set-points, ``ACC (N, NACC)`` accumulators (since
+    the row's last :meth:`load`/:meth:`rebase`), ``STATUS (N,)`` kernel status,
+    ``OBS (N, NOBS)`` observables at the current state (``dynamics.OBS_NAMES``).
+    """
+
+    def __init__(self, n: int, n_cells: int = DEFAULT_CELLS, dt: float = DEFAULT_DT,
+                 tol: float = DEFAULT_TOL):
+        n = int(n)
+        if n < 1:
+            raise ValueError(f"a RigBatch needs at least one rig, got {n}")
+        self.n, self.n_cells = n, int(n_cells)
+        self.dt, self.tol = float(dt), float(tol)
+        self.Y = np.zeros((n, dyn.NX))
+        self.PROF = np.zeros((n, self.n_cells))
+        self.META = np.zeros((n, 2))
+        self.T = np.zeros(n)
+        self.T_END = np.zeros(n)
+        self.HST = np.zeros((n, _NHST))
+        self.DRIVE = np.zeros((n, dyn.NU))
+        self.P = np.zeros((n, RigParams().to_array().shape[0]))
+        self.WD = np.ones(n)
+        self.VD = np.ones(n)
+        self.ACC = np.zeros((n, dyn.NACC))
+        self.STATUS = np.zeros(n, dtype=np.int64)
+        self.OBS = np.zeros((n, dyn.NOBS))
+        self._all = np.ones(n, dtype=np.bool_)
+        for i in range(n):
+            self._clear_acc(i)
+
+    def _clear_acc(self, i: int) -> None:
+        a = self.ACC[i]
+        a[:] = 0.0
+        a[dyn.A_WMAX] = a[dyn.A_WOBMAX] = a[dyn.A_TOBMAX] = -np.inf
+        a[dyn.A_WMIN] = np.inf
+
+    def load(self, i: int, state: SimState, scenario: Scenario) -> None:
+        """Put ``state`` of ``scenario`` into row ``i`` (copied); clears the row's
+        accumulators, step-controller state and status, and observes it."""
+        if state.profile.shape[0] != self.n_cells:
+            raise ValueError(f"state has {state.profile.shape[0]} profile cells, the batch "
+                             f"{self.n_cells}")
+        if state.drive.shape != (dyn.NU,):
+            raise ValueError(f"state.drive has {state.drive.shape[0]} slots, the kernel "
+                             f"{dyn.NU}: a stale steady-start cache entry from an older drive "
+                             f"layout? (clear drill_env.simulator.cache_dir())")
+        self.Y[i] = state.y
+        self.PROF[i] = state.profile
+        self.META[i] = state.meta
+        self.DRIVE[i] = state.drive
+        self.T[i] = state.t
+        self.P[i] = scenario.params.to_array()
+        self.WD[i] = scenario.wd
+        self.VD[i] = scenario.vd
+        self.STATUS[i] = dyn.OK
+        self.rebase(i, t=state.t)
+
+    def rebase(self, i: int, t: float = 0.0) -> None:
+        """Start row ``i``'s clock at ``t`` and clear its accumulators and step control."""
+        self.T[i] = t
+        self.HST[i] = 0.0
+        self._clear_acc(i)
+        self.observe(i)
+
+    def observe(self, i: int) -> None:
+        """Recompute ``OBS[i]`` at the current state of row ``i``."""
+        u = self.DRIVE[i, :_NUH].copy()
+        u[1] = dyn.drawworks_voltage(self.DRIVE[i], self.T[i])
+        dyn.observe(self.Y[i], u, self.PROF[i], 2.0 * math.pi / self.P[i, dyn.P_N], self.P[i],
+                    self.OBS[i], self.T[i])
+
+    def set_inputs(self, U: np.ndarray, rows=None) -> None:
+        """Hold inputs ``U (N, 4)`` = (V_CD, V_c, K_mr, C_mr) from now on (ends any ramp)
+        through :func:`drill_env.dynamics.apply_inputs` (which re-anchors the
+        semi-active absorber spring); with ``rows`` (bool mask) only those rows."""
+        mask = self._all if rows is None else np.asarray(rows, dtype=np.bool_)
+        _apply_inputs_batch(self.DRIVE, self.Y, np.ascontiguousarray(U, dtype=np.float64), mask)
+
+    def advance(self, duration) -> np.ndarray:
+        """Integrate every row by ``duration`` [s] (scalar, or ``(N,)`` with 0 for rows to
+        leave alone) in one :func:`~drill_env.dynamics.advance_batch` call; rows with a
+        non-zero status are skipped.  Returns ``STATUS``."""
+        np.add(self.T, duration, out=self.T_END)
+        dyn.advance_batch(self.Y, self.PROF, self.META, self.T, self.T_END, self.dt, self.tol,
+                          self.HST, self.DRIVE, self.P, self.WD, self.VD, self.ACC, self.STATUS,
+                          self.OBS)
+        return self.STATUS
+
+
+# =====================================================================================
+class ActionMap:
+    """Normalised actions ``a`` in ``[-1, 1]`` to the physical inputs of each row.
+
+    Every input channel ``c`` has a normalised coordinate ``z_c`` in ``[-1, 1]``:
+
+    ====  ======  =============================================================
+    c     input   physical value for ``z``
+    ====  ======  =============================================================
+    0     V_CD    ``V_CD,nom (1 + z)`` for ``z < 0``, ``V_CD,nom (1 + z/2)`` for
+                  ``z >= 0``: 0 .. 1.5 x nominal, nominal at ``z = 0``
+    1     V_c     ``V_c,nom (1 + z)``: 0 .. 2 x nominal, nominal at ``z = 0``
+    2     K_mr    ``K_max 10^(5 (z - 1) / 2)``: 0.001 % .. 100 % (log scale;
+                  ``z = 0`` is 0.316 %), ``K_max = 7.54e9 N/m``
+    3     C_mr    ``C_max 10^(z - 1)``: 1 % .. 100 % (log scale; ``z = 0`` is
+                  10 %), ``C_max = 5.13e4 N s/m``
+    ====  ======  =============================================================
+
+    (the log-scale ends are the device range ``Absorber.K_frac_min``/``C_frac_min``;
+    the nominal voltages are the scenario's, for its set-points).  An action set
+    controls a subset of the channels, in this order; the others hold the value
+    they had at the episode start (nominal voltages, the start absorber setting).
+
+    * Out-of-range actions are clipped to ``[-1, 1]`` (no error, no warning);
+      NaN or inf raises ``ValueError``, as does a wrong shape.
+    * Actuator realism, default OFF: per channel a first-order lag of time
+      constant ``tau`` [s] and a rate limit ``rate`` [normalised units per second]
+      act on ``z``.  The command ``a_k`` is held over the control period
+      ``dt``; the lag state is updated exactly at the control instants,
+      ``z_{k+1} = lam z_k + (1 - lam) a_k``, ``lam = exp(-dt / tau)``, the
+      increment is then clipped to ``+-rate dt``, and the input held during the
+      period is the exact period-mean of the continuous lag response,
+      ``z_k + c (z_{k+1} - z_k)`` with ``c = 1/(1 - lam) - tau/dt`` (``c = 1``
+      without lag).  In ``z`` coordinates the lag is linear in the voltages and
+      acts on ``log K_mr`` and ``log C_mr`` (the MR field sets the log-coefficient
+      more naturally than the coefficient).
+    """
+
+    def __init__(self, n: int, action_set: str = "full", dt: float = 0.05, tau=0.0,
+                 rate=None):
+        if action_set not in ACTION_SETS:
+            raise ValueError(f"action_set must be one of {sorted(ACTION_SETS)}, got "
+                             f"{action_set!r}")
+        self.n = int(n)
+        self.action_set = action_set
+        self.channels = np.array(ACTION_SETS[action_set])
+        self.dim = len(self.channels)
+        self.names = tuple(INPUT_NAMES[c] for c in self.channels)
+        self.dt = float(dt)
+        tau = self._per_channel("actuator_tau", 0.0 if tau is None else tau)
+        if np.any(tau < 0):
+            raise ValueError(f"actuator_tau must be >= 0 s, got {tau}")
+        rate = self._per_channel("actuator_rate", np.inf if rate is None else rate,
+                                 allow_inf=True)
+        if np.any(rate <= 0):
+            raise ValueError(f"actuator_rate must be > 0 (units/s), got {rate}")
+        self.tau, self.rate = tau, rate
+        with np.errstate(divide="ignore", over="ignore"):
+            one_minus_lam = np.where(tau > 0, -np.expm1(-self.dt / np.where(tau > 0, tau, 1.0)),
+                                     1.0)
+            self.lam = 1.0 - one_minus_lam
+            self.mean_c = np.where(tau > 0, 1.0 / one_minus_lam - tau / self.dt, 1.0)
+        self.lagged = bool(np.any(tau > 0) or np.any(np.isfinite(rate)))
+        self.step_max = rate * self.dt
+        # per-row scales (set by reset_row)
+        self.v_cd_nom = np.ones(self.n)
+        self.v_c_nom = np.ones(self.n)
+        self.k_max = np.ones(self.n)
+        self.c_max = np.ones(self.n)
+        self.k_dec = np.full(self.n, 5.0)  # decades of the K log scale
+        self.c_dec = np.full(self.n, 2.0)
+        self.z = np.zeros((self.n, 4))  # lag state / held normalised inputs
+        self.z_start = np.zeros((self.n, 4))
+        self.z_held = np.zeros((self.n, 4))
+        self.U_held = np.zeros((self.n, 4))  # physical inputs held (from z_held)
+
+    def _per_channel(self, name, value, allow_inf=False) -> np.ndarray:
+        arr = np.asarray(value, dtype=float)
+        if arr.ndim == 0:
+            arr = np.full(4, float(arr))
+        if arr.shape != (4,):
+            raise ValueError(f"{name} must be a number or 4 numbers (V_CD, V_c, K_mr, C_mr), "
+                             f"got {value!r}")
+        if np.any(np.isnan(arr)) or (not allow_inf and not np.all(np.isfinite(arr))):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+        return arr
+
+    # -- per-row setup --------------------------------------------------------------
+    def reset_row(self, i: int, scenario: Scenario) -> None:
+        """Scales of row ``i`` from ``scenario``; the held inputs start at its nominal
+        voltages and absorber setting."""
+        p = scenario.params
+        self.v_cd_nom[i] = scenario.v_cd
+        self.v_c_nom[i] = scenario.v_c
+        self.k_max[i] = p.absorber.K_mr_max
+        self.c_max[i] = p.absorber.C_mr_max
+        self.k_dec[i] = -math.log10(p.absorber.K_frac_min)
+        self.c_dec[i] = -math.log10(p.absorber.C_frac_min)
+        phys = np.array([[scenario.v_cd, scenario.v_c, scenario.k_mr, scenario.c_mr]])
+        z = self._to_z(phys, np.array([i]))[0]
+        self.z[i] = self.z_start[i] = self.z_held[i] = np.clip(z, -1.0, 1.0)
+        self.U_held[i] = self._from_z(self.z_held)[i]
+
+    # -- mapping --------------------------------------------------------------------
+    def _to_z(self, U: np.ndarray, rows) -> np.ndarray:
+        z = np.empty_like(U)
+        r = U[:, 0] / self.v_cd_nom[rows] - 1.0
+        z[:, 0] = np.where(r < 0.0, r, 2.0 * r)
+        z[:, 1] = U[:, 1] / self.v_c_nom[rows] - 1.0
+        z[:, 2] = 1.0 + 2.0 * np.log10(U[:, 2] / self.k_max[rows]) / self.k_dec[rows]
+        z[:, 3] = 1.0 + 2.0 * np.log10(U[:, 3] / self.c_max[rows]) / self.c_dec[rows]
+        return z
+
+    def _from_z(self, z: np.ndarray) -> np.ndarray:
+        U = np.empty_like(z)
+        z0 = z[:, 0]
+        U[:, 0] = self.v_cd_nom * (1.0 + np.where(z0 < 0.0, z0, 0.5 * z0))
+        U[:, 1] = self.v_c_nom * (1.0 + z[:, 1])
+        U[:, 2] = self.k_max * np.power(10.0, 0.5 * self.k_dec * (z[:, 2] - 1.0))
+        U[:, 3] = self.c_max * np.power(10.0, 0.5 * self.c_dec * (z[:, 3] - 1.0))
+        return U
+
+    def to_action(self, rows=None, **physical) -> np.ndarray:
+        """The (unclipped) action that commands the given physical inputs (keywords
+        ``v_cd, v_c, k_mr, c_mr`` in V, V, N/m, N s/m; omitted channels: the start
+        value), for ``rows`` (default all).  Shape ``(len(rows), dim)``."""
+        rows = np.arange(self.n) if rows is None else np.atleast_1d(rows)
+        unknown = set(physical) - set(INPUT_NAMES)
+        if unknown:
+            raise ValueError(f"unknown inputs {sorted(unknown)}; known: {INPUT_NAMES}")
+        U = self._from_z(self.z_start)[rows]
+        for c, name in enumerate(INPUT_NAMES):
+            if name in physical:
+                U[:, c] = physical[name]
+        return self._to_z(U, rows)[:, self.channels]
+
+    def check(self, actions, shape) -> np.ndarray:
+        """``actions`` as a float64 array of ``shape``; ValueError on NaN/inf/shape."""
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a numeric array of shape {shape}, got "
+                             f"{actions!r}") from None
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {actions!r}")
+        return a
+
+    def apply(self, actions: np.ndarray, rows=None) -> np.ndarray:
+        """Clip ``actions (N, dim)``, update the held inputs of ``rows`` (default all;
+        a bool mask) and return the physical inputs ``U (N, 4)`` of all rows."""
+        a = np.clip(actions, -1.0, 1.0)
+        cmd = self.z.copy() if self.lagged else self.z_held.copy()
+        cmd[:, self.channels] = a
+        if self.lagged:
+            z_old = self.z
+            z_new = self.lam * z_old + (1.0 - self.lam) * cmd
+            z_new = z_old + np.clip(z_new - z_old, -self.step_max, self.step_max)
+            held = z_old + self.mean_c * (z_new - z_old)
+        else:
+            z_new = held = cmd
+        if rows is None:
+            self.z = z_new
+            self.z_held = held
+        else:
+            self.z[rows] = z_new[rows]
+            self.z_held[rows] = held[rows]
+        self.U_held = self._from_z(self.z_held)
+        return self.U_held
+
+
+# =====================================================================================
+class Observer:
+    """Physical signals of each row to the normalised observation (float32).
+
+    The normalisation is fixed per episode from the scenario's analytic steady
+    drilling solution (:func:`drill_env.simulator.operating_point`, subscript
+    ``op``): entry ``(x - c) / s`` with the centre ``c`` and scale ``s`` of
+    :data:`OBS_SPEC`; e.g. ``bit_speed = w / w_op - 1`` is 0 in steady drilling
+    and -1 when the bit sticks.  Every entry is clipped to ``[-clip, clip]``
+    (default 10: ten times the operating value), which bounds the space.
+    """
+
+    # raw columns of RigBatch.OBS feeding each OBS_SPEC entry (None: computed)
+    _COLS = (dyn.O_WRT, dyn.O_STQ, dyn.O_IM, dyn.O_HOOK, dyn.O_WDW, dyn.O_XTOP, dyn.O_W,
+             dyn.O_VBIT, dyn.O_VA, dyn.O_WOB, dyn.O_TOB, dyn.O_DOC, dyn.O_VCD, dyn.O_VC,
+             dyn.O_KMR, dyn.O_CMR)
+    _J_BLOCK = 5
+    _J_K, _J_C = 14, 15
+    _J_WD, _J_VD = 16, 17
+
+    def __init__(self, n: int, obs: str = "full", clip: float = 10.0):
+        if obs not in OBS_SETS:
+            raise ValueError(f"obs must be one of {sorted(OBS_SETS)}, got {obs!r}")
+        self.n = int(n)
+        self.obs_set = obs
+        self.index = np.array(OBS_SETS[obs], dtype=np.int64)
+        self.names = tuple(OBS_NAMES_ALL[j] for j in self.index)
+        self.groups = tuple(OBS_SPEC[j][1] for j in self.index)
+        self.downhole_mask = np.array([g == "downhole" for g in self.groups])
+        self.clip = _real("obs_clip", clip)
+        if not self.clip > 0:
+            raise ValueError(f"obs_clip must be > 0, got {clip}")
+        self.dim = len(self.index)
+        m = len(OBS_SPEC)
+        self.center = np.zeros((self.n, m))
+        self.scale = np.ones((self.n, m))
+        self.v_op = np.ones(self.n)
+        self._cols = np.array(self._COLS, dtype=np.int64)
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.full(self.dim, -self.clip, dtype=np.float32)
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.full(self.dim, self.clip, dtype=np.float32)
+
+    def reset_row(self, i: int, scenario: Scenario, op, x_top0: float, k_dec: float,
+                  c_dec: float) -> None:
+        p = scenario.params
+        w_dw_op = op.v * p.N_lines / p.R_dw
+        c = self.center[i]
+        s = self.scale[i]
+        ratio = {0: op.w, 1: op.surface_torque, 2: op.I_m, 4: w_dw_op, 6: op.w, 7: op.v, 8: op.v,
+                 9: op.wob, 10: op.tob, 11: op.doc, 12: scenario.v_cd, 13: scenario.v_c,
+                 16: PAPER_WD, 17: PAPER_VD}
+        for j, v in ratio.items():
+            c[j] = s[j] = v
+        c[3], s[3] = op.hook_load, op.wob
+        c[self._J_BLOCK], s[self._J_BLOCK] = x_top0, op.v * _BLOCK_SCALE_S
+        # log10 K in [log10 K_max - k_dec, log10 K_max] -> [-1, 1]
+        c[self._J_K] = math.log10(p.absorber.K_mr_max) - 0.5 * k_dec
+        s[self._J_K] = 0.5 * k_dec
+        c[self._J_C] = math.log10(p.absorber.C_mr_max) - 0.5 * c_dec
+        s[self._J_C] = 0.5 * c_dec
+        self.v_op[i] = op.v
+
+    def __call__(self, batch: RigBatch, t_episode: np.ndarray) -> np.ndarray:
+        """The ``(N, dim)`` float32 observations of all rows."""
+        O = batch.OBS
+        out = np.empty((self.n, self.dim), dtype=np.float32)
+        # the logarithms in numpy (batch-size independent), the rest in one kernel
+        _obs_kernel(O, batch.WD, batch.VD, t_episode, self.v_op, self._cols,
+                    np.log10(O[:, dyn.O_KMR]), np.log10(O[:, dyn.O_CMR]), self.center,
+                    self.scale, self.index, self.clip, out)
+        return out
+
+
+@nb.njit(cache=True)
+def _obs_kernel(OBS, WD, VD, T, v_op, cols, logk, logc, center, scale, index, clip, out):
+    """Raw signals of :data:`OBS_SPEC` per row, ``(raw - center) / scale`` clipped."""
+    m = center.shape[1]
+    raw = np.empty(m)
+    for i in range(OBS.shape[0]):
+        for j in range(cols.shape[0]):
+            raw[j] = OBS[i, cols[j]]
+        raw[5] -= v_op[i] * T[i]  # block position: lead over the nominal feed
+        raw[14] = logk[i]
+        raw[15] = logc[i]
+        raw[16] = WD[i]
+        raw[17] = VD[i]
+        for jj in range(index.shape[0]):
+            j = index[jj]
+            z = (raw[j] - center[i, j]) / scale[i, j]
+            if z > clip:
+                z = clip
+            elif z < -clip:
+                z = -clip
+            out[i, jj] = z
+
+
+# =====================================================================================
+class SmoothnessReward:
+    """Minus the control-period mean of the smoothness-index integrand.
+
+    ``r_k = -(alpha I_w + (1 - alpha) I_v) / control_dt`` with
+    ``I_w = int (1 - w/w_d)^2 dt`` and ``I_v = int (1 - v/V_d)^2 dt`` over the
+    control period, taken from the kernel's exact trapezoid accumulators over every
+    integrator step (``dynamics.A_EW2`` and ``A_EVA2``/``A_EVB2``); ``v`` is the BHA
+    velocity ``v_a`` (``velocity="bha"``, the paper's SI) or the bit velocity
+    (``"bit"``).  Summed over an episode of ``N`` control steps (``T = N
+    control_dt``) the return is exactly ``-N SI^2`` with ``SI`` over ``[0, T]``,
+    i.e. ``SI = sqrt(-return / N)``.
+    """
+
+    def __init__(self, alpha: float = 0.5, velocity: str = "bha", control_dt: float = 0.05):
+        self.alpha = _real("alpha", alpha)
+        if not 0.0 <= self.alpha <= 1.0:
+            raise ValueError(f"alpha must lie in [0, 1], got {alpha!r}")
+        if velocity not in ("bha", "bit"):
+            raise ValueError(f"reward_velocity must be 'bha' or 'bit', got {velocity!r}")
+        self.velocity = velocity
+        self.col_v = dyn.A_EVA2 if velocity == "bha" else dyn.A_EVB2
+        self.control_dt = float(control_dt)
+
+    def __call__(self, acc_before: np.ndarray, acc_after: np.ndarray) -> np.ndarray:
+        dw = acc_after[:, dyn.A_EW2] - acc_before[:, dyn.A_EW2]
+        dv = acc_after[:, self.col_v] - acc_before[:, self.col_v]
+        return -(self.alpha * dw + (1.0 - self.alpha) * dv) / self.control_dt
+
+    def si(self, acc: np.ndarray, col_v: int | None = None) -> np.ndarray:
+        """Running SI of each row since its episode start (0 at ``t = 0``)."""
+        col_v = self.col_v if col_v is None else col_v
+        T = acc[:, dyn.A_TIME]
+        num = self.alpha * acc[:, dyn.A_EW2] + (1.0 - self.alpha) * acc[:, col_v]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(T > 0, np.sqrt(np.maximum(num, 0.0) / np.where(T > 0, T, 1.0)), 0.0)
+
+
+# =====================================================================================
+class Termination:
+    """A real failure ends the episode (``terminated``); the time limit does not.
+
+    * numerical divergence: the kernel status is not OK (NaN/inf, a speed beyond
+      2000 rad/s or an axial velocity beyond 50 m/s, a blade sweep beyond half a
+      spacing in one step, a singular implicit matrix); the reason is
+      ``dynamics.STATUS_TEXT``;
+    * twist-off: ``|K (th_rt - th)|``, the pipe torque at the surface (the largest
+      torque in the lumped pipe), beyond ``twist_off_torque`` [N m] at a control
+      instant (default :data:`TWIST_OFF_TORQUE` = 57.3 kN m, the torsional yield of
+      the API 5 in 19.5 lb/ft grade E-75 pipe whose section the model's pipe has;
+      the steady drilling torque is 5.4 kN m).  ``None`` or ``inf`` disables it.
+    """
+
+    def __init__(self, twist_off_torque: float | None = TWIST_OFF_TORQUE):
+        if twist_off_torque is None:
+            twist_off_torque = math.inf
+        t = float(twist_off_torque)
+        if math.isnan(t) or not t > 0:
+            raise ValueError(f"twist_off_torque must be > 0 N m (or None), got "
+                             f"{twist_off_torque!r}")
+        self.twist_off_torque = t
+
+    def __call__(self, batch: RigBatch) -> tuple[np.ndarray, list]:
+        """``(terminated (N,) bool, reasons)``: reasons[i] is None or a string."""
+        bad = batch.STATUS != dyn.OK
+        twist = np.abs(batch.OBS[:, dyn.O_STQ]) > self.twist_off_torque
+        term = bad | twist
+        reasons = [None] * batch.n
+        if not term.any():
+            return term, reasons
+        for i in np.flatnonzero(term):
+            if bad[i]:
+                reasons[i] = f"divergence: {dyn.STATUS_TEXT[int(batch.STATUS[i])]}"
+            else:
+                reasons[i] = (f"twist-off: surface pipe torque "
+                              f"{batch.OBS[i, dyn.O_STQ] / 1e3:.1f} kN m beyond "
+                              f"{self.twist_off_torque / 1e3:.1f} kN m")
+        return term, reasons
+
+
+# =====================================================================================
+@dataclass(frozen=True)
+class Episode:
+    """What one reset resolved to: the scenario, the start mode and the option values."""
+
+    scenario: Scenario
+    start: str
+    settle_s: float
+    values: dict
+
+
+class DrillCore:
+    """The task over a :class:`RigBatch` of ``n`` rigs: reset rows, step all.
+
+    Parameters are those of :class:`drill_env.env.DrillStringEnv` (which documents
+    them); :meth:`resolve` turns reset options into an :class:`Episode`,
+    :meth:`reset_rows` starts episodes, :meth:`step` advances every active row by
+    one control period and returns ``(obs, reward, terminated, reasons)``,
+    :meth:`info_row`/:meth:`info_arrays` the ``info`` signals.
+    """
+
+    def __init__(self, n: int, action_set: str = "full", obs: str = "full",
+                 control_dt: float = 0.05, alpha: float = 0.5, reward_velocity: str = "bha",
+                 defaults: dict | None = None, randomize: dict | None = None,
+                 start: str = "steady", settle_s: float = 5.0,
+                 params: RigParams | None = None, actuator_tau=0.0, actuator_rate=None,
+                 twist_off_torque: float | None = TWIST_OFF_TORQUE, charge_remaining: float = 1.0,
+                 obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
+                 n_cells: int = DEFAULT_CELLS, history: int = 0, horizon: int = 1200):
+        self.n = int(n)
+        self.control_dt = _real("control_dt", control_dt)
+        if not 0.0 < self.control_dt <= 10.0:
+            raise ValueError(f"control_dt must be in (0, 10] s, got {control_dt!r}")
+        if params is not None and not isinstance(params, RigParams):
+            raise ValueError(f"params must be a RigParams, got {type(params).__name__}")
+        self.params = params or RigParams()
+        self.batch = RigBatch(self.n, n_cells=n_cells, dt=dt, tol=tol)
+        self.actions = ActionMap(self.n, action_set, self.control_dt, actuator_tau,
+                                 actuator_rate)
+        self.observer = Observer(self.n, obs, obs_clip)
+        self.reward_fn = SmoothnessReward(alpha, reward_velocity, self.control_dt)
+        self.termination = Termination(twist_off_torque)
+        self.charge_remaining = _real("charge_remaining", charge_remaining)
+        if self.charge_remaining < 0:
+            raise ValueError(f"charge_remaining must be >= 0, got {charge_remaining!r}")
+        base = {"wd_rpm": 120.0, "vd_mm_s": 7.0, "kmr_pct": 100.0, "cmr_pct": 100.0}
+        for k, v in (defaults or {}).items():
+            if v is not None:
+                base[k] = v
+        self.defaults = self._check_values(base, "argument")
+        self.default_randomize = self._check_randomize(randomize or {})
+        self.default_start = self._check_start(start)
+        self.default_settle = self._check_settle(settle_s)
+        # per-row episode bookkeeping
+        self.episodes: list[Episode | None] = [None] * self.n
+        self.steps = np.zeros(self.n, dtype=np.int64)
+        self.horizon = int(horizon)  # steps charged on termination count up to this
+        if self.horizon < 1:
+            raise ValueError(f"the episode horizon must be >= 1 step, got {horizon!r}")
+        self.done = np.zeros(self.n, dtype=bool)
+        self.th0 = np.zeros(self.n)
+        self.x_bit0 = np.zeros(self.n)
+        self._acc_before = np.zeros((self.n, dyn.NACC))
+        self.history = int(history)
+        if self.history > 0:
+            self.hist = np.full((self.n, self.history, 7), np.nan)
+            self.hist_pos = np.zeros(self.n, dtype=np.int64)
+
+    # -- spaces ---------------------------------------------------------------------
+    @property
+    def obs_names(self) -> tuple:
+        return self.observer.names
+
+    @property
+    def downhole_mask(self) -> np.ndarray:
+        return self.observer.downhole_mask.copy()
+
+    @property
+    def obs_groups(self) -> tuple:
+        return self.observer.groups
+
+    # -- options --------------------------------------------------------------------
+    def _check_values(self, values: dict, what: str) -> dict:
+        out = {}
+        for k, v in values.items():
+            if k not in SCENARIO_OPTIONS:
+                raise ValueError(f"unknown scenario {what} {k!r}; known: "
+                                 f"{sorted(SCENARIO_OPTIONS)}")
+            out[k] = check_option(k, v, self.params)
+        return out
+
+    def _check_randomize(self, rnd) -> dict:
+        if not isinstance(rnd, dict):
+            raise ValueError(f"randomize must be a dict {{name: (lo, hi)}}, got {rnd!r}")
+        out = {}
+        for k, rng in rnd.items():
+            if k not in SCENARIO_OPTIONS:
+                raise ValueError(f"cannot randomize {k!r}; known: {sorted(SCENARIO_OPTIONS)}")
+            try:
+                spec = tuple(rng)
+            except TypeError:
+                raise ValueError(f"randomize[{k!r}] must be (lo, hi) or (lo, hi, 'log'), "
+                                 f"got {rng!r}") from None
+            if len(spec) not in (2, 3) or (len(spec) == 3 and spec[2] not in ("log", "lin")):
+                raise ValueError(f"randomize[{k!r}] must be (lo, hi) or (lo, hi, 'log'), "
+                                 f"got {rng!r}")
+            lo = check_option(k, spec[0], self.params)
+            hi = check_option(k, spec[1], self.params)
+            if lo > hi:
+                raise ValueError(f"randomize[{k!r}]: lo {lo} > hi {hi}")
+            out[k] = (lo, hi, spec[2] if len(spec) == 3 else "lin")
+        return out
+
+    @staticmethod
+    def _check_start(start) -> str:
+        if start not in START_MODES:
+            raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
+        return start
+
+    @staticmethod
+    def _check_settle(settle_s) -> float:
+        v = _real("settle_s", settle_s)
+        if v < 0:
+            raise ValueError(f"settle_s must be >= 0, got {settle_s!r}")
+        return v
+
+    def resolve(self, options: dict | None, rng: np.random.Generator) -> Episode:
+        """Validate ``options`` and draw the randomised values from ``rng``.
+
+        Explicit values in ``options`` win over ``randomize`` ranges (from the
+        options or the constructor); ranges are drawn in sorted-name order,
+        uniformly (or log-uniformly for ``(lo, hi, "log")``).
+        """
+        options = {} if options is None else options
+        if not isinstance(options, dict):
+            raise ValueError(f"options must be a dict, got {type(options).__name__}")
+        unknown = set(options) - set(RESET_OPTIONS)
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: "
+                             f"{list(RESET_OPTIONS)}")
+        explicit = self._check_values({k: v for k, v in options.items()
+                                       if k in SCENARIO_OPTIONS}, "option")
+        rnd = (self._check_randomize(options["randomize"]) if "randomize" in options
+               else self.default_randomize)
+        start = self._check_start(options.get("start", self.default_start))
+        settle = self._check_settle(options.get("settle_s", self.default_settle))
+        values = dict(self.defaults)
+        for k in sorted(rnd):
+            lo, hi, kind = rnd[k]
+            if kind == "log":
+                values[k] = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+            else:
+                values[k] = float(rng.uniform(lo, hi))
+        values.update(explicit)
+        changes = {}
+        for k, v in values.items():
+            pname, fac, _ = SCENARIO_OPTIONS[k]
+            if pname is not None:
+                changes[pname] = v * fac
+        params = self.params.replace(**changes) if changes else self.params
+        sc = Scenario.paper(values["wd_rpm"], values["vd_mm_s"], values["kmr_pct"],
+                            values["cmr_pct"], params=params)
+        return Episode(sc, start, settle, values)
+
+    # -- episodes -------------------------------------------------------------------
+    def reset_rows(self, rows, episodes: list[Episode]) -> None:
+        """Start an episode in each row of ``rows`` (indices) with ``episodes``.
+
+        ``start="steady"``: the cached state after the paper's 60 s start
+        (:func:`~drill_env.simulator.steady_start`); ``"equilibrium"``: the analytic
+        steady-drilling state, settled ``settle_s`` [s] under the nominal inputs
+        (all such rows in one kernel call).  Then the clock is set to 0.
+        """
+        b = self.batch
+        settle = np.zeros(self.n)
+        for i, ep in zip(rows, episodes):
+            sc = ep.scenario
+            if ep.start == "steady":
+                state = steady_start(sc, dt=b.dt, tol=b.tol, n_cells=b.n_cells)
+            else:
+                state = equilibrium_state(sc, b.n_cells)
+                settle[i] = ep.settle_s
+            b.load(i, state, sc)
+            self.episodes[i] = ep
+        if np.any(settle > 0):
+            b.advance(settle)
+            bad = [i for i in rows if b.STATUS[i] != dyn.OK]
+            if bad:
+                i = bad[0]
+                raise RuntimeError(f"the equilibrium start diverged while settling "
+                                   f"({dyn.STATUS_TEXT[int(b.STATUS[i])]}) at "
+                                   f"{self.episodes[i].values}")
+        for i in rows:
+            if settle[i] > 0:
+                b.rebase(i, 0.0)
+            sc = self.episodes[i].scenario
+            op = operating_point(sc)
+            self.actions.reset_row(i, sc)
+            self.observer.reset_row(i, sc, op, b.Y[i, dyn.X_TOP], self.actions.k_dec[i],
+                                    self.actions.c_dec[i])
+            self.steps[i] = 0
+            self.done[i] = False
+            self.th0[i] = b.Y[i, dyn.TH]
+            self.x_bit0[i] = b.Y[i, dyn.X_BIT]
+            if self.history > 0:
+                self.hist[i] = np.nan
+                self.hist_pos[i] = 0
+                self._record(np.array([i]))
+
+    def observe(self) -> np.ndarray:
+        return self.observer(self.batch, self.batch.T)
+
+    def step(self, actions: np.ndarray, active=None):
+        """One control period for every row (or the rows of bool mask ``active``).
+
+        Returns ``(obs (N, dim) float32, reward (N,), terminated (N,), reasons)``;
+        rows not active keep their state, reward 0 and ``terminated`` False.
+        """
+        b = self.batch
+        U = self.actions.apply(actions, active)
+        b.set_inputs(U, active)
+        np.copyto(self._acc_before, b.ACC)
+        if active is None:
+            b.advance(self.control_dt)
+        else:
+            b.advance(np.where(active, self.control_dt, 0.0))
+        reward = self.reward_fn(self._acc_before, b.ACC)
+        term, reasons = self.termination(b)
+        if active is not None:
+            reward = np.where(active, reward, 0.0)
+            term &= active
+            reasons = [r if active[i] else None for i, r in enumerate(reasons)]
+            self.steps += active
+        else:
+            self.steps += 1
+        if self.charge_remaining > 0 and np.any(term):
+            left = np.maximum(self.horizon - self.steps, 0)
+            reward = np.where(term, reward - self.charge_remaining * left, reward)
+        self.done |= term
+        if self.history > 0:
+            self._record(np.flatnonzero(active) if active is not None else np.arange(self.n))
+        return self.observe(), reward, term, reasons
+
+    # -- info -----------------------------------------------------------------------
+    def info_table(self) -> np.ndarray:
+        """The scalar ``info`` signals of every row, ``(N, len(INFO_KEYS))`` float64
+        (booleans as 0/1); see :data:`INFO_KEYS` and the DrillStringEnv docs."""
+        b = self.batch
+        out = np.empty((self.n, len(INFO_KEYS)))
+        _info_kernel(b.ACC, b.OBS, b.Y, b.T, b.WD, self.th0, self.x_bit0,
+                     self.reward_fn.alpha, out)
+        return out
+
+    def info_row(self, i: int, table: np.ndarray | None = None) -> dict:
+        """Row ``i``'s ``info`` dict with Python scalars (the scalar env's info)."""
+        table = self.info_table() if table is None else table
+        info = dict(zip(INFO_KEYS, table[i].tolist()))
+        for k in INFO_BOOL_KEYS:
+            info[k] = info[k] > 0.5
+        info["signals"] = dict(zip(dyn.OBS_NAMES, self.batch.OBS[i].tolist()))
+        info["inputs"] = dict(zip(INPUT_NAMES, self.actions.U_held[i].tolist()))
+        return info
+
+    def info_arrays(self, table: np.ndarray | None = None) -> dict:
+        """The ``info`` signals of all rows as ``(N,)`` arrays (no masks), the same
+        values as :meth:`info_row`."""
+        table = self.info_table() if table is None else table
+        info = {k: table[:, j] for j, k in enumerate(INFO_KEYS)}
+        for k in INFO_BOOL_KEYS:
+            info[k] = info[k] > 0.5
+        O = self.batch.OBS.copy()
+        info["signals"] = {name: O[:, k] for k, name in enumerate(dyn.OBS_NAMES)}
+        U = self.actions.U_held.copy()
+        info["inputs"] = {name: U[:, c] for c, name in enumerate(INPUT_NAMES)}
+        return info
+
+    # -- render history ---------------------------------------------------------------
+    _HIST_COLS = (dyn.O_T, dyn.O_W, dyn.O_WRT, dyn.O_VBIT, dyn.O_VA, dyn.O_WOB, dyn.O_TOB)
+
+    def _record(self, rows) -> None:
+        if len(rows) == 0:
+            return
+        k = self.hist_pos[rows] % self.history
+        self.hist[rows, k] = self.batch.OBS[np.ix_(rows, self._HIST_COLS)]
+        self.hist_pos[rows] += 1
+
+    def history_of(self, i: int) -> np.ndarray:
+        """Row ``i``'s recorded history ``(m, 7)``: t, w, w_rt, v_bit, v_a, WOB, TOB,
+        oldest first."""
+        n = int(min(self.hist_pos[i], self.history))
+        start = int(self.hist_pos[i]) - n
+        idx = np.arange(start, start + n) % self.history
+        return self.hist[i, idx]

@@ -1,0 +1,365 @@
+"""``DrillString-v0``: the Gymnasium environment over the drilling-rig simulator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import gymnasium as gym
+from gymnasium import spaces
+
+from .core import INPUT_NAMES, TWIST_OFF_TORQUE, DrillCore
+from .profile import DEFAULT_CELLS
+from .simulator import DEFAULT_DT, DEFAULT_TOL
+
+DEFAULT_CONTROL_DT = 0.05  #: default control period [s] (20 Hz)
+DEFAULT_EPISODE_S = 60.0  #: default episode length [s] of drilling
+SCENARIO_ARGS = ("wd_rpm", "vd_mm_s", "kmr_pct", "cmr_pct", "eps_mpa", "sigma_mpa", "kc_mn_m",
+                 "ln_mm", "lp_m")
+
+
+def build_core(n: int, args: dict) -> DrillCore:
+    """A :class:`DrillCore` of ``n`` rigs from the constructor arguments ``args`` of
+    :class:`DrillStringEnv` (all of them, defaults applied); shared with the vector env."""
+    a = dict(args)
+    episode_s = float(a["episode_s"])
+    if not (math.isfinite(episode_s) and episode_s > 0):
+        raise ValueError(f"episode_s must be a finite number > 0, got {a['episode_s']!r}")
+    control_dt = float(a["control_dt"])
+    if not (math.isfinite(control_dt) and 0 < control_dt <= 10):
+        raise ValueError(f"control_dt must be in (0, 10] s, got {a['control_dt']!r}")
+    render_mode = a["render_mode"]
+    history = (int(round(float(a["history_s"]) / control_dt)) + 1
+               if render_mode is not None else 0)
+    defaults = {k: a[k] for k in SCENARIO_ARGS}
+    return DrillCore(n=n, action_set=a["action_set"], obs=a["obs"], control_dt=a["control_dt"],
+                     alpha=a["alpha"], reward_velocity=a["reward_velocity"], defaults=defaults,
+                     randomize=a["randomize"], start=a["start"], settle_s=a["settle_s"],
+                     params=a["params"], actuator_tau=a["actuator_tau"],
+                     actuator_rate=a["actuator_rate"], twist_off_torque=a["twist_off_torque"],
+                     charge_remaining=a["charge_remaining"], obs_clip=a["obs_clip"], dt=a["dt"],
+                     tol=a["tol"], n_cells=a["n_cells"], history=history,
+                     horizon=max(1, int(round(episode_s / control_dt))))
+
+
+class DrillStringEnv(gym.Env):
+    """
+    ## Description
+
+    A land drilling rig drilling rock at a set-point table speed ``w_d`` and feed
+    ``V_d`` (the Kamel, Muthalif & Falah 2025 rig; physics spec in the design notes' MODEL.md):
+    a drawworks DC motor lowers the string through the drill line, a rotary-table
+    DC motor turns it, and the bit cuts rock with the regenerative Detournay law.
+    An MRE-F axial absorber between the BHA and the bit has an adjustable
+    stiffness ``K_mr`` and damping ``C_mr``.  With the absorber rigid (100 %/100 %)
+    and the nominal voltages, the rig falls into torsional stick-slip (the bit
+    speed swings between 0 and about twice ``w_d`` at 0.4 Hz) with coupled axial
+    vibration; a soft, well-damped absorber (e.g. ``K_mr`` 0.4 %, ``C_mr`` 100 %)
+    drills smoothly.  The task: drill smoothly, i.e. minimise the paper's
+    smoothness index.  The physics is :mod:`drill_env.simulator` (14 states plus
+    the bottom-hole profile, adaptive L-stable Rosenbrock integration); this
+    class adds none of its own.
+
+    ## Action Space
+
+    ``Box(-1, 1, (n,), float32)``, ``n`` = 4, 2 or 2 for ``action_set`` =
+    ``"full"``, ``"absorber"``, ``"surface"``.  Each action is held for one control
+    period.  Out-of-range values are **clipped** to ``[-1, 1]``; NaN/inf raise
+    ``ValueError``.
+
+    | Num (full) | absorber | surface | Input | Physical range | Mapping of `a` |
+    |---|---|---|---|---|---|
+    | 0 | -  | 0 | table voltage `V_CD` | 0 .. 1.5 `V_CD,nom` (814 V at 120 rpm) | `V_nom (1 + a)` for `a < 0`, `V_nom (1 + a/2)` for `a >= 0` |
+    | 1 | -  | 1 | drawworks voltage `V_c` | 0 .. 2 `V_c,nom` (16.0 V at 7 mm/s) | `V_nom (1 + a)` |
+    | 2 | 0  | - | absorber stiffness `K_mr` | 0.001 % .. 100 % of 7.54e9 N/m | `K_max 10^(5 (a - 1)/2)` (log; `a=0`: 0.316 %) |
+    | 3 | 1  | - | absorber damping `C_mr` | 1 % .. 100 % of 5.13e4 N s/m | `C_max 10^(a - 1)` (log; `a=0`: 10 %) |
+
+    ``V_CD,nom = K_mo n_o w_d`` and ``V_c,nom = K_m n_dw N V_d / R_dw`` are the
+    scenario's nominal voltages (``a = 0``).  Channels outside the action set
+    hold their episode-start value: the nominal voltages (``"absorber"``) or the
+    start absorber setting ``kmr_pct``/``cmr_pct`` (``"surface"``).  Optional
+    actuator realism, default OFF: ``actuator_tau`` (first-order lag [s]) and
+    ``actuator_rate`` (rate limit [normalised units/s]) per channel, see
+    :class:`drill_env.core.ActionMap` (exact discrete lag at the control
+    instants, period-mean held).  A change of ``K_mr`` is semi-active: the spring
+    force stays continuous (:func:`drill_env.dynamics.apply_inputs`).
+    ``env.unwrapped.action_to_physical`` / ``physical_to_action`` convert.
+
+    ## Observation Space
+
+    ``Box(-10, 10, (m,), float32)``: deviations from the scenario's analytic
+    steady-drilling solution (subscript ``op``, :func:`~drill_env.simulator.operating_point`),
+    so steady drilling at the operating point reads about 0; every entry is
+    clipped to ``[-obs_clip, obs_clip]`` (default 10).  ``obs="full"`` has all
+    18 entries, ``obs="surface"`` the 12 that a rig measures or knows at the
+    surface (no downhole entries).  ``env.unwrapped.obs_names`` names them and
+    ``env.unwrapped.downhole_mask`` marks the downhole ones (used by
+    :class:`drill_env.wrappers.MWDTelemetry`).
+
+    | Num (full) | surface | Name | Group | Normalisation |
+    |---|---|---|---|---|
+    | 0  | 0  | `table_speed`    | surface  | `w_rt / w_op - 1` |
+    | 1  | 1  | `surface_torque` | surface  | `K (th_rt - th) / T_op - 1` (pipe torque at the table) |
+    | 2  | 2  | `motor_current`  | surface  | `I_m / I_m,op - 1` (table motor) |
+    | 3  | 3  | `hook_load`      | surface  | `(F_hook - F_hook,op) / WOB_op` |
+    | 4  | 4  | `drum_speed`     | surface  | `w_dw / w_dw,op - 1` |
+    | 5  | 5  | `block_position` | surface  | `(x_top - x_top,0 - v_op t) / (v_op 10 s)` (feed lead over the nominal feed, in 10 s units) |
+    | 6  | -  | `bit_speed`      | downhole | `w / w_op - 1` (-1: stuck) |
+    | 7  | -  | `bit_velocity`   | downhole | `v_bit / v_op - 1` |
+    | 8  | -  | `bha_velocity`   | downhole | `v_a / v_op - 1` |
+    | 9  | -  | `wob`            | downhole | `WOB / WOB_op - 1` |
+    | 10 | -  | `tob`            | downhole | `TOB / TOB_op - 1` |
+    | 11 | -  | `doc`            | downhole | `d / d_op - 1` (depth of cut) |
+    | 12 | 6  | `v_cd`           | actuator | `V_CD / V_CD,nom - 1` (held) |
+    | 13 | 7  | `v_c`            | actuator | `V_c / V_c,nom - 1` (held) |
+    | 14 | 8  | `k_mr`           | actuator | `K_mr` on the action's log scale (-1 .. 1) |
+    | 15 | 9  | `c_mr`           | actuator | `C_mr` on the action's log scale (-1 .. 1) |
+    | 16 | 10 | `wd`             | setpoint | `w_d / (120 rpm) - 1` |
+    | 17 | 11 | `vd`             | setpoint | `V_d / (7 mm/s) - 1` |
+
+    At the paper's point (120 rpm, 7 mm/s): ``w_op = 12.56 rad/s``, ``v_op =
+    7.06 mm/s``, ``WOB_op = 63.6 kN``, ``TOB_op = 5.37 kN m``, ``d_op = 3.53 mm``.
+
+    ## Rewards
+
+    Minus the control-period mean of the smoothness-index integrand (MODEL.md):
+
+    *r = -(1/Δt) ∫ [α (1 - w/w<sub>d</sub>)<sup>2</sup> + (1 - α)(1 - v/V<sub>d</sub>)<sup>2</sup>] dt*
+
+    over the control period ``Δt = control_dt``, integrated exactly over every
+    integrator step (:class:`drill_env.core.SmoothnessReward`); ``v`` is the BHA
+    velocity (``reward_velocity="bha"``, the paper's) or the bit velocity
+    (``"bit"``), ``α = alpha`` (0.5).  An episode of ``N`` steps (``T = N Δt``)
+    returns exactly **-N SI²** with SI over ``[0, T]``; smooth drilling at the
+    set-points gives 0, a stopped rig (w = 0, v = 0) -1 per step.  On
+    termination the steps left to the time limit are charged as a stopped rig
+    (``-charge_remaining`` each, default 1, for the steps left to ``episode_s /
+    control_dt`` = 1200) so that failing is never cheaper than drilling badly; set
+    ``charge_remaining=0`` to disable.
+
+    ## Starting State
+
+    ``reset()`` starts from the cached steady-drilling state of the scenario
+    (:func:`~drill_env.simulator.steady_start`: the paper's lowering onto the
+    rock and 60 s of drilling under the nominal inputs, simulated once per
+    scenario and process -- ~0.05-2 s -- then served from memory and the disk
+    cache), with the clock at 0.  At the default scenario that is fully
+    developed stick-slip.  ``start="equilibrium"`` starts instead from the
+    analytic steady-drilling state (:func:`~drill_env.simulator.equilibrium_state`)
+    settled for ``settle_s`` (5 s) under the nominal inputs: much cheaper per new
+    parameter set, so use it for domain randomisation over continuous ranges
+    (every new scenario would cost a 60 s settle, and a cache entry, with
+    ``"steady"``); it is not the fully developed stick-slip cycle of an unstable
+    operating point, only its onset.
+
+    ``reset(options=...)`` accepts (one episode; constructor arguments of the
+    same names set the defaults that later resets and vector autoresets use):
+    ``wd_rpm``, ``vd_mm_s`` (set-points), ``kmr_pct``, ``cmr_pct`` (absorber start,
+    % in [0.001, 100] and [1, 100]), ``eps_mpa``, ``sigma_mpa``, ``kc_mn_m`` (rock:
+    ε, σ, k_c), ``ln_mm`` (bit wear-flat length), ``lp_m`` (drill-pipe length),
+    ``start``, ``settle_s`` and ``randomize={name: (lo, hi)}`` or ``(lo, hi, "log")``
+    for any scenario option, drawn from ``self.np_random`` (uniform or
+    log-uniform, in sorted-name order; an explicit value in the same options
+    wins).  Unknown keys, non-positive or non-finite values raise ``ValueError``.
+
+    ## Episode End
+
+    * Truncation: by ``gymnasium.make``'s ``TimeLimit`` after
+      ``max_episode_steps`` = 1200 steps = 60 s of drilling at the default
+      control period.
+    * Termination, only on a real failure, with ``info["termination"]`` the
+      reason: numerical divergence (kernel status not OK) or twist-off, the pipe
+      torque at the surface beyond ``twist_off_torque`` = 57.3 kN m (torsional
+      yield of the API 5 in 19.5 lb/ft E-75 drill pipe whose section the model's
+      lumped pipe has: ``A_p``, ``I_p`` give a 127.0 x 108.6 mm tube; see
+      :data:`drill_env.core.TWIST_OFF_TORQUE`), checked at the control instants.
+
+    ## Info
+
+    ``t`` (episode time [s]); ``si_bha``, ``si_bit`` (running SI of the episode with
+    the BHA / bit velocity, from the exact accumulators); ``ssi`` (stick-slip
+    severity ``(max w - min w) / (2 mean w)`` over the episode, the mean from the
+    bit angle); ``stick`` (``w < 1 % w_d`` now), ``off_bottom`` (bit off the rock
+    now); ``stick_fraction``, ``off_bottom_fraction`` (episode time fractions);
+    ``wob`` [N], ``tob`` [N m], ``doc`` [m] (now); ``rop`` (episode-mean rate of
+    penetration [m/s]); ``signals`` (all raw physical signals of
+    :data:`drill_env.dynamics.OBS_NAMES`, SI); ``inputs`` (the physical inputs held
+    over the last period: ``v_cd``, ``v_c`` [V], ``k_mr`` [N/m], ``c_mr`` [N s/m]);
+    ``termination`` (only when terminated).
+
+    ## Rendering
+
+    ``render_mode="rgb_array"``: a strip chart (matplotlib, headless) of the last
+    ``history_s`` (10 s) of bit/table speed, BHA/bit axial velocity and WOB/TOB
+    as an RGB ``uint8`` array; ``"human"`` shows it in a pyplot window after every
+    step (nothing is shown under a non-interactive backend).
+
+    ## Arguments
+
+    ```python
+    >>> import gymnasium as gym, drill_env
+    >>> env = gym.make("DrillString-v0")                      # all four actions
+    >>> env = gym.make("DrillString-v0", action_set="absorber", obs="surface")
+    >>> obs, info = env.reset(seed=0, options={"kmr_pct": 0.4, "cmr_pct": 100})
+    >>> envs = gym.make_vec("DrillString-v0", num_envs=16)    # native vector env
+
+    ```
+
+    ``action_set`` ("full" | "absorber" | "surface"), ``obs`` ("full" | "surface"),
+    ``control_dt`` (0.05 s: the torsional stick-slip mode is at 0.4 Hz and the
+    lightly damped drawworks and table-motor loops ring at 2-3 Hz; 20 Hz resolves
+    all of them with a margin of ~7 samples per period of the fastest, and is a
+    rate a rig PLC can run; the simulator sub-steps adaptively inside),
+    ``alpha`` (0.5), ``reward_velocity`` ("bha" | "bit"), the scenario defaults
+    above, ``randomize``, ``start`` ("steady" | "equilibrium"), ``settle_s``,
+    ``params`` (a :class:`~drill_env.params.RigParams` base), ``actuator_tau``,
+    ``actuator_rate``, ``twist_off_torque`` [N m] (None: off), ``charge_remaining``,
+    ``episode_s`` (60 s: the horizon of the termination charge; the registered
+    ``max_episode_steps`` = 1200 matches it -- change both together), ``obs_clip``, the integrator's ``dt`` (largest step,
+    1e-3 s) and ``tol`` (1e-4), ``n_cells`` (profile cells), ``history_s``.
+
+    ## Version History
+
+    * v0: Initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(self, render_mode: str | None = None, action_set: str = "full",
+                 obs: str = "full", control_dt: float = DEFAULT_CONTROL_DT, alpha: float = 0.5,
+                 reward_velocity: str = "bha", wd_rpm: float = 120.0, vd_mm_s: float = 7.0,
+                 kmr_pct: float = 100.0, cmr_pct: float = 100.0, eps_mpa: float | None = None,
+                 sigma_mpa: float | None = None, kc_mn_m: float | None = None,
+                 ln_mm: float | None = None, lp_m: float | None = None,
+                 randomize: dict | None = None, start: str = "steady", settle_s: float = 5.0,
+                 params=None, actuator_tau=0.0, actuator_rate=None,
+                 twist_off_torque: float | None = TWIST_OFF_TORQUE,
+                 charge_remaining: float = 1.0, episode_s: float = DEFAULT_EPISODE_S,
+                 obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
+                 n_cells: int = DEFAULT_CELLS, history_s: float = 10.0):
+        args = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
+                             f"None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.core = build_core(1, args)
+        self.episode_s = float(episode_s)
+        self.action_set, self.obs_set = action_set, obs
+        self.control_dt = self.core.control_dt
+        self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / self.control_dt))))
+        self.action_space = spaces.Box(-1.0, 1.0, (self.core.actions.dim,), np.float32)
+        self.observation_space = spaces.Box(self.core.observer.low, self.core.observer.high,
+                                            dtype=np.float32)
+        self._ashape = (self.core.actions.dim,)
+        self._chart = None
+        self._viewer = None
+        self._started = False
+
+    # -- introspection ----------------------------------------------------------------
+    @property
+    def obs_names(self) -> tuple:
+        """Names of the observation entries, in order."""
+        return self.core.obs_names
+
+    @property
+    def downhole_mask(self) -> np.ndarray:
+        """True for the downhole observation entries (measured at the bit/BHA)."""
+        return self.core.downhole_mask
+
+    @property
+    def obs_groups(self) -> tuple:
+        """Group of each observation entry: surface, downhole, actuator or setpoint."""
+        return self.core.obs_groups
+
+    @property
+    def action_names(self) -> tuple:
+        return self.core.actions.names
+
+    @property
+    def scenario(self):
+        """The scenario of the current episode."""
+        return self.core.episodes[0].scenario if self.core.episodes[0] is not None else None
+
+    @property
+    def batch(self):
+        """The underlying :class:`~drill_env.core.RigBatch` (one row)."""
+        return self.core.batch
+
+    def action_to_physical(self, action) -> dict:
+        """The physical inputs an action would command now (no lag), as a dict."""
+        a = self.core.actions.check(action, self._ashape)[None, :]
+        am = self.core.actions
+        z = am.z_held.copy()
+        z[:, am.channels] = np.clip(a, -1.0, 1.0)
+        U = am._from_z(z)[0]
+        return dict(zip(INPUT_NAMES, U.tolist()))
+
+    def physical_to_action(self, **inputs) -> np.ndarray:
+        """The action commanding the physical inputs ``v_cd, v_c`` [V], ``k_mr`` [N/m],
+        ``c_mr`` [N s/m] (omitted: the episode-start value), float32, unclipped."""
+        return self.core.actions.to_action(**inputs)[0].astype(np.float32)
+
+    # -- API ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        ep = self.core.resolve(options, self.np_random)
+        self.core.reset_rows([0], [ep])
+        self._started = True
+        obs = self.core.observe()[0]
+        info = self.core.info_row(0)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        a = self.core.actions.check(action, self._ashape)[None, :]
+        obs, reward, term, reasons = self.core.step(a)
+        info = self.core.info_row(0)
+        terminated = bool(term[0])
+        if terminated:
+            info["termination"] = reasons[0]
+        if self.render_mode == "human":
+            self.render()
+        return obs[0], float(reward[0]), terminated, False, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; set render_mode="
+                            "'rgb_array' or 'human' at construction")
+            return None
+        frame = self._frame()
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._viewer is None:
+            from .render import HumanViewer
+
+            self._viewer = HumanViewer(self.metadata["render_fps"])
+        self._viewer.show(frame)
+        return None
+
+    def _frame(self) -> np.ndarray:
+        from .render import StripChart
+
+        if self._chart is None:
+            self._chart = StripChart()
+        b = self.core.batch
+        hist = self.core.history_of(0) if self._started else np.zeros((0, 7))
+        title = ""
+        if self._started:
+            ep = self.core.episodes[0]
+            v = ep.values
+            title = (f"{v['wd_rpm']:g} rpm, {v['vd_mm_s']:g} mm/s, K_mr {v['kmr_pct']:g} %, "
+                     f"C_mr {v['cmr_pct']:g} %   t = {b.T[0]:.2f} s")
+        return self._chart.draw(hist, float(b.WD[0]), float(b.VD[0]), title)
+
+    def close(self):
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+        if self._chart is not None:
+            self._chart.close()
+            self._chart = None
+        super().close()

@@ -1,0 +1,186 @@
+#!/usr/bin/env python
+"""Environment throughput: DrillString-v0 scalar, native vector, SyncVectorEnv, Pendulum.
+
+Measures env steps per second in one run, after a warm-up (numba compilation and the
+steady-start cache are excluded from the timing), with random actions at the default
+control period (0.05 s).  Episodes autoreset inside the timed window (the resets come
+from the in-memory steady-start cache).  Also reports the integrator steps per control
+step, which set the cost of the physics, and the same figures with the action held at a
+smooth operating point (absorber K 0.4 %, C 100 %, nominal voltages) to separate the
+Python overhead from the physics.
+
+Usage::
+
+    python scripts/bench_env.py              # ~3 s per measurement
+    python scripts/bench_env.py --seconds 1  # quicker
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+import gymnasium as gym  # noqa: E402
+
+import drill_env  # noqa: E402,F401
+from drill_env.vector_env import DrillStringVectorEnv  # noqa: E402
+
+ENV_ID = "DrillString-v0"
+
+
+def _kernel_steps(env) -> float:
+    b = env.unwrapped.core.batch if hasattr(env, "unwrapped") else env.core.batch
+    return float(b.HST[:, 1].sum() + b.HST[:, 2].sum())
+
+
+def bench_single(make, actions, seconds: float):
+    """Steps/s of one scalar env; returns (steps/s, integrator steps per env step)."""
+    env = make()
+    env.reset(seed=0)
+    for a in actions[:20]:  # warm-up
+        _, _, te, tr, _ = env.step(a)
+        if te or tr:
+            env.reset()
+    n, k0, ksum = 0, None, 0.0
+    env.reset(seed=1)
+    k0 = _kernel_steps(env)
+    t0 = time.perf_counter()
+    while True:
+        for a in actions:
+            _, _, te, tr, _ = env.step(a)
+            n += 1
+            if te or tr:
+                ksum += _kernel_steps(env) - k0
+                env.reset()
+                k0 = _kernel_steps(env)
+        if time.perf_counter() - t0 >= seconds:
+            break
+    el = time.perf_counter() - t0
+    ksum += _kernel_steps(env) - k0
+    return n / el, ksum / n
+
+
+def bench_vector(envs, actions, seconds: float, kernel=True):
+    """Total env-steps/s of a vector env (actions: (m, N, dim))."""
+    envs.reset(seed=0)
+    for a in actions[:10]:
+        envs.step(a)
+    envs.reset(seed=1)
+    k0 = _kernel_steps(envs) if kernel else 0.0
+    n = 0
+    t0 = time.perf_counter()
+    while True:
+        for a in actions:
+            envs.step(a)
+            n += envs.num_envs
+        if time.perf_counter() - t0 >= seconds:
+            break
+    el = time.perf_counter() - t0
+    # integrator steps are counted per episode row and reset with it: lower bound
+    ks = (_kernel_steps(envs) - k0) / n if kernel else float("nan")
+    return n / el, ks
+
+
+def bench_pendulum(seconds: float):
+    env = gym.make("Pendulum-v1")
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-2, 2, (1000, 1)).astype(np.float32)
+    env.reset(seed=0)
+    n = 0
+    t0 = time.perf_counter()
+    while True:
+        for a in acts:
+            _, _, te, tr, _ = env.step(a)
+            n += 1
+            if te or tr:
+                env.reset()
+        if time.perf_counter() - t0 >= seconds:
+            break
+    return n / (time.perf_counter() - t0)
+
+
+def kernel_cost_us() -> float:
+    """Microseconds per integrator step of the physics kernel (rigid stick-slip case)."""
+    env = gym.make(ENV_ID).unwrapped
+    env.reset(seed=0)
+    b = env.core.batch
+    b.advance(0.5)
+    k0 = _kernel_steps(env)
+    t0 = time.perf_counter()
+    b.advance(5.0)
+    el = time.perf_counter() - t0
+    return el / (_kernel_steps(env) - k0) * 1e6
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=3.0, help="timed seconds per measurement")
+    args = ap.parse_args(argv)
+    s = args.seconds
+    rng = np.random.default_rng(0)
+    m = 400
+    rand1 = rng.uniform(-1, 1, (m, 4)).astype(np.float32)
+
+    # warm-up: compile the kernels and fill the steady-start cache
+    w = gym.make(ENV_ID)
+    w.reset(seed=0)
+    w.step(rand1[0])
+    smooth_opts = dict(kmr_pct=0.4, cmr_pct=100.0)
+    w2 = gym.make(ENV_ID, **smooth_opts)
+    w2.reset(seed=0)
+    a_smooth = w2.unwrapped.physical_to_action(k_mr=0.004 * 7.54e9, c_mr=5.13e4)
+    held1 = np.tile(a_smooth, (m, 1))
+
+    rows = []
+    sps, ks = bench_single(lambda: gym.make(ENV_ID), rand1, s)
+    rows.append(("DrillString-v0, 1 env (gym.make), random actions", sps, ks))
+    single = sps
+    sps_u, ks_u = bench_single(lambda: gym.make(ENV_ID).unwrapped, rand1, s)
+    rows.append(("DrillString-v0, 1 env (unwrapped), random actions", sps_u, ks_u))
+    vec = {}
+    for n in (16, 64):
+        acts = rng.uniform(-1, 1, (max(4, 4000 // n), n, 4)).astype(np.float32)
+        envs = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+        vec[n], kv = bench_vector(envs, acts, s)
+        rows.append((f"DrillStringVectorEnv N={n}, random actions", vec[n], kv))
+    acts16 = rng.uniform(-1, 1, (250, 16, 4)).astype(np.float32)
+    sync = gym.make_vec(ENV_ID, num_envs=16, vectorization_mode="sync")
+    sync_sps, _ = bench_vector(sync, acts16, s, kernel=False)
+    rows.append(("SyncVectorEnv N=16 (scalar envs), random actions", sync_sps, float("nan")))
+    # the same with the action held at a smooth operating point (physics ~50 steps/step)
+    sps_h, ks_h = bench_single(lambda: gym.make(ENV_ID, **smooth_opts), held1, s)
+    rows.append(("DrillString-v0, 1 env, held smooth action", sps_h, ks_h))
+    envs = gym.make_vec(ENV_ID, num_envs=64, vectorization_mode="vector_entry_point",
+                        **smooth_opts)
+    vh, kvh = bench_vector(envs, np.tile(a_smooth, (60, 64, 1)), s)
+    rows.append(("DrillStringVectorEnv N=64, held smooth action", vh, kvh))
+    pend = bench_pendulum(s)
+    rows.append(("Pendulum-v1, 1 env (gym.make), random actions", pend, float("nan")))
+    us = kernel_cost_us()
+
+    print(f"\nEnvironment throughput (control period 0.05 s; {s:g} s per measurement)\n")
+    print(f"{'configuration':<52} {'env steps/s':>12} {'integr. steps/step':>19}")
+    print("-" * 85)
+    for name, v, k in rows:
+        kk = f"{k:19.0f}" if np.isfinite(k) else f"{'-':>19}"
+        print(f"{name:<52} {v:12,.0f} {kk}")
+    print("-" * 85)
+    print(f"vector N=64 / single env (random actions): {vec[64] / single:6.1f} x   "
+          f"(target >= 10 x)")
+    print(f"vector N=16 / SyncVectorEnv N=16:          {vec[16] / sync_sps:6.1f} x")
+    print(f"single env vs target 5000 steps/s:         {single / 5000:6.2f} x")
+    print(f"smooth held action, single env:            {sps_h:8,.0f} steps/s  "
+          f"({1e6 / sps_h:.0f} us/step)")
+    print(f"physics kernel: {us:.2f} us per integrator step (stick-slip case); a control step "
+          f"takes >= 50 integrator steps (h_max = 1 ms)\n")
+    return rows
+
+
+if __name__ == "__main__":
+    main()

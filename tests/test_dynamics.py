@@ -1,0 +1,143 @@
+"""Right-hand side and integrator kernels: fixed points, Jacobian, energy, linear algebra."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drill_env import dynamics as dyn
+from drill_env.bitrock import NF
+from drill_env.simulator import (Inputs, Scenario, Simulator, equilibrium_state, hanging_state,
+                                 operating_point)
+
+
+def rhs(y, u, S, Sp, p, want_jac=False):
+    f = np.empty(dyn.NX)
+    jac = np.zeros((dyn.NX, dyn.NX))
+    frc = np.empty(NF)
+    dyn.rhs_core(y, np.asarray(u, float), S, Sp, p, f, jac, frc, want_jac)
+    return f, jac, frc
+
+
+@pytest.mark.parametrize("kmr_pct", [100.0, 0.4, 0.001])
+def test_hanging_equilibrium_is_a_fixed_point(kmr_pct):
+    sc = Scenario.paper(kmr_pct=kmr_pct)
+    y, v_hold = hanging_state(sc)
+    p = sc.params.to_array()
+    f, _, frc = rhs(y, [sc.v_cd, v_hold, sc.k_mr, sc.c_mr, 0.0], y[dyn.X_BIT], 0.0, p)
+    assert frc[7] == 0  # off bottom, the bit just touching the rock
+    spin = np.zeros(dyn.NX)
+    spin[dyn.TH] = spin[dyn.TH_RT] = y[dyn.W]  # the bit spins at the set speed
+    scale = np.array([1e3, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1e3])
+    np.testing.assert_allclose(f / scale, spin / scale, atol=1e-9)
+    assert y[dyn.W] == pytest.approx(sc.wd, rel=1e-5)
+
+
+def test_steady_drilling_is_a_relative_equilibrium(soft):
+    st = equilibrium_state(soft)
+    op = operating_point(soft)
+    p = soft.params.to_array()
+    from drill_env.profile import read_surface
+    S, Sp = read_surface(st.profile, st.y[dyn.TH], soft.params.blade_angle)
+    f, _, frc = rhs(st.y, st.drive[:dyn.NUH], S, Sp, p)
+    assert frc[0] == pytest.approx(op.wob, rel=1e-9)
+    assert n_blades_doc(st.y[dyn.X_BIT] - S, soft) == pytest.approx(op.doc, rel=1e-9)
+    for i in (dyn.W_DW, dyn.V_TOP, dyn.V_A, dyn.V_BIT, dyn.W, dyn.W_RT, dyn.I_RT):
+        assert abs(f[i]) < 1e-6 * (1 + abs(st.y[i])) * 1e3, dyn.STATE_NAMES[i]
+
+
+def n_blades_doc(dx, sc):
+    return sc.params.n_blades * dx
+
+
+def _states():
+    sc = Scenario.paper()
+    st = equilibrium_state(sc)
+    y = st.y.copy()
+    out = []
+    rng = np.random.default_rng(3)
+    for dx, dv, dw in [(0.0, 0.0, 0.0), (-2.6e-3 / 3, -1e-5, 0.0), (-1.2e-3, 2e-3, -1e-6),
+                       (5e-3, -2e-5, 3.0), (-5e-3, 0.0, 0.0)]:
+        z = y + rng.normal(0, 1, dyn.NX) * np.array([1, 1e-3, 1e-3, 1e-4, 1e-4, 1e-4, 1e-4, 0, 0,
+                                                      1e-3, 0, 1e-3, 1e-2, 1])
+        z[dyn.X_BIT] += dx
+        z[dyn.V_BIT] = dv if dv != 0.0 else z[dyn.V_BIT]
+        z[dyn.W] += dw
+        out.append(z)
+    return sc, out
+
+
+@pytest.mark.parametrize("k", range(5))
+def test_jacobian_matches_central_differences(k):
+    sc, states = _states()
+    y = states[k]
+    p = sc.params.to_array()
+    u = [sc.v_cd, sc.v_c, sc.k_mr * 0.3, sc.c_mr * 0.5, 1e-4]
+    S0, Sp = y[dyn.X_BIT] - 3.0e-3 / 3, 5.6e-4
+    th0 = y[dyn.TH]
+    fS = lambda z: rhs(z, u, S0 + Sp * (z[dyn.TH] - th0), Sp, p)[0]
+    _, jac, _ = rhs(y, u, S0, Sp, p, True)
+    num = np.empty_like(jac)
+    for j in range(dyn.NX):
+        h = 1e-7 * max(1e-3, abs(y[j])) if j not in (dyn.V_BIT, dyn.W) else 1e-10
+        e = np.zeros(dyn.NX)
+        e[j] = h
+        num[:, j] = (fS(y + e) - fS(y - e)) / (2 * h)
+    scale = np.maximum(np.abs(jac), np.abs(num)).max(axis=1, keepdims=True) + 1e-30
+    np.testing.assert_allclose(jac / scale, num / scale, atol=2e-5)
+    # every entry outside the band is zero (the reduced tridiagonal solve relies on it)
+    i, j = np.nonzero(num)
+    assert np.all(j - i <= dyn.KU) and np.all(i - j <= dyn.KL)
+
+
+def test_reduced_tridiagonal_solve_equals_dense_solve():
+    sc, states = _states()
+    p = sc.params.to_array()
+    rng = np.random.default_rng(0)
+    for y in states:
+        for gh in (1e-5, 1e-3, 3e-2):
+            _, jac, _ = rhs(y, [sc.v_cd, sc.v_c, sc.k_mr, sc.c_mr, 0.0], y[dyn.X_BIT] - 1e-3, 5e-4,
+                            p, True)
+            m = np.eye(dyn.NX) - gh * jac
+            lo, dg, up, z = (np.empty(dyn.NRED) for _ in range(4))
+            assert dyn.tri_factor(m, gh, lo, dg, up)
+            b = rng.normal(size=dyn.NX)
+            x = b.copy()
+            dyn.tri_solve(m, gh, lo, dg, up, x, z)
+            np.testing.assert_allclose(x, np.linalg.solve(m, b), rtol=1e-8, atol=1e-12)
+
+
+def mechanical_energy(sim):
+    """Kinetic + elastic + gravitational + magnetic energy [J] of the current state."""
+    p = sim.scenario.params
+    st = sim.state
+    y, u = st.y, st.drive
+    RN = p.R_dw / p.N_lines
+    L = p.L_o + y[dyn.TH_DW] * RN
+    stretch = max(y[dyn.X_TOP] - y[dyn.TH_DW] * RN, 0.0)
+    e = 0.5 * (p.L_c * y[dyn.I_DW] ** 2 + p.L_i * y[dyn.I_RT] ** 2
+               + p.J_dw_eff * y[dyn.W_DW] ** 2 + p.J_rt_eff * y[dyn.W_RT] ** 2
+               + p.J * y[dyn.W] ** 2 + p.m_top * y[dyn.V_TOP] ** 2 + p.m_a * y[dyn.V_A] ** 2
+               + p.m_bit * y[dyn.V_BIT] ** 2)
+    e += 0.5 * (p.k_line(L) * stretch**2 + p.k_ds * (y[dyn.X_TOP] - y[dyn.X_A]) ** 2
+                + u[dyn.U_KMR] * (y[dyn.X_A] - y[dyn.X_BIT] - u[dyn.U_Z0]) ** 2
+                + p.K * (y[dyn.TH_RT] - y[dyn.TH]) ** 2)
+    e -= p.g * (p.m_top * y[dyn.X_TOP] + p.m_a * y[dyn.X_A] + p.m_bit * y[dyn.X_BIT])
+    return e
+
+
+@pytest.mark.parametrize("kmr_pct, cmr_pct", [(100, 100), (0.4, 50), (0.001, 1)])
+def test_no_power_off_bottom_energy_never_increases(kmr_pct, cmr_pct):
+    sc = Scenario.paper(kmr_pct=kmr_pct, cmr_pct=cmr_pct).replace(rock_gap=1.0)
+    sim = Simulator(sc)
+    sim.reset_hanging()
+    sim.set_inputs(Inputs(0.0, 0.0, sc.k_mr, sc.c_mr))  # motors unpowered (shorted)
+    energies = [mechanical_energy(sim)]
+    for _ in range(400):
+        rec = sim.advance(0.025, sample_dt=0.025)
+        assert rec.phase[-1] == 0  # still off bottom
+        energies.append(mechanical_energy(sim))
+    de = np.diff(energies)
+    # the variable-length drill line (K_s(L)) is not exactly conservative: allow 1e-6 J/step
+    assert de.max() < 1e-6 * abs(energies[0]) / 400 + 1e-3, de.max()
+    assert energies[-1] < energies[0] - 1e3  # the spinning string has slowed down
