@@ -537,9 +537,12 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
         if finite and abs(yn[TH] - y[TH]) > 0.25 * period:
             finite = False
         if not finite or err > 1.0:
-            if finite and hh <= H_FLOOR * (1.0 + 1e-9):
+            # at the floor: the controller's step (before landing on a sample time) or
+            # the step taken (a short remainder) cannot shrink any further
+            at_floor = min(h, hh) <= H_FLOOR * (1.0 + 1e-9)
+            if finite and at_floor:
                 hstate[3] += 1.0  # forced: accept the smallest step
-            elif hh <= H_FLOOR * (1.0 + 1e-9):
+            elif at_floor:
                 status = _check(yn)
                 if status == OK:
                     status = SWEEP if math.isfinite(err) else NONFINITE

@@ -14,7 +14,7 @@ own error control) and the regenerative delay are independent:
 * a new point is written only when the blade first reaches a new angle, so a
   stick (or creep backwards) leaves the surface unchanged.
 
-It handles held inputs only (no start-up ramp) and is slow (a Python right-hand
+It takes held inputs or the state's drive (with the start-up ramp) and is slow (a Python right-hand
 side): use it on windows of seconds, or on the paper's 150 s for the benchmark.
 """
 
@@ -77,10 +77,11 @@ def _initial_history(state: SimState, period: float) -> _History:
     return _History(psi, h)
 
 
-def solve_radau(scenario: Scenario, state: SimState, duration: float, inputs: Inputs,
-                sample_dt: float = 0.001, rtol: float = 1e-8, atol_scale: float = 1e-8,
-                max_step: float = 1e-3) -> Recording:
-    """Integrate from ``state`` for ``duration`` [s] under held ``inputs`` with Radau.
+def solve_radau(scenario: Scenario, state: SimState, duration: float,
+                inputs: Inputs | None = None, sample_dt: float = 0.001, rtol: float = 1e-8,
+                atol_scale: float = 1e-8, max_step: float = 1e-3) -> Recording:
+    """Integrate from ``state`` for ``duration`` [s] with Radau, under held ``inputs``
+    or (``None``) the state's own drive, the paper's start-up ramp included.
 
     ``atol`` per component is ``atol_scale * dynamics.ERR_SCALE``.  Returns a
     :class:`~drill_env.simulator.Recording` sampled every ``sample_dt`` [s]
@@ -91,7 +92,8 @@ def solve_radau(scenario: Scenario, state: SimState, duration: float, inputs: In
     period = scenario.params.blade_angle
     hist = _initial_history(state, period)
     drive = state.drive.copy()
-    dyn.apply_inputs(drive, state.y, inputs.v_cd, inputs.v_c, inputs.k_mr, inputs.c_mr)
+    if inputs is not None:
+        dyn.apply_inputs(drive, state.y, inputs.v_cd, inputs.v_c, inputs.k_mr, inputs.c_mr)
     u = drive[: dyn.NUH].copy()
     f = np.empty(dyn.NX)
     jac = np.zeros((dyn.NX, dyn.NX))
@@ -99,17 +101,20 @@ def solve_radau(scenario: Scenario, state: SimState, duration: float, inputs: In
     nfev = [0]
 
     def fun(t, y):
+        u[1] = dyn.drawworks_voltage(drive, t)
         S, Sp = hist(y[dyn.TH] - period)
         dyn.rhs_core(y, u, S, Sp, p, f, jac, frc, False)
         nfev[0] += 1
         return f.copy()
 
     def jacfun(t, y):
+        u[1] = dyn.drawworks_voltage(drive, t)
         S, Sp = hist(y[dyn.TH] - period)
         dyn.rhs_core(y, u, S, Sp, p, f, jac, frc, True)
         return jac.copy()
 
     def observe_row(t, y):
+        u[1] = dyn.drawworks_voltage(drive, t)
         S, _ = hist(y[dyn.TH] - period)
         row = np.empty(dyn.NOBS)
         dyn.observe_core(y, u, S, 0.0, p, row, t)

@@ -1,0 +1,116 @@
+"""Benchmark the simulator: simulated seconds per wall second on one core.
+
+For the paper's 150 s scenario (hanging start, 120 rpm, 7 mm/s) at the absorber
+settings 100 %/100 % and 0.4 %/50 %, at the default (converged) integrator
+settings, after a warm-up that excludes numba's compilation.  Beside it, in the
+same run, scipy's Radau (``drill_env.reference.solve_radau``: the same
+right-hand side, an independent integrator and delay) on the same window, and
+the peak memory.
+
+    python scripts/bench_sim.py                 # full: Radau over the whole 150 s
+    python scripts/bench_sim.py --radau-window 10   # Radau over 60-70 s only (faster)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import time
+import tracemalloc
+
+from drill_env import metrics
+from drill_env.reference import solve_radau
+from drill_env.simulator import DEFAULT_DT, DEFAULT_TOL, Scenario, Simulator, summarize
+
+
+def run_ours(sc, t_end):
+    sim = Simulator(sc)
+    sim.reset_hanging()
+    t0 = time.perf_counter()
+    rec = sim.run(t_end, sample_dt=0.01)
+    wall = time.perf_counter() - t0
+    return sim, rec, wall
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-end", type=float, default=150.0)
+    ap.add_argument("--radau-window", type=float, default=None,
+                    help="Radau over [60, 60 + W] s from the same state (default: the whole run)")
+    ap.add_argument("--radau-rtol", type=float, default=1e-6)
+    ap.add_argument("--no-radau", action="store_true")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+
+    cases = [(100.0, 100.0), (0.4, 50.0)]
+    # warm-up: compile the kernels (cached on disk afterwards)
+    warm = Simulator(Scenario.paper())
+    warm.reset_hanging()
+    warm.run(0.5, sample_dt=0.01)
+    rows = []
+    print(f"drill_env simulator benchmark: paper scenario 120 rpm / 7 mm/s, {args.t_end:g} s, "
+          f"max step {DEFAULT_DT:g} s, tol {DEFAULT_TOL:g} (adaptive ROS2)")
+    for kp, cp in cases:
+        sc = Scenario.paper(kmr_pct=kp, cmr_pct=cp)
+        tracemalloc.start()
+        sim, rec, wall = run_ours(sc, args.t_end)
+        _, py_peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        s = summarize(rec, sc, window_start=min(60.0, args.t_end / 2))
+        acc, rej = sim.steps
+        row = {"case": f"{kp:g}%/{cp:g}%", "sim_s": args.t_end, "wall_s": wall,
+               "realtime_factor": args.t_end / wall, "steps_accepted": acc,
+               "steps_rejected": rej, "steps_forced": sim.forced_steps,
+               "us_per_step": wall / (acc + rej) * 1e6, "py_peak_mb": py_peak / 2**20,
+               "si_bha": s["si_bha"], "si_bit": s["si_bit"]}
+        if not args.no_radau:
+            if args.radau_window is None:
+                t_a, dur = 0.0, args.t_end
+                start = Simulator(sc)
+                start.reset_hanging()
+                st = start.state
+            else:
+                t_a, dur = 60.0, args.radau_window
+                start = Simulator(sc)
+                start.reset_hanging()
+                start.run(t_a, sample_dt=None)
+                st = start.state
+            ours = Simulator(sc)
+            ours.reset(st)
+            t0 = time.perf_counter()
+            ours.advance(dur, sample_dt=0.01)
+            wall_ours = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            ref = solve_radau(sc, st, dur, None, sample_dt=0.01, rtol=args.radau_rtol,
+                              atol_scale=args.radau_rtol)
+            wall_ref = time.perf_counter() - t0
+            row.update({"radau_window_s": [t_a, t_a + dur], "radau_wall_s": wall_ref,
+                        "ours_same_window_wall_s": wall_ours,
+                        "speedup_vs_radau": wall_ref / wall_ours,
+                        "radau_steps": int(ref.acc["steps"]), "radau_nfev": int(ref.acc["nfev"])})
+        rows.append(row)
+    peak_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"\n{'case':>10} {'x real time':>12} {'wall s':>8} {'steps':>10} {'us/step':>8} "
+          f"{'Radau x':>9} {'si_bha':>8} {'si_bit':>8}")
+    for r in rows:
+        rx = f"{r['speedup_vs_radau']:9.0f}" if "speedup_vs_radau" in r else f"{'-':>9}"
+        print(f"{r['case']:>10} {r['realtime_factor']:12.0f} {r['wall_s']:8.2f} "
+              f"{r['steps_accepted']:10d} {r['us_per_step']:8.2f} {rx} {r['si_bha']:8.4f} "
+              f"{r['si_bit']:8.4f}")
+    for r in rows:
+        if "speedup_vs_radau" in r:
+            print(f"  {r['case']}: Radau (rtol {args.radau_rtol:g}) over {r['radau_window_s']} s took "
+                  f"{r['radau_wall_s']:.1f} s wall ({r['radau_steps']} steps, {r['radau_nfev']} RHS "
+                  f"calls); drill_env {r['ours_same_window_wall_s']:.3f} s on the same window")
+    print(f"peak resident memory of this process: {peak_rss:.0f} MiB "
+          f"(Python-side peak during a run: {max(r['py_peak_mb'] for r in rows):.1f} MiB)")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"rows": rows, "peak_rss_mib": peak_rss}, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
