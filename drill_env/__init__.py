@@ -6,14 +6,15 @@ The physics core (:mod:`drill_env.params`, :mod:`drill_env.bitrock`,
 """
 
 from .params import RigParams
-from .simulator import (DEFAULT_DT, RPM, Inputs, Recording, Scenario, SimState,
-                        SimulationDiverged, Simulator, steady_start, summarize)
+from .simulator import (DEFAULT_DT, DEFAULT_TOL, RPM, Inputs, OperatingPoint, Recording,
+                        Scenario, SimState, SimulationDiverged, Simulator, equilibrium_state,
+                        operating_point, steady_start, summarize)
 
 __version__ = "0.1.0"
 
 __all__ = ["RigParams", "Scenario", "Simulator", "Inputs", "Recording", "SimState",
-           "SimulationDiverged", "steady_start", "summarize", "DEFAULT_DT", "RPM",
-           "__version__"]
+           "SimulationDiverged", "OperatingPoint", "operating_point", "equilibrium_state",
+           "steady_start", "summarize", "DEFAULT_DT", "DEFAULT_TOL", "RPM", "__version__"]
 
 from .env import DrillStringEnv  # noqa: E402
 from .vector_env import DrillStringVectorEnv  # noqa: E402
