@@ -434,7 +434,7 @@ ERR_SCALE = np.array([100.0, 1e-2, 1e-1, 1e-3, 7e-3, 1e-3, 7e-3, 1e-3, 7e-3,
 # components whose scale also grows with |y| (currents and speeds, not positions/angles)
 ERR_REL = np.array([1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0])
 DEFAULT_TOL = 1e-4
-H_FLOOR = 1e-5  # smallest step [s]: below it a step is accepted whatever the estimate
+H_FLOOR = 1e-6  # smallest step [s]: below it a step is accepted whatever the estimate
 NHST = 4  # controller state: next step, accepted, rejected, forced (accepted at H_FLOOR)
 
 

@@ -37,6 +37,18 @@ RPM = math.pi / 30.0  #: rad/s per rpm
 CACHE_VERSION = "1"
 
 
+def _physics_hash() -> str:
+    """Hash of the physics sources, so cached steady starts die with a code change."""
+    h = hashlib.sha1(CACHE_VERSION.encode())
+    here = Path(__file__).resolve().parent
+    for name in ("params.py", "bitrock.py", "profile.py", "dynamics.py", "simulator.py"):
+        try:
+            h.update((here / name).read_bytes())
+        except OSError:
+            pass
+    return h.hexdigest()[:10]
+
+
 class SimulationDiverged(FloatingPointError):
     """The integration left the physical domain (NaN/inf, runaway speed...)."""
 
@@ -525,6 +537,7 @@ class Simulator:
 
 
 # -- steady drilling start ------------------------------------------------------------
+_PHYSICS_HASH = _physics_hash()
 _MEMO: dict = {}
 _MEMO_LOCK = threading.Lock()
 
@@ -542,10 +555,10 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
 
     Simulates the paper's start (hanging, ramped feed) for ``settle`` seconds once,
     then serves copies from memory and from ``cache_dir()`` (an ``.npz`` per
-    scenario key, dt, cells and settle time).  The returned state's time is reset
+    scenario key, dt, tol, cells, settle time and a hash of the physics sources).  The returned state's time is reset
     to 0 and its drive holds the nominal inputs (ramp finished).
     """
-    key = f"steady-v{CACHE_VERSION}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
+    key = f"steady-{_PHYSICS_HASH}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
     with _MEMO_LOCK:
         hit = _MEMO.get(key)
     if hit is not None:

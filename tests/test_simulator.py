@@ -108,7 +108,7 @@ def test_steady_start_cached_in_memory_and_on_disk(rigid):
     np.testing.assert_array_equal(a.profile, b.profile)
     assert a.t == 0.0 and a.drive[dyn.U_RAMP_ON] == 0.0
     assert t_second < t_first
-    files = list(cache_dir().glob(f"steady-v*-{sc.key()}-*-20.npz"))
+    files = list(cache_dir().glob(f"steady-*-{sc.key()}-*-20.npz"))
     assert files, "no disk cache file"
     # the copy handed out is independent of the cache
     a.y[:] = 0.0
