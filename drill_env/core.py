@@ -113,7 +113,6 @@ START_MODES = ("steady", "equilibrium")
 INFO_KEYS = ("t", "si_bha", "si_bit", "ssi", "stick", "off_bottom", "stick_fraction",
              "off_bottom_fraction", "wob", "tob", "doc", "rop")
 INFO_BOOL_KEYS = ("stick", "off_bottom")
-_INFO_OBS_COLS = [dyn.O_WOB, dyn.O_TOB, dyn.O_DOC]
 
 
 def _real(name: str, value) -> float:
@@ -145,14 +144,17 @@ _NHST = getattr(dyn, "NHST", 3)  # step-controller state slots
 _NUH = getattr(dyn, "NUH", 4)  # drive slots the right-hand side reads
 
 
-@nb.njit(cache=True)
+# The kernels of this module are not cached on disk: numba's cache is keyed on this
+# file only and would not see a change of dynamics.apply_inputs (a callee) or of the
+# dynamics column constants they read.  They compile in ~0.3 s per process.
+@nb.njit(cache=False)
 def _apply_inputs_batch(DRIVE, Y, U, mask):
     for i in range(DRIVE.shape[0]):
         if mask[i]:
             apply_inputs(DRIVE[i], Y[i], U[i, 0], U[i, 1], U[i, 2], U[i, 3])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=False)
 def _info_kernel(ACC, OBS, Y, T, WD, th0, x_bit0, alpha, out):
     """Fill the ``INFO_KEYS`` columns of ``out`` row by row (plain IEEE arithmetic,
     so a row's values do not depend on the batch size)."""
@@ -272,9 +274,10 @@ class RigBatch:
         leave alone) in one :func:`~drill_env.dynamics.advance_batch` call; rows with a
         non-zero status are skipped.  Returns ``STATUS``."""
         np.add(self.T, duration, out=self.T_END)
-        dyn.advance_batch(self.Y, self.PROF, self.META, self.T, self.T_END, self.dt, self.tol,
-                          self.HST, self.DRIVE, self.P, self.WD, self.VD, self.ACC, self.STATUS,
-                          self.OBS)
+        # several rigs: spread over numba's threads (independent rows, same bits)
+        kernel = dyn.advance_batch_parallel if self.Y.shape[0] > 1 else dyn.advance_batch
+        kernel(self.Y, self.PROF, self.META, self.T, self.T_END, self.dt, self.tol, self.HST,
+               self.DRIVE, self.P, self.WD, self.VD, self.ACC, self.STATUS, self.OBS)
         return self.STATUS
 
 
@@ -528,7 +531,7 @@ class Observer:
         return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=False)
 def _obs_kernel(OBS, WD, VD, T, v_op, cols, logk, logc, center, scale, index, clip, out):
     """Raw signals of :data:`OBS_SPEC` per row, ``(raw - center) / scale`` clipped."""
     m = center.shape[1]

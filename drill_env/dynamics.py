@@ -588,6 +588,23 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
 
 
 @nb.njit(cache=True)
+def _advance_row(i, Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS,
+                 OBS):
+    if STATUS[i] != OK:
+        return
+    rec = np.empty((1, NOBS))
+    status, t, _ = advance(Y[i], PROF[i], META[i], T[i], t_end[i], h_max, tol, HST[i],
+                           DRIVE[i], P[i], WD[i], VD[i], 0.0, 0.0, rec, ACC[i])
+    T[i] = t
+    STATUS[i] = status
+    u = np.empty(NUH)
+    for k in range(NUH):
+        u[k] = DRIVE[i, k]
+    u[1] = drawworks_voltage(DRIVE[i], t)
+    observe(Y[i], u, PROF[i], 2.0 * math.pi / P[i, P_N], P[i], OBS[i], t)
+
+
+@nb.njit(cache=True)
 def advance_batch(Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS,
                   OBS):
     """:func:`advance` for a batch of independent rigs (row ``i`` of every array),
@@ -595,16 +612,16 @@ def advance_batch(Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, AC
     observables into ``OBS[i]`` and its status into ``STATUS[i]``.  Rigs whose
     status is non-zero on entry are skipped.  Each rig runs exactly the scalar
     code path, so a batch reproduces scalar runs bit for bit."""
-    rec = np.empty((1, NOBS))
-    u = np.empty(NUH)
     for i in range(Y.shape[0]):
-        if STATUS[i] != OK:
-            continue
-        status, t, _ = advance(Y[i], PROF[i], META[i], T[i], t_end[i], h_max, tol, HST[i],
-                               DRIVE[i], P[i], WD[i], VD[i], 0.0, 0.0, rec, ACC[i])
-        T[i] = t
-        STATUS[i] = status
-        for k in range(NUH):
-            u[k] = DRIVE[i, k]
-        u[1] = drawworks_voltage(DRIVE[i], t)
-        observe(Y[i], u, PROF[i], 2.0 * math.pi / P[i, P_N], P[i], OBS[i], t)
+        _advance_row(i, Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, ACC,
+                     STATUS, OBS)
+
+
+@nb.njit(cache=True, parallel=True)
+def advance_batch_parallel(Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, ACC,
+                           STATUS, OBS):
+    """:func:`advance_batch` with the rigs spread over numba's threads (rows are
+    independent, so the results are the same bit for bit)."""
+    for i in nb.prange(Y.shape[0]):
+        _advance_row(i, Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, ACC,
+                     STATUS, OBS)

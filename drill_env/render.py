@@ -62,10 +62,12 @@ class StripChart:
         axs[1].axhline(vd * 1e3, color="0.5", lw=0.8, ls="--")
         axs[1].set_ylabel("axial [mm/s]")
         axs[1].legend(loc="upper left", fontsize=8, ncol=2)
-        axs[2].plot(t, hist[:, 5] / 1e3, color="C4", lw=1.2, label="WOB")
-        axs[2].set_ylabel("WOB [kN]", color="C4")
-        twin.plot(t, hist[:, 6] / 1e3, color="C5", lw=1.0, label="TOB")
-        twin.set_ylabel("TOB [kN m]", color="C5")
+        axs[2].plot(t, hist[:, 5] / 1e3, color="C0", lw=1.2, label="WOB")
+        axs[2].set_ylabel("WOB [kN]", color="C0")
+        twin.plot(t, hist[:, 6] / 1e3, color="C3", lw=1.0, alpha=0.8, label="TOB")
+        twin.yaxis.tick_right()
+        twin.yaxis.set_label_position("right")
+        twin.set_ylabel("TOB [kN m]", color="C3")
         axs[2].set_xlabel("t [s]")
         if t.size > 1 and t[-1] > t[0]:
             axs[2].set_xlim(t[0], t[-1])
@@ -123,7 +125,8 @@ class HumanViewer:
         import matplotlib.pyplot as plt
 
         if self._fig is None or not plt.fignum_exists(self._fig.number):
-            self._fig = plt.figure("DrillString", figsize=(frame.shape[1] / 80, frame.shape[0] / 80))
+            size = (frame.shape[1] / 80, frame.shape[0] / 80)
+            self._fig = plt.figure("DrillString", figsize=size)
             ax = self._fig.add_axes((0, 0, 1, 1))
             ax.axis("off")
             self._im = ax.imshow(frame)

@@ -21,6 +21,7 @@ import hashlib
 import math
 import os
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -538,7 +539,8 @@ class Simulator:
 
 # -- steady drilling start ------------------------------------------------------------
 _PHYSICS_HASH = _physics_hash()
-_MEMO: dict = {}
+_MEMO: "OrderedDict[str, SimState]" = OrderedDict()
+MEMO_SIZE = 256  #: steady starts kept in memory (least recently used dropped)
 _MEMO_LOCK = threading.Lock()
 
 
@@ -561,6 +563,8 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
     key = f"steady-{_PHYSICS_HASH}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
     with _MEMO_LOCK:
         hit = _MEMO.get(key)
+        if hit is not None:
+            _MEMO.move_to_end(key)
     if hit is not None:
         return hit.copy()
     path = cache_dir() / f"{key}.npz"
@@ -587,6 +591,8 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
                 pass
     with _MEMO_LOCK:
         _MEMO[key] = state.copy()
+        while len(_MEMO) > MEMO_SIZE:
+            _MEMO.popitem(last=False)
     return state
 
 
