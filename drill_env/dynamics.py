@@ -41,29 +41,29 @@ would create 6e9 N out of nothing.)  With ``K_mr`` held, as in the paper,
 
 Integrator
 ----------
-ROS2, the two-stage Rosenbrock-W method of Verwer, Spee, Blom & Hundsdorfer
-(SIAM J. Sci. Comput. 20, 1999), ``gamma = 1 + 1/sqrt(2)``::
+ROS34PW2, the four-stage Rosenbrock-W method of Rang & Angermann (BIT 45, 2005):
+third order with an embedded second-order solution, L-stable and stiffly
+accurate, and a W-method (its order does not depend on the Jacobian being
+exact).  Each step solves four linear systems with the one matrix
+``I - gamma h J`` (``gamma = 0.4359``), ``J`` being the analytic Jacobian at the
+step start (the bit-rock slopes included), so the stiff local terms -- the
+paper's friction smoothing (local eigenvalues down to about -1e7 1/s), the
+absorber's bit-on-absorber mode (1.3 kHz at 100 %) and the regularised drum
+brake -- are treated implicitly and the step follows the slow dynamics, not
+them; modes far above ``1/h`` are damped (L-stability) instead of being
+resolved.  The tests show the metrics converge under step halving and the
+trajectories agree with scipy's Radau.  (The two-stage ROS2 of Verwer et al.,
+tried first, needs about twice the steps for the same accuracy: its error
+estimate is first order.)
 
-    (I - gamma h J) k1 = f(y_n)
-    (I - gamma h J) k2 = f(y_n + h k1) - 2 k1
-    y_{n+1} = y_n + 3/2 h k1 + 1/2 h k2
-
-It is second order for *any* matrix ``J`` (a W-method) and L-stable when ``J``
-is the exact Jacobian.  ``J`` is the analytic Jacobian at ``y_n`` (the bit-rock
-slopes included), so the stiff local terms -- the paper's friction smoothing
-(local eigenvalues down to about -1e7 1/s), the absorber's bit-on-absorber mode
-(1.3 kHz at 100 %) and the regularised drum brake -- are treated implicitly and
-the step is chosen for the slow dynamics (default ``DEFAULT_DT``), not for them.
-Modes far above ``1/h`` are damped numerically (L-stability) instead of being
-resolved; the tests show the metrics converge under step halving.  One step
-costs two right-hand sides, one Jacobian and one 8x8 tridiagonal factorisation:
-the six position states obey ``x' = v`` exactly and are eliminated from the
-stage equations, which leaves the chain ``I - w_dw - v_top - v_a - v_bit - w -
-w_rt - I_m`` (no pivoting: the matrix has the mechanical
+One step costs four right-hand sides, one Jacobian and one 8x8 tridiagonal
+factorisation: the six position states obey ``x' = v`` exactly and are
+eliminated from the stage equations, which leaves the chain ``I - w_dw - v_top -
+v_a - v_bit - w - w_rt - I_m`` (no pivoting: the matrix has the mechanical
 ``M + gamma h C + (gamma h)^2 K`` pattern; a vanishing pivot is reported as
-divergence).  The step adapts to an embedded error estimate (see :func:`advance`).  Inputs are held constant within a step
-except the drawworks ramp, which is evaluated at each stage time (the W-method
-stays second order with the ``t`` column left out of ``J``).
+divergence).  The step adapts to the embedded error estimate (see
+:func:`advance`).  Inputs are held within a step; the drawworks start-up ramp is
+evaluated at each stage time with its time derivative in the stage equations.
 """
 
 from __future__ import annotations
@@ -114,7 +114,41 @@ STATUS_TEXT = ("ok", "non-finite state", "bit swept more than half a blade spaci
 W_LIMIT = 2000.0  # |bit or table speed| beyond this [rad/s] is divergence
 V_LIMIT = 50.0  # |axial velocity| beyond this [m/s] is divergence
 
-GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+def _tableau(alpha, gam, b, bhat):
+    """Hairer-Wanner coefficients of a Rosenbrock method in the form without
+    Jacobian-vector products: stage ``i`` solves
+    ``(I/(h g) - J) u_i = f(t + c_i h, y + sum_j A_ij u_j) + sum_j C_ij u_j / h + g_i h f_t``,
+    ``y_new = y + sum m_j u_j`` and the error estimate is ``sum e_j u_j``."""
+    alpha, gam = np.asarray(alpha, float), np.asarray(gam, float)
+    ginv = np.linalg.inv(gam)
+    g = gam[0, 0]
+    A = alpha @ ginv
+    C = np.diag(np.diag(ginv)) - ginv
+    m = np.asarray(b, float) @ ginv
+    e = m - np.asarray(bhat, float) @ ginv
+    return A, C, m, e, alpha.sum(axis=1), gam.sum(axis=1), g
+
+
+# ROS34PW2 (Rang & Angermann, BIT 45, 2005): 4 stages, order 3 with an embedded
+# order-2 solution, L-stable, stiffly accurate, a W-method (order kept with an
+# inexact Jacobian).
+_G = 4.3586652150845900e-01
+TAB_A, TAB_C, TAB_M, TAB_E, TAB_CT, TAB_GT, GAMMA = _tableau(
+    [[0.0, 0.0, 0.0, 0.0],
+     [8.7173304301691801e-01, 0.0, 0.0, 0.0],
+     [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0],
+     [0.0, 0.0, 1.0, 0.0]],
+    [[_G, 0.0, 0.0, 0.0],
+     [-8.7173304301691801e-01, _G, 0.0, 0.0],
+     [-9.0338057013044082e-01, 5.4180672388095326e-02, _G, 0.0],
+     [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, _G]],
+    [2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, _G],
+    [3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01])
+NSTAGE = 4
+ERR_EXP = 1.0 / 3.0  # the error estimate is O(h^3)
+FAC_MAX = 3.0  # largest step growth per accepted step
 
 
 @nb.njit(cache=True)
@@ -344,6 +378,19 @@ def drawworks_voltage(drive, t):
 
 
 @nb.njit(cache=True)
+def drawworks_voltage_rate(drive, t):
+    """Time derivative [V/s] of :func:`drawworks_voltage` (the only explicit time
+    dependence of the right-hand side)."""
+    if drive[U_RAMP_ON] > 0.0:
+        s = t - drive[U_RAMP_T0]
+        if s <= 0.0:
+            return 0.0
+        c = math.cosh(drive[U_RAMP_B] * s)
+        return (drive[U_VC] - drive[U_VHOLD]) * drive[U_RAMP_B] / (c * c)
+    return 0.0
+
+
+@nb.njit(cache=True)
 def _integrand(y, frc, wd, vd, out):
     w = y[W]
     ew = 1.0 - w / wd
@@ -441,11 +488,11 @@ NHST = 4  # controller state: next step, accepted, rejected, forced (accepted at
 @nb.njit(cache=True)
 def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sample_dt,
             t_origin, rec, acc):
-    """Integrate from ``t`` to ``t_end`` [s] in place with adaptive ROS2 steps.
+    """Integrate from ``t`` to ``t_end`` [s] in place with adaptive ROS34PW2 steps.
 
-    The step is chosen by the embedded first-order error estimate
-    ``h/2 (k1 + k2)`` measured against ``tol * ERR_SCALE`` (relative for currents
-    and speeds), never above ``h_max`` [s]; steps end exactly on the sample times
+    The step is chosen by the embedded error estimate (the difference of the
+    third- and second-order solutions) measured against ``tol * ERR_SCALE``
+    (relative for currents and speeds), never above ``h_max`` [s]; steps end exactly on the sample times
     ``t_origin + k sample_dt`` (when ``sample_dt > 0``), where a row of ``rec`` is
     written, and exactly at ``t_end`` (so one long call and several shorter ones
     ending on sample times take the same steps).  ``hstate[0]`` carries the controller's
@@ -454,14 +501,15 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     implicit step meets a kink it cannot resolve (the bit's friction switching
     within nanoseconds while it rattles on a stiff, lightly damped absorber), the
     estimate stops shrinking with ``h``; a step of ``H_FLOOR`` is then accepted
-    anyway (ROS2 is L-stable, so this costs local accuracy, not stability).  ``y``, ``prof``/``meta`` and ``acc`` are updated
+    anyway (the method is L-stable, so this costs local accuracy, not
+    stability).  ``y``, ``prof``/``meta`` and ``acc`` are updated
     in place.  Returns ``(status, t, rows_written)``; on a non-zero status ``y``
     holds the last good state.
     """
     period = 2.0 * math.pi / p[P_N]
     f1 = np.empty(NX)
-    f2 = np.empty(NX)
-    k1 = np.empty(NX)
+    rs = np.empty(NX)
+    us = np.empty((NSTAGE, NX))
     y2 = np.empty(NX)
     yn = np.empty(NX)
     m = np.zeros((NX, NX))
@@ -489,6 +537,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     nrow = 0
     status = OK
     have_prev = False
+    rejected = False
     h_acc = 0.0
     eps_t = 1e-12 * max(1.0, abs(t_end))
     while t_end - t > eps_t:
@@ -516,21 +565,37 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
         if not tri_factor(m, gh, lo, dg, up):
             status = PIVOT
             break
-        for i in range(NX):
-            k1[i] = f1[i]
-        tri_solve(m, gh, lo, dg, up, k1, z)
-        for i in range(NX):
-            y2[i] = y[i] + hh * k1[i]
-        S2, Sp2 = read_surface(prof, y2[TH], period)
-        rhs_core(y2, u2, S2, Sp2, p, f2, m, frc2, False)
-        for i in range(NX):
-            f2[i] -= 2.0 * k1[i]
-        tri_solve(m, gh, lo, dg, up, f2, z)
+        ft = drawworks_voltage_rate(drive, t) / p[P_LC]  # df/dt (drawworks current only)
+        for st in range(NSTAGE):
+            if st == 0:
+                for i in range(NX):
+                    rs[i] = f1[i]
+            else:
+                for i in range(NX):
+                    acc_y = y[i]
+                    for j in range(st):
+                        acc_y += TAB_A[st, j] * us[j, i]
+                    y2[i] = acc_y
+                u2[1] = drawworks_voltage(drive, t + TAB_CT[st] * hh)
+                S2, Sp2 = read_surface(prof, y2[TH], period)
+                rhs_core(y2, u2, S2, Sp2, p, rs, m, frc2, False)
+            for i in range(NX):
+                acc_r = rs[i]
+                for j in range(st):
+                    acc_r += TAB_C[st, j] / hh * us[j, i]
+                us[st, i] = gh * acc_r
+            us[st, I_DW] += gh * TAB_GT[st] * hh * ft
+            tri_solve(m, gh, lo, dg, up, us[st], z)
         err = 0.0
         for i in range(NX):
-            yn[i] = y[i] + hh * (1.5 * k1[i] + 0.5 * f2[i])
+            acc_y = y[i]
+            acc_e = 0.0
+            for j in range(NSTAGE):
+                acc_y += TAB_M[j] * us[j, i]
+                acc_e += TAB_E[j] * us[j, i]
+            yn[i] = acc_y
             sc = tol * (ERR_SCALE[i] + ERR_REL[i] * abs(y[i]))
-            e = 0.5 * hh * (k1[i] + f2[i]) / sc
+            e = acc_e / sc
             err += e * e
         err = math.sqrt(err / NX)
         finite = _check(yn) == OK and math.isfinite(err)
@@ -549,9 +614,10 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
                 break
             else:
                 # reject: shrink and retry
-                fac = 0.25 if not finite else max(0.2, 0.9 / math.sqrt(err))
+                fac = 0.25 if not finite else max(0.2, 0.9 * err ** -ERR_EXP)
                 h = max(hh * fac, H_FLOOR)
                 hstate[2] += 1.0
+                rejected = True
                 continue
         if not sweep(prof, meta, y[TH], y[X_BIT], yn[TH], yn[X_BIT], period):
             status = SWEEP
@@ -564,7 +630,10 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
         hstate[1] += 1.0
         h_acc = hh
         have_prev = False
-        fac = 5.0 if err < 1e-10 else min(5.0, 0.9 / math.sqrt(err))
+        fac = FAC_MAX if err < 1e-10 else min(FAC_MAX, 0.9 * err ** -ERR_EXP)
+        if rejected:
+            fac = min(fac, 1.0)  # no growth right after a rejection
+        rejected = False
         hnew = max(hh * fac, H_FLOOR)
         if clipped and hnew < h:
             hnew = h  # a step shortened to land on a sample does not shrink the controller

@@ -1,7 +1,7 @@
 """An independent reference integration: scipy's Radau on the same right-hand side.
 
 Used by the tests and ``scripts/bench_sim.py`` to check the production kernel
-(adaptive ROS2 + cell-grid profile, :mod:`drill_env.dynamics`).  What is shared
+(adaptive ROS34PW2 + cell-grid profile, :mod:`drill_env.dynamics`).  What is shared
 is only the force law and equations (:func:`drill_env.dynamics.rhs_core`); the
 integrator (``scipy.integrate.Radau``, 5th-order implicit Runge-Kutta with its
 own error control) and the regenerative delay are independent:

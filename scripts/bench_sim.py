@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     warm.run(0.5, sample_dt=0.01)
     rows = []
     print(f"drill_env simulator benchmark: paper scenario 120 rpm / 7 mm/s, {args.t_end:g} s, "
-          f"max step {DEFAULT_DT:g} s, tol {DEFAULT_TOL:g} (adaptive ROS2)")
+          f"max step {DEFAULT_DT:g} s, tol {DEFAULT_TOL:g} (adaptive ROS34PW2)")
     for kp, cp in cases:
         sc = Scenario.paper(kmr_pct=kp, cmr_pct=cp)
         tracemalloc.start()

@@ -141,3 +141,73 @@ def test_no_power_off_bottom_energy_never_increases(kmr_pct, cmr_pct):
     # the variable-length drill line (K_s(L)) is not exactly conservative: allow 1e-6 J/step
     assert de.max() < 1e-6 * abs(energies[0]) / 400 + 1e-3, de.max()
     assert energies[-1] < energies[0] - 1e3  # the spinning string has slowed down
+
+
+def rosenbrock_step(f, jac, t, y, h, ft=None):
+    """One step of the kernel's Rosenbrock tableau on a small dense ODE (reference
+    implementation of the same stage equations, for the order tests)."""
+    n = y.size
+    M = np.eye(n) / (h * dyn.GAMMA) - jac(t, y)
+    us = []
+    for i in range(dyn.NSTAGE):
+        yi = y + sum(dyn.TAB_A[i, j] * us[j] for j in range(i))
+        r = f(t + dyn.TAB_CT[i] * h, yi) + sum(dyn.TAB_C[i, j] / h * us[j] for j in range(i))
+        if ft is not None:
+            r = r + dyn.TAB_GT[i] * h * ft(t, y)
+        us.append(np.linalg.solve(M, r))
+    y_new = y + sum(dyn.TAB_M[j] * us[j] for j in range(dyn.NSTAGE))
+    err = sum(dyn.TAB_E[j] * us[j] for j in range(dyn.NSTAGE))
+    return y_new, err
+
+
+def _global_error(f, jac, ft, y0, exact, n):
+    h, y, t = 1.0 / n, np.array(y0, float), 0.0
+    for _ in range(n):
+        y, _ = rosenbrock_step(f, jac, t, y, h, ft)
+        t += h
+    return np.abs(y - exact).max()
+
+
+def test_tableau_is_third_order_with_second_order_embedding():
+    # nonlinear: y' = -y^2, y(1) = 1/2
+    f = lambda t, y: -y**2
+    jac = lambda t, y: np.array([[-2.0 * y[0]]])
+    errs = [_global_error(f, jac, None, [1.0], 0.5, n) for n in (10, 20, 40, 80)]
+    assert np.all(np.log2(np.array(errs[:-1]) / np.array(errs[1:])) > 2.8), errs
+    local = [np.abs(rosenbrock_step(f, jac, 0.0, np.array([1.0]), h)[1]).max()
+             for h in (0.1, 0.05, 0.025)]
+    assert np.all(np.log2(np.array(local[:-1]) / np.array(local[1:])) > 2.6), local
+    # stiff and non-autonomous (Prothero-Robinson): y' = lam (y - sin t) + cos t, y = sin t;
+    # in the stiff limit h |lam| >> 1 the order is 2 (the stiff order)
+    lam = -1e4
+    f = lambda t, y: lam * (y - np.sin(t)) + np.cos(t)
+    jac = lambda t, y: np.array([[lam]])
+    ft = lambda t, y: np.array([-lam * np.cos(t) - np.sin(t)])
+    errs = [_global_error(f, jac, ft, [0.0], np.sin(1.0), n) for n in (10, 20, 40)]
+    assert np.all(np.log2(np.array(errs[:-1]) / np.array(errs[1:])) > 1.9), errs
+    assert errs[-1] < 1e-8
+    # non-autonomous, non-stiff: y' = cos(t) y, y = exp(sin t): third order; the f_t
+    # stage terms (the kernel applies them to the drawworks ramp) lower the error
+    # constant, and as a W-method the order holds without them too
+    f = lambda t, y: np.cos(t) * y
+    jac = lambda t, y: np.array([[np.cos(t)]])
+    ft = lambda t, y: -np.sin(t) * y
+    exact = np.exp(np.sin(1.0))
+    errs = [_global_error(f, jac, ft, [1.0], exact, n) for n in (10, 20, 40)]
+    assert np.all(np.log2(np.array(errs[:-1]) / np.array(errs[1:])) > 2.8), errs
+    no_ft = [_global_error(f, jac, None, [1.0], exact, n) for n in (10, 20, 40)]
+    assert np.all(np.log2(np.array(no_ft[:-1]) / np.array(no_ft[1:])) > 2.8), no_ft
+    assert np.all(np.array(errs) < 0.7 * np.array(no_ft))
+
+
+def test_tableau_is_l_stable():
+    # stability function on y' = z y / h: R(z) -> 0 as z -> -inf, |R| <= 1 on the left half plane
+    def R(z):
+        y, _ = rosenbrock_step(lambda t, y: z * y, lambda t, y: np.array([[z]]), 0.0,
+                               np.array([1.0 + 0j]), 1.0)
+        return y[0]
+    assert abs(R(-1e9)) < 1e-6
+    for z in (-1.0, -10.0, -100.0, 1j * 5.0, -0.1 + 30j, -1e3 + 1e3j):
+        assert abs(R(complex(z))) <= 1.0 + 1e-12
+    for z in (-0.2, -0.1):  # R(z) = e^z + O(z^4): a third-order method
+        assert abs(R(z) - np.exp(z)) < 0.2 * abs(z) ** 4

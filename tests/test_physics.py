@@ -11,7 +11,7 @@ import pytest
 
 from drill_env import metrics
 from drill_env.simulator import (DEFAULT_DT, DEFAULT_TOL, Inputs, Scenario, SimulationDiverged,
-                                 Simulator, operating_point, summarize)
+                                 Simulator, operating_point, steady_start, summarize)
 
 
 @functools.lru_cache(maxsize=None)
@@ -73,10 +73,10 @@ def test_too_soft_absorber_bit_violent_bha_calm():
 
 
 def test_halving_the_step_converges():
-    """Halving every step (max step / 2, tolerance / 4 for the second-order local
-    error) changes si_bit and the stick-slip period of 100 %/100 % by < 1 %."""
+    """Halving every step (max step / 2, tolerance / 8: the error estimate is
+    O(h^3)) changes si_bit and the stick-slip period of 100 %/100 % by < 1 %."""
     _, _, a = paper_run(100, 100)
-    _, _, b = paper_run(100, 100, DEFAULT_DT / 2, DEFAULT_TOL / 4)
+    _, _, b = paper_run(100, 100, DEFAULT_DT / 2, DEFAULT_TOL / 8)
     assert a["si_bit"] == pytest.approx(b["si_bit"], rel=0.01)
     assert a["stick_period_s"] == pytest.approx(b["stick_period_s"], rel=0.01)
     assert a["si_bha"] == pytest.approx(b["si_bha"], rel=0.01)
@@ -85,16 +85,33 @@ def test_halving_the_step_converges():
 @pytest.mark.slow
 def test_random_inputs_over_full_actuator_range_stay_finite():
     """Ten simulated minutes of random inputs (new every 0.5 s) over the whole range:
-    V_CD 0-1.5x, V_c 0-2x nominal, K_mr 0.001-100 %, C_mr 1-100 % (log-uniform)."""
+    V_CD 0-1.5x, V_c 0-2x nominal, K_mr 0.001-100 %, C_mr 1-100 % (log-uniform).
+
+    Nothing returned is ever NaN/inf.  A nearly free bit (K_mr ~ 0.003 %, C_mr ~ 1 %)
+    can run away on the rock -- tens of m/s, a 0.4 m depth of cut: the lumped model
+    has no absorber stroke limit, and scipy's Radau reproduces it -- and that must
+    be reported as divergence, with a finite last good state; the run then goes on
+    from a new steady start.
+    """
     sc = Scenario.paper()
     rng = np.random.default_rng(2025)
     sim = Simulator(sc)
     sim.reset_hanging()
     sim.run(20.0, sample_dt=None)
+    simulated, runaways = 0.0, 0
     for _ in range(1200):
         u = Inputs(sc.v_cd * rng.uniform(0, 1.5), sc.v_c * rng.uniform(0, 2.0),
                    sc.params.K_mr_max * 10 ** rng.uniform(-5, 0),
                    sc.params.C_mr_max * 10 ** rng.uniform(-2, 0))
-        rec = sim.advance(0.5, u, sample_dt=0.05)
+        try:
+            rec = sim.advance(0.5, u, sample_dt=0.05)
+        except SimulationDiverged as exc:
+            assert exc.reason == "state beyond physical bounds"
+            assert np.all(np.isfinite(exc.state.y))
+            runaways += 1
+            sim.reset(steady_start(sc))
+            continue
+        simulated += 0.5
         assert np.all(np.isfinite(rec.data))
         assert np.all(np.isfinite(sim.state.y))
+    assert simulated >= 590.0 and runaways <= 5

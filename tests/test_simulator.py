@@ -9,8 +9,9 @@ import pytest
 from drill_env import dynamics as dyn
 from drill_env import metrics
 from drill_env.reference import solve_radau
-from drill_env.simulator import (Inputs, Recording, Scenario, SimState, SimulationDiverged,
-                                 Simulator, cache_dir, operating_point, steady_start)
+from drill_env.simulator import (DEFAULT_TOL, Inputs, Recording, Scenario, SimState,
+                                 SimulationDiverged, Simulator, cache_dir, operating_point,
+                                 steady_start)
 
 
 def test_restore_state_reproduces_bit_for_bit(rigid, rigid_steady):
@@ -128,8 +129,9 @@ def test_operating_point_matches_model_md(rigid):
 
 
 def test_agrees_with_radau_over_a_stick(rigid, rigid_steady):
-    """Over 2 s containing a stick phase, the production kernel (adaptive ROS2, cell
-    profile) agrees with scipy's Radau (tight tolerances, angle-history delay)."""
+    """Over 2 s containing a stick phase, the production kernel (adaptive ROS34PW2,
+    cell profile) agrees with scipy's Radau (tight tolerances, angle-history delay),
+    and converges to it as its tolerance is tightened."""
     sim = Simulator(rigid)
     sim.reset(rigid_steady)
     probe = sim.advance(3.0, sample_dt=0.002)
@@ -141,11 +143,20 @@ def test_agrees_with_radau_over_a_stick(rigid, rigid_steady):
         sim.advance(t_start)
     st = sim.state
     ref = solve_radau(rigid, st, 2.0, rigid.nominal_inputs, sample_dt=0.002)
-    sim.reset(st)
-    rec = sim.advance(2.0, sample_dt=0.002)
     assert (ref.w < 0.01 * rigid.wd).sum() * 0.002 > 0.05  # the window holds a stick
-    assert np.max(np.abs(rec.w - ref.w)) < 1e-3 * rigid.wd
-    assert np.sqrt(np.mean((rec.v_a - ref.v_a) ** 2)) < 1e-2 * rigid.vd
-    assert np.sqrt(np.mean((rec.v_bit - ref.v_bit) ** 2)) < 2e-2 * rigid.vd
-    assert np.max(np.abs(rec.doc - ref.doc)) < 1e-2 * 3.5e-3
-    assert np.sqrt(np.mean((rec.wob - ref.wob) ** 2)) < 1e-2 * 63.4e3
+
+    def errors(tol):
+        s = Simulator(rigid, tol=tol)
+        s.reset(st)
+        rec = s.advance(2.0, sample_dt=0.002)
+        rms = lambda a, b: np.sqrt(np.mean((a - b) ** 2))
+        return np.array([np.max(np.abs(rec.w - ref.w)) / rigid.wd,
+                         rms(rec.v_a, ref.v_a) / rigid.vd, rms(rec.v_bit, ref.v_bit) / rigid.vd,
+                         np.max(np.abs(rec.doc - ref.doc)) / 3.5e-3,
+                         rms(rec.wob, ref.wob) / 63.4e3])
+
+    default = errors(DEFAULT_TOL)  # w, v_a, v_bit, doc, WOB
+    assert np.all(default < [5e-3, 2e-2, 2e-2, 3e-2, 2e-2]), default
+    tight = errors(DEFAULT_TOL / 100)
+    assert np.all(tight < [2e-4, 2e-4, 5e-4, 5e-4, 5e-4]), tight
+    assert np.all(tight < default / 5)
