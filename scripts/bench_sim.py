@@ -54,8 +54,9 @@ def main(argv=None) -> int:
           f"max step {DEFAULT_DT:g} s, tol {DEFAULT_TOL:g} (adaptive ROS34PW2)")
     for kp, cp in cases:
         sc = Scenario.paper(kmr_pct=kp, cmr_pct=cp)
-        tracemalloc.start()
         sim, rec, wall = run_ours(sc, args.t_end)
+        tracemalloc.start()  # a second, untimed run for the Python-side peak
+        run_ours(sc, args.t_end)
         _, py_peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         s = summarize(rec, sc, window_start=min(60.0, args.t_end / 2))
