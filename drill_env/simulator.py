@@ -32,7 +32,7 @@ from . import metrics
 from .params import RigParams
 from .profile import DEFAULT_CELLS, new_profile
 
-DEFAULT_DT = 1e-3  #: default largest integrator step [s] (the step adapts below it)
+DEFAULT_DT = 2e-3  #: default largest integrator step [s] (the step adapts below it)
 DEFAULT_TOL = dyn.DEFAULT_TOL  #: default local error tolerance (see drill_env.dynamics)
 RPM = math.pi / 30.0  #: rad/s per rpm
 CACHE_VERSION = "1"

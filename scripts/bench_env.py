@@ -24,12 +24,11 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import gymnasium as gym
 
-import gymnasium as gym  # noqa: E402
-
-import drill_env  # noqa: E402,F401
-from drill_env.vector_env import DrillStringVectorEnv  # noqa: E402
+import drill_env  # noqa: F401  (registers the ids)
+from drill_env.simulator import DEFAULT_DT
+from drill_env.vector_env import DrillStringVectorEnv
 
 ENV_ID = "DrillString-v0"
 
@@ -178,7 +177,7 @@ def main(argv=None):
     print(f"smooth held action, single env:            {sps_h:8,.0f} steps/s  "
           f"({1e6 / sps_h:.0f} us/step)")
     print(f"physics kernel: {us:.2f} us per integrator step (stick-slip case); a control step "
-          f"takes >= 50 integrator steps (h_max = 1 ms)\n")
+          f"takes >= {0.05 / DEFAULT_DT:.0f} integrator steps (h_max = {DEFAULT_DT * 1e3:g} ms)\n")
     return rows
 
 
