@@ -1,0 +1,178 @@
+#!/usr/bin/env python3
+"""Stability maps of steady drilling from the linearised delay model.
+
+Two maps of the rightmost characteristic root's real part ``max Re s`` [1/s]
+(:func:`drill_env.linear.rightmost_roots`: pseudospectral collocation of the
+regenerative delay, Newton-refined), each with its zero contour (the linear
+stability boundary) and, below, the frequency of that root (which mode goes
+unstable: torsional ~0.4 Hz, axial BHA-on-rock ~3-5 Hz, bit chatter 40-1300 Hz):
+
+* over the operating point ``(w_d, V_d)`` at a fixed absorber (default rigid,
+  100 %/100 %);
+* over the absorber ``(K_mr, C_mr)`` (log axes) at a fixed operating point (default
+  the paper's 120 rpm, 7 mm/s).
+
+Example (from the repository root)::
+
+    python scripts/stability_map.py --out results/stability_map.png
+    python scripts/stability_map.py --n-wd 60 --n-vd 40 --n-k 60 --n-c 40 --verify
+"""
+
+from __future__ import annotations
+
+import os
+
+# the eigenproblems are small (~110 x 110): BLAS threads only add overhead
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description="Plot linear stability maps (rightmost "
+                                 "characteristic root) over (w_d, V_d) and (K_mr, C_mr).")
+    ap.add_argument("--out", type=Path, default=Path("results/stability_map.png"),
+                    help="output figure (default results/stability_map.png)")
+    ap.add_argument("--json", type=Path, default=None,
+                    help="also write the grids and maps as JSON")
+    ap.add_argument("--wd-range", type=float, nargs=2, default=(30.0, 250.0),
+                    metavar=("LO", "HI"), help="table speed range [rpm] (default 30 250)")
+    ap.add_argument("--vd-range", type=float, nargs=2, default=(1.0, 15.0),
+                    metavar=("LO", "HI"), help="feed range [mm/s] (default 1 15)")
+    ap.add_argument("--n-wd", type=int, default=56, help="speed grid points (default 56)")
+    ap.add_argument("--n-vd", type=int, default=36, help="feed grid points (default 36)")
+    ap.add_argument("--kmr-pct", type=float, default=100.0,
+                    help="absorber stiffness of the operating-point map [%%] (default 100)")
+    ap.add_argument("--cmr-pct", type=float, default=100.0,
+                    help="absorber damping of the operating-point map [%%] (default 100)")
+    ap.add_argument("--k-range", type=float, nargs=2, default=(1e-3, 100.0),
+                    metavar=("LO", "HI"), help="K_mr range [%%] (log; default 0.001 100)")
+    ap.add_argument("--c-range", type=float, nargs=2, default=(1.0, 100.0),
+                    metavar=("LO", "HI"), help="C_mr range [%%] (log; default 1 100)")
+    ap.add_argument("--n-k", type=int, default=51, help="K_mr grid points (default 51)")
+    ap.add_argument("--n-c", type=int, default=41, help="C_mr grid points (default 41)")
+    ap.add_argument("--wd-rpm", type=float, default=120.0,
+                    help="table speed of the absorber map [rpm] (default 120)")
+    ap.add_argument("--vd-mm-s", type=float, default=7.0,
+                    help="feed of the absorber map [mm/s] (default 7)")
+    ap.add_argument("--n-cheb", type=int, default=96,
+                    help="Chebyshev order of the collocation (default 96)")
+    ap.add_argument("--verify", action="store_true",
+                    help="argument-principle check of every grid point (slower)")
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    for name in ("n_wd", "n_vd", "n_k", "n_c"):
+        if getattr(args, name) < 2:
+            print(f"error: --{name.replace('_', '-')} must be >= 2", file=sys.stderr)
+            return 2
+    if min(args.k_range) <= 0 or min(args.c_range) <= 0 or max(args.k_range) > 100 \
+            or max(args.c_range) > 100:
+        print("error: absorber ranges must lie in (0, 100] %", file=sys.stderr)
+        return 2
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import TwoSlopeNorm
+
+    from drill_env.linear import absorber_map, stability_map
+
+    wd = np.linspace(*args.wd_range, args.n_wd)
+    vd = np.linspace(*args.vd_range, args.n_vd)
+    kg = np.geomspace(*args.k_range, args.n_k)
+    cg = np.geomspace(*args.c_range, args.n_c)
+    t0 = time.time()
+    re1, im1, ok1 = stability_map(wd, vd, kmr_pct=args.kmr_pct, cmr_pct=args.cmr_pct,
+                                  verify=args.verify, return_all=True, n_cheb=args.n_cheb)
+    t1 = time.time()
+    re2, im2, ok2 = absorber_map(kg, cg, wd_rpm=args.wd_rpm, vd_mm_s=args.vd_mm_s,
+                                 verify=args.verify, return_all=True, n_cheb=args.n_cheb)
+    t2 = time.time()
+    print(f"operating-point map {wd.size}x{vd.size}: {t1 - t0:.1f} s; "
+          f"absorber map {kg.size}x{cg.size}: {t2 - t1:.1f} s")
+    for label, re, ok in (("operating-point", re1, ok1), ("absorber", re2, ok2)):
+        fin = np.isfinite(re)
+        print(f"  {label}: {np.sum(re[fin] > 0)} of {fin.sum()} points unstable, "
+              f"max Re s in [{np.nanmin(re):.3g}, {np.nanmax(re):.3g}] 1/s"
+              + (f", {np.sum(~ok)} failed the argument-principle check" if args.verify else ""))
+
+    fig, axes = plt.subplots(2, 2, figsize=(13, 9.5), constrained_layout=True)
+
+    def panel(ax, X, Y, Z, title, xlabel, ylabel, logxy=False, mark=None):
+        zmax = np.nanmax(np.abs(Z))
+        vmax = max(float(np.nanmax(Z)), 1e-6)
+        vmin = min(float(np.nanmin(Z)), -1e-6)
+        norm = TwoSlopeNorm(vcenter=0.0, vmin=vmin, vmax=vmax)
+        pc = ax.pcolormesh(X, Y, Z.T, shading="nearest", cmap="RdBu_r", norm=norm)
+        if np.nanmin(Z) < 0 < np.nanmax(Z):
+            cs = ax.contour(X, Y, Z.T, levels=[0.0], colors="k", linewidths=1.8)
+            ax.clabel(cs, fmt={0.0: "Re s = 0"}, fontsize=8)
+        fig.colorbar(pc, ax=ax, label="max Re s  [1/s]  (> 0 unstable)")
+        if logxy:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        if mark is not None:
+            ax.plot(*mark, "k*", ms=12, mfc="yellow", label="paper's point")
+            ax.legend(loc="lower right", fontsize=8)
+        ax.set(title=title, xlabel=xlabel, ylabel=ylabel)
+        return zmax
+
+    def fpanel(ax, X, Y, IM, RE, title, xlabel, ylabel, logxy=False):
+        f = np.abs(IM) / (2 * np.pi)
+        f = np.where(f < 1e-3, 1e-3, f)
+        from matplotlib.colors import LogNorm
+        pc = ax.pcolormesh(X, Y, f.T, shading="nearest", cmap="viridis",
+                           norm=LogNorm(vmin=max(np.nanmin(f), 0.05), vmax=np.nanmax(f)))
+        if np.nanmin(RE) < 0 < np.nanmax(RE):
+            ax.contour(X, Y, RE.T, levels=[0.0], colors="w", linewidths=1.5)
+        fig.colorbar(pc, ax=ax, label="frequency of the rightmost root  [Hz]")
+        if logxy:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+        ax.set(title=title, xlabel=xlabel, ylabel=ylabel)
+
+    abs_lbl = f"absorber K {args.kmr_pct:g} %, C {args.cmr_pct:g} %"
+    op_lbl = f"{args.wd_rpm:g} rpm, {args.vd_mm_s:g} mm/s"
+    mark1 = (120.0, 7.0) if (args.wd_range[0] <= 120 <= args.wd_range[1]
+                             and args.vd_range[0] <= 7 <= args.vd_range[1]) else None
+    mark2 = (0.4, 50.0)
+    panel(axes[0, 0], wd, vd, re1, f"rightmost root over the operating point ({abs_lbl})",
+          "table speed w_d [rpm]", "feed V_d [mm/s]", mark=mark1)
+    panel(axes[0, 1], kg, cg, re2, f"rightmost root over the absorber ({op_lbl})",
+          "K_mr [% of 7.54e9 N/m]", "C_mr [% of 5.13e4 N s/m]", logxy=True, mark=None)
+    axes[0, 1].plot(*mark2, "ks", ms=8, mfc="none", label="paper's optimum 0.4 %/50 %")
+    axes[0, 1].legend(loc="lower left", fontsize=8)
+    fpanel(axes[1, 0], wd, vd, im1, re1, "which mode: frequency of the rightmost root",
+           "table speed w_d [rpm]", "feed V_d [mm/s]")
+    fpanel(axes[1, 1], kg, cg, im2, re2, "which mode: frequency of the rightmost root",
+           "K_mr [%]", "C_mr [%]", logxy=True)
+    fig.suptitle("Linear stability of steady drilling (regenerative delay, "
+                 "pseudospectral roots)")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+    if args.json is not None:
+        def clean(a):
+            return [[None if not np.isfinite(v) else float(v) for v in row] for row in a]
+        data = {"wd_rpm": wd.tolist(), "vd_mm_s": vd.tolist(), "kmr_pct_op": args.kmr_pct,
+                "cmr_pct_op": args.cmr_pct, "re_op": clean(re1), "im_op": clean(im1),
+                "kmr_pct": kg.tolist(), "cmr_pct": cg.tolist(), "wd_rpm_abs": args.wd_rpm,
+                "vd_mm_s_abs": args.vd_mm_s, "re_abs": clean(re2), "im_abs": clean(im2)}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(data))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
