@@ -165,9 +165,10 @@ class DrillStringEnv(gym.Env):
 
     ## Episode End
 
-    * Truncation: by ``gymnasium.make``'s ``TimeLimit`` after
-      ``max_episode_steps`` = 1200 steps = 60 s of drilling at the default
-      control period.
+    * Truncation: after ``episode_s`` of drilling (default 60 s = 1200 steps at the
+      default control period); the registered ``TimeLimit`` (``max_episode_steps``
+      = 1200) is the same limit at the defaults -- for ``episode_s`` > 60 s pass
+      ``max_episode_steps`` to ``gymnasium.make`` as well.
     * Termination, only on a real failure, with ``info["termination"]`` the
       reason: numerical divergence (kernel status not OK) or twist-off, the pipe
       torque at the surface beyond ``twist_off_torque`` = 57.3 kN m (torsional
@@ -321,9 +322,13 @@ class DrillStringEnv(gym.Env):
         terminated = bool(term[0])
         if terminated:
             info["termination"] = reasons[0]
+        # the episode ends at episode_s of drilling (the registered TimeLimit of 1200
+        # steps is the same limit at the defaults; for episode_s > 60 s pass
+        # max_episode_steps to gymnasium.make as well)
+        truncated = not terminated and bool(self.core.steps[0] >= self.core.horizon)
         if self.render_mode == "human":
             self.render()
-        return obs[0], float(reward[0]), terminated, False, info
+        return obs[0], float(reward[0]), terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:

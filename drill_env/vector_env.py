@@ -171,7 +171,8 @@ class DrillStringVectorEnv(VectorEnv):
             self.core.reset_rows(rows, episodes)
             active = ~self._autoreset
         obs, reward, term, reasons = self.core.step(a, active)
-        trunc = self.core.steps >= self.max_episode_steps
+        # as the scalar env: the episode ends at episode_s (or max_episode_steps)
+        trunc = self.core.steps >= min(self.max_episode_steps, self.core.horizon)
         if active is not None:
             trunc &= active
         info = self._vector_info(None, term, reasons)

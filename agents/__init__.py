@@ -1,0 +1,8 @@
+"""Controllers for ``DrillString-v0``: one small interface, classical baselines and
+the Stable-Baselines3 glue.  Agents see only the environment (and, for model-based
+design, the linearised model in :mod:`drill_env.linear`)."""
+
+from .base import SURFACE_SIGNALS, Controller, Measurements
+from .runner import EpisodeResult, run_episode
+
+__all__ = ["Controller", "Measurements", "SURFACE_SIGNALS", "EpisodeResult", "run_episode"]

@@ -1,0 +1,97 @@
+"""The controller interface every baseline and every policy implements.
+
+A controller maps the environment's observation (and ``info``) to an action in the
+env's normalised action space ``Box(-1, 1)``::
+
+    ctrl = SomeController.from_env(env)      # reads the env's scenario and parameters
+    ctrl.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    while True:
+        obs, r, term, trunc, info = env.step(ctrl.act(obs, info))
+        ...
+
+``info["signals"]`` carries the simulator's raw physical signals, downhole truth
+included.  A controller reads them only through :class:`Measurements`, which hides
+the downhole ones when the controller runs in ``obs="surface"`` mode: a rig
+measures at the surface what :data:`SURFACE_SIGNALS` lists.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+#: what a rig measures at the surface (names of ``info["signals"]``), SI units:
+#: time, table speed, pipe torque at the table, table-motor torque and current,
+#: hook load, drum speed, block position and velocity, drawworks current
+SURFACE_SIGNALS = ("t", "w_rt", "surface_torque", "motor_torque", "I_m", "hook_load", "w_dw",
+                   "x_top", "v_top", "I")
+
+
+class Measurements:
+    """Physical signals a controller may use: all of them with ``obs="full"``,
+    only :data:`SURFACE_SIGNALS` with ``obs="surface"`` (others raise ``KeyError``)."""
+
+    def __init__(self, obs_mode: str):
+        if obs_mode not in ("full", "surface"):
+            raise ValueError(f"obs_mode must be 'full' or 'surface', got {obs_mode!r}")
+        self.obs_mode = obs_mode
+
+    def __call__(self, info: dict) -> dict:
+        sig = info["signals"]
+        if self.obs_mode == "full":
+            return dict(sig)
+        return {k: sig[k] for k in SURFACE_SIGNALS}
+
+
+class Controller(ABC):
+    """Base class: ``reset(seed)``, ``act(obs, info) -> action``, ``from_env(env)``.
+
+    Attributes
+    ----------
+    name : str
+        Short name for leaderboards.
+    kind : {"classical", "rl"}
+    action_set : {"full", "absorber", "surface"}
+        The env action set the controller's actions are for.
+    obs_modes : tuple of str
+        Observation modes the controller supports (``"full"``, ``"surface"``).
+    """
+
+    name = "controller"
+    kind = "classical"
+    action_set = "full"
+    obs_modes = ("full", "surface")
+
+    def __init__(self, env, obs_mode: str = "full"):
+        if obs_mode not in self.obs_modes:
+            raise ValueError(f"{self.name} supports obs modes {self.obs_modes}, not {obs_mode!r}")
+        u = env.unwrapped
+        if getattr(u, "action_set", "full") != self.action_set:
+            raise ValueError(f"{self.name} needs action_set={self.action_set!r}, the env has "
+                             f"{getattr(u, 'action_set', None)!r}")
+        self.env = u
+        self.obs_mode = obs_mode
+        self.measure = Measurements(obs_mode)
+        self.control_dt = float(u.control_dt)
+
+    @classmethod
+    def from_env(cls, env, **kwargs) -> "Controller":
+        """Build the controller for ``env`` (its scenario, parameters, control period);
+        keyword arguments override the documented tuning."""
+        return cls(env, **kwargs)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reset internal state (integrators, filters) at the start of an episode."""
+
+    @abstractmethod
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        """The action (float32, in the env's normalised action space) for this step."""
+
+    # helpers -------------------------------------------------------------------------
+    def action(self, **inputs) -> np.ndarray:
+        """The normalised action commanding physical ``v_cd, v_c`` [V], ``k_mr`` [N/m],
+        ``c_mr`` [N s/m] (omitted: held at the episode-start value), clipped to the box."""
+        a = self.env.physical_to_action(**inputs)
+        return np.clip(a, -1.0, 1.0).astype(np.float32)

@@ -1,0 +1,68 @@
+"""Run a controller through an environment episode: the one loop every baseline and
+every policy uses (benchmark, evaluation, tests)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drill_env import metrics
+
+TRACE_SIGNALS = ("t", "w", "w_rt", "v_bit", "v_a", "v_top", "wob", "tob", "doc",
+                 "surface_torque")
+
+
+@dataclass
+class EpisodeResult:
+    """Metrics of one episode and (optionally) its traces at the control rate."""
+
+    metrics: dict
+    traces: dict = field(default_factory=dict)
+    steps: int = 0
+    ret: float = 0.0
+    termination: str | None = None
+
+
+def run_episode(env, controller, seed: int | None = None, options: dict | None = None,
+                record: bool = False) -> EpisodeResult:
+    """Run one episode of ``controller`` in ``env`` (a scalar ``DrillString`` env).
+
+    The metrics are the env's episode figures at the end (``si_bha``, ``si_bit``,
+    ``ssi``, ``stick_fraction``, ``off_bottom_fraction``, ``rop_mm_s``) plus the
+    mechanical specific energy and the energy per metre from the control-rate
+    traces of WOB, TOB, bit speed and position.
+    """
+    obs, info = env.reset(seed=seed, options=options)
+    controller.reset(seed=seed)
+    u = env.unwrapped
+    wd, vd = u.scenario.wd, u.scenario.vd
+    rows = [[info["signals"][k] for k in TRACE_SIGNALS + ("x_bit",)]]
+    ret, steps, term_reason = 0.0, 0, None
+    while True:
+        action = controller.act(obs, info)
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += float(reward)
+        steps += 1
+        rows.append([info["signals"][k] for k in TRACE_SIGNALS + ("x_bit",)])
+        if terminated or truncated:
+            if terminated:
+                term_reason = str(info.get("termination", "terminated"))
+            break
+    tr = np.array(rows)
+    traces = {k: tr[:, i] for i, k in enumerate(TRACE_SIGNALS + ("x_bit",))}
+    t = traces["t"]
+    m = {"si_bha": float(info["si_bha"]), "si_bit": float(info["si_bit"]),
+         "ssi": float(info["ssi"]), "stick_fraction": float(info["stick_fraction"]),
+         "off_bottom_fraction": float(info["off_bottom_fraction"]),
+         "rop_mm_s": float(info["rop"]) * 1e3, "return": ret, "steps": steps,
+         "terminated": term_reason is not None}
+    if len(t) > 2 and t[-1] > t[0]:
+        R_b = u.scenario.params.R_b
+        m["mse_mpa"] = metrics.mechanical_specific_energy(
+            t, traces["wob"], traces["tob"], traces["w"], traces["v_bit"], traces["x_bit"],
+            R_b) / 1e6
+        m["energy_per_m_mj"] = metrics.energy_per_metre(
+            t, traces["wob"], traces["tob"], traces["w"], traces["v_bit"], traces["x_bit"]) / 1e6
+    return EpisodeResult(metrics=m, traces=traces if record else {}, steps=steps, ret=ret,
+                         termination=term_reason)
