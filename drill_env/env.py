@@ -43,7 +43,31 @@ def build_core(n: int, args: dict) -> DrillCore:
                      horizon=max(1, int(round(episode_s / control_dt))))
 
 
-class DrillStringEnv(gym.Env):
+class CoreViews:
+    """Read-only views of the composed parts, shared by the scalar and vector envs."""
+
+    @property
+    def obs_names(self) -> tuple:
+        """Names of the observation entries, in order."""
+        return self.core.obs_names
+
+    @property
+    def downhole_mask(self) -> np.ndarray:
+        """True for the downhole observation entries (measured at the bit/BHA)."""
+        return self.core.downhole_mask
+
+    @property
+    def obs_groups(self) -> tuple:
+        """Group of each observation entry: surface, downhole, actuator or setpoint."""
+        return self.core.obs_groups
+
+    @property
+    def action_names(self) -> tuple:
+        """Names of the action entries (physical inputs), in order."""
+        return self.core.actions.names
+
+
+class DrillStringEnv(CoreViews, gym.Env):
     """
     ## Description
 
@@ -257,26 +281,7 @@ class DrillStringEnv(gym.Env):
         self._viewer = None
         self._started = False
 
-    # -- introspection ----------------------------------------------------------------
-    @property
-    def obs_names(self) -> tuple:
-        """Names of the observation entries, in order."""
-        return self.core.obs_names
-
-    @property
-    def downhole_mask(self) -> np.ndarray:
-        """True for the downhole observation entries (measured at the bit/BHA)."""
-        return self.core.downhole_mask
-
-    @property
-    def obs_groups(self) -> tuple:
-        """Group of each observation entry: surface, downhole, actuator or setpoint."""
-        return self.core.obs_groups
-
-    @property
-    def action_names(self) -> tuple:
-        return self.core.actions.names
-
+    # -- introspection (obs_names, downhole_mask, obs_groups, action_names: CoreViews)
     @property
     def scenario(self):
         """The scenario of the current episode."""

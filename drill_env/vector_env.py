@@ -12,10 +12,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import DrillStringEnv, build_core
+from .env import CoreViews, DrillStringEnv, build_core
 
 
-class DrillStringVectorEnv(VectorEnv):
+class DrillStringVectorEnv(CoreViews, VectorEnv):
     """``num_envs`` independent :class:`~drill_env.env.DrillStringEnv` rigs, batched.
 
     All rigs live in one :class:`~drill_env.core.RigBatch` and are advanced by one
@@ -93,23 +93,7 @@ class DrillStringVectorEnv(VectorEnv):
         self._started = False
         self._charts = None
 
-    # -- introspection ----------------------------------------------------------------
-    @property
-    def obs_names(self) -> tuple:
-        return self.core.obs_names
-
-    @property
-    def downhole_mask(self) -> np.ndarray:
-        return self.core.downhole_mask
-
-    @property
-    def obs_groups(self) -> tuple:
-        return self.core.obs_groups
-
-    @property
-    def action_names(self) -> tuple:
-        return self.core.actions.names
-
+    # -- introspection (obs_names, downhole_mask, obs_groups, action_names: CoreViews)
     @property
     def np_random(self) -> tuple:
         """The rows' random generators (created with random seeds if never seeded)."""
