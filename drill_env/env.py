@@ -80,8 +80,11 @@ class DrillStringEnv(CoreViews, gym.Env):
     and the nominal voltages, the rig falls into torsional stick-slip (the bit
     speed swings between 0 and about twice ``w_d`` at 0.4 Hz) with coupled axial
     vibration; a soft, well-damped absorber (e.g. ``K_mr`` 0.4 %, ``C_mr`` 100 %)
-    drills smoothly.  The task: drill smoothly, i.e. minimise the paper's
-    smoothness index.  The physics is :mod:`drill_env.simulator` (14 states plus
+    set from the start (``kmr_pct``/``cmr_pct`` reset options) drills smoothly.
+    Switched on during fully developed stick-slip it does not quench it within a
+    minute (SI 0.57 over 60 s): the stick-slip limit cycle coexists with the
+    stable steady motion, so the task is not trivial.  The task: drill smoothly,
+    i.e. minimise the paper's smoothness index.  The physics is :mod:`drill_env.simulator` (14 states plus
     the bottom-hole profile, adaptive L-stable Rosenbrock integration); this
     class adds none of its own.
 
