@@ -1,0 +1,330 @@
+"""The benchmark script (``scripts/benchmark.py``) and the controller registry.
+
+The end-to-end runs use ``--quick`` (10 s episodes, two scenarios) with the real
+``open_loop`` and ``fixed_absorber`` controllers in a subprocess; if ``agents.fixed``
+cannot be imported they fall back to an in-process run of ``main()`` with a test-local
+open-loop stand-in registered through the registry API.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents import registry
+from agents.base import Controller
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = ROOT / "scripts" / "benchmark.py"
+
+REQUIRED = ("controller", "kind", "scenario", "held_out", "si_bha", "si_bit", "ssi",
+            "stick_fraction", "off_bottom_fraction", "rop_mm_s", "energy_per_m_mj", "mse_mpa",
+            "obs", "seed", "wall_s", "terminated")
+METRIC_COLS = ("si_bha", "si_bit", "ssi", "stick_fraction", "off_bottom_fraction", "rop_mm_s",
+               "energy_per_m_mj", "mse_mpa", "return", "terminated")
+
+
+def _load_bench():
+    spec = importlib.util.spec_from_file_location("benchmark_script", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+bench = _load_bench()
+
+
+class StandInOpenLoop(Controller):
+    """Test-local stand-in: nominal voltages, episode-start absorber, held."""
+
+    name = "stand_in"
+    action_set = "full"
+
+    @classmethod
+    def from_env(cls, env, **kw):
+        kw.setdefault("obs_mode", env.unwrapped.obs_set)
+        return cls(env, **kw)
+
+    def act(self, obs, info):
+        sc = self.env.scenario
+        return self.action(v_cd=sc.v_cd, v_c=sc.v_c, k_mr=sc.k_mr, c_mr=sc.c_mr)
+
+
+def _real_controllers_available() -> bool:
+    try:
+        registry.load_class("open_loop")
+        registry.load_class("fixed_absorber")
+        return True
+    except registry.ControllerImportError:
+        return False
+
+
+REAL = _real_controllers_available()
+CONTROLLERS = ["open_loop", "fixed_absorber"] if REAL else ["stand_in"]
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
+                                     if env.get("PYTHONPATH") else "")
+    return env
+
+
+def _cli(*args, timeout=120):
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], cwd=ROOT,
+                          env=_env(), capture_output=True, text=True, timeout=timeout)
+
+
+def _run_bench(args: list[str]) -> int:
+    """The benchmark with ``args`` (``--controllers`` added): a subprocess with the real
+    controllers, else ``main()`` in-process with the stand-in registered."""
+    args = ["--controllers", ",".join(CONTROLLERS), "--no-progress", *map(str, args)]
+    if REAL:
+        p = _cli(*args)
+        assert p.returncode == 0, p.stderr[-3000:]
+        return p.returncode
+    # in-process, the script is not importable by a spawned worker: one process only
+    if "--workers" in args:
+        i = args.index("--workers")
+        del args[i:i + 2]
+    registry.register("stand_in", f"{__name__}:StandInOpenLoop", overwrite=True)
+    try:
+        return bench.main(args)
+    finally:
+        registry.REGISTRY.pop("stand_in", None)
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+README = """# project
+
+intro
+
+<!-- leaderboard:start -->
+old typed table
+<!-- leaderboard:end -->
+
+tail
+"""
+
+
+@pytest.fixture(scope="module")
+def quick_runs(tmp_path_factory):
+    """Two ``--quick`` runs with one held-out scenario: 1 worker (updating a README
+    copy), and 2 workers."""
+    base = tmp_path_factory.mktemp("bench")
+    readme = base / "README.md"
+    readme.write_text(README)
+    a, b = base / "a", base / "b"
+    rc = _run_bench(["--quick", "--out", a, "--scenario", "wd_rpm=90,vd_mm_s=5",
+                     "--update-readme", readme])
+    assert rc == 0
+    rc = _run_bench(["--quick", "--out", b, "--scenario", "wd_rpm=90,vd_mm_s=5",
+                     "--workers", "2"])
+    assert rc == 0
+    return a, b, readme
+
+
+# -- end to end --------------------------------------------------------------------------
+def test_quick_outputs(quick_runs):
+    a, _, _ = quick_runs
+    for f in ("leaderboard.csv", "leaderboard.md", "critical_traces.png", "runs.csv"):
+        assert (a / f).is_file() and (a / f).stat().st_size > 0, f
+    rows = _read_csv(a / "leaderboard.csv")
+    assert set(REQUIRED) <= set(rows[0])
+    scen = [*bench.QUICK_SCENARIOS, "wd90_vd5"]
+    assert [(r["controller"], r["scenario"]) for r in rows] == \
+        [(c, s) for c in CONTROLLERS for s in scen]
+    for r in rows:
+        assert r["kind"] in ("classical", "rl")
+        assert r["held_out"] == ("True" if r["scenario"] == "wd90_vd5" else "False")
+        assert r["seed"] == "0" and r["obs"] == "full" and r["status"] == "ok"
+        for k in ("si_bha", "si_bit", "ssi", "rop_mm_s", "energy_per_m_mj", "wall_s"):
+            assert math.isfinite(float(r[k])), (k, r)
+        assert 0 <= float(r["stick_fraction"]) <= 1
+    held = [r for r in rows if r["scenario"] == "wd90_vd5"]
+    assert held and all(float(r["wd_rpm"]) == 90 and float(r["vd_mm_s"]) == 5 for r in held)
+    hard = [r for r in rows if r["scenario"] == "hard_rock"]
+    assert all(float(r["eps_mpa"]) == 60 and float(r["sigma_mpa"]) == 60 for r in hard)
+    md = (a / "leaderboard.md").read_text()
+    assert md.count("\n|") >= 2 + len(CONTROLLERS)
+    for c in CONTROLLERS:
+        assert f"| {c} |" in md
+    assert (a / "critical_traces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_quick_open_loop_is_the_rigid_stick_slip(quick_runs):
+    a, _, _ = quick_runs
+    rows = {(r["controller"], r["scenario"]): r for r in _read_csv(a / "leaderboard.csv")}
+    ol = rows[(CONTROLLERS[0], "critical")]
+    # the rigid rig at the critical point is in stick-slip: SI ~ 0.8, bit stops
+    assert 0.5 < float(ol["si_bha"]) < 1.2 and float(ol["stick_fraction"]) > 0.01
+    assert abs(float(ol["rop_mm_s"]) - 7.0) < 1.0
+
+
+def test_deterministic_and_independent_of_workers(quick_runs):
+    a, b, _ = quick_runs
+    ra, rb = _read_csv(a / "leaderboard.csv"), _read_csv(b / "leaderboard.csv")
+    assert len(ra) == len(rb)
+    for x, y in zip(ra, rb):
+        assert (x["controller"], x["scenario"]) == (y["controller"], y["scenario"])
+        for k in METRIC_COLS:
+            assert x[k] == y[k], (x["controller"], x["scenario"], k)
+
+
+def test_model_based_design_is_worker_independent(tmp_path):
+    """LQR designs through a Riccati solve whose rounding depends on the BLAS thread
+    count; the stick-slip dynamics amplify that, so the script pins one BLAS thread
+    (for any inherited environment; here none is set)."""
+    try:
+        registry.load_class("lqr")
+    except registry.ControllerImportError as exc:
+        pytest.skip(str(exc))
+    env = {k: v for k, v in _env().items()
+           if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    out = []
+    for w in (1, 2):
+        p = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--controllers", "lqr",
+                            "--workers", str(w), "--out", str(tmp_path / f"w{w}"),
+                            "--no-progress"], cwd=ROOT, env=env, capture_output=True,
+                           text=True, timeout=120)
+        assert p.returncode == 0, p.stderr[-3000:]
+        out.append(_read_csv(tmp_path / f"w{w}" / "leaderboard.csv"))
+    for x, y in zip(*out):
+        for k in METRIC_COLS:
+            assert x[k] == y[k], (x["scenario"], k, x[k], y[k])
+
+
+def test_update_readme_replaces_block(quick_runs):
+    a, _, readme = quick_runs
+    text = readme.read_text()
+    assert "old typed table" not in text
+    assert text.startswith("# project\n\nintro\n\n<!-- leaderboard:start -->")
+    assert text.endswith("<!-- leaderboard:end -->\n\ntail\n")
+    block = text.split("<!-- leaderboard:start -->")[1].split("<!-- leaderboard:end -->")[0]
+    assert "python scripts/benchmark.py" in block and "--quick" in block
+    assert (a / "leaderboard.md").read_text().strip() in block
+
+
+# -- argument errors (exit 2 before anything runs) ----------------------------------------
+@pytest.mark.parametrize("spec, msg", [("bogus=1", "unknown scenario key 'bogus'"),
+                                       ("wd_rpm=-5", "must be > 0"),
+                                       ("vd_mm_s=abc", "not a number"),
+                                       ("kmr_pct=150", "(0, 100]"),
+                                       ("wd_rpm", "not KEY=VAL")])
+def test_bad_scenario_exits_2(tmp_path, spec, msg):
+    p = _cli("--quick", "--out", tmp_path / "o", "--scenario", spec)
+    assert p.returncode == 2, p.stderr
+    assert msg in p.stderr and "usage:" in p.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_parse_scenario_unit():
+    assert bench.parse_scenario("wd_rpm=90, vd_mm_s=5") == {"wd_rpm": 90.0, "vd_mm_s": 5.0}
+    assert bench.parse_scenario("eps_mpa=60,ln_mm=2") == {"eps_mpa": 60.0, "ln_mm": 2.0}
+    for bad in ("", "wd_rpm=0", "cmr_pct=0", "cmr_pct=0.5", "lp_m=nan", "wd_rpm=1,wd_rpm=2",
+                "sigma_mpa=-1"):
+        with pytest.raises(Exception):
+            bench.parse_scenario(bad)
+    assert bench.scenario_name({"wd_rpm": 90.0, "vd_mm_s": 5.0}) == "wd90_vd5"
+
+
+def test_update_readme_without_markers_is_an_error(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("# no markers here\n")
+    p = _cli("--quick", "--out", tmp_path / "o", "--update-readme", readme)
+    assert p.returncode == 2 and "leaderboard:start" in p.stderr
+    assert readme.read_text() == "# no markers here\n"
+    assert not (tmp_path / "o").exists()
+    p = _cli("--quick", "--out", tmp_path / "o", "--update-readme", tmp_path / "missing.md")
+    assert p.returncode == 2 and not (tmp_path / "missing.md").exists()
+
+
+def test_unknown_controller_exits_2(tmp_path):
+    p = _cli("--quick", "--out", tmp_path / "o", "--controllers", "open_loop,nope")
+    assert p.returncode == 2 and "nope" in p.stderr
+
+
+def test_missing_controller_fails_naming_it(tmp_path, capsys):
+    registry.register("ghost", "agents.no_such_module:Ghost")
+    try:
+        rc = bench.main(["--quick", "--out", str(tmp_path / "o"), "--controllers", "ghost",
+                         "--no-progress"])
+    finally:
+        registry.REGISTRY.pop("ghost")
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "'ghost'" in err and "agents.no_such_module:Ghost" in err
+    assert not (tmp_path / "o").exists()
+
+
+# -- registry ----------------------------------------------------------------------------
+def test_registry_names_and_modes():
+    assert registry.names()[:7] == ["open_loop", "fixed_absorber", "pid", "soft_torque",
+                                    "z_torque", "lqr", "lqg"]
+    assert registry.get("lqg").obs == "surface"
+    assert all(registry.get(n).obs == "full" for n in registry.names() if n != "lqg")
+    assert registry.get("lqr").target == "agents.lqr:LQRController"
+    with pytest.raises(KeyError, match="unknown controller"):
+        registry.get("nope")
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register("pid", "agents.pid:PIDController")
+    with pytest.raises(ValueError):
+        registry.register("bad", "no_colon")
+    with pytest.raises(ValueError):
+        registry.register("bad", "a:B", obs="downhole")
+
+
+def test_registry_missing_class_is_named():
+    registry.register("ghost2", "agents.base:NoSuchClass")
+    try:
+        with pytest.raises(registry.ControllerImportError, match="ghost2.*NoSuchClass"):
+            registry.load_class("ghost2")
+    finally:
+        registry.REGISTRY.pop("ghost2")
+
+
+def test_registry_make_runs_an_episode():
+    from agents.runner import run_episode
+
+    registry.register("stand_in2", f"{__name__}:StandInOpenLoop")
+    try:
+        env = registry.make_env("stand_in2", episode_s=1.0, wd_rpm=90, vd_mm_s=5)
+        env.reset(seed=0)
+        ctrl = registry.make("stand_in2", env)
+        assert ctrl.obs_mode == "full"
+        res = run_episode(env, ctrl, seed=0)
+        assert res.steps == 20 and not res.metrics["terminated"]
+        assert np.isfinite(res.metrics["si_bha"])
+        env_s = registry.make_env("stand_in2", episode_s=1.0, obs="surface")
+        assert registry.make("stand_in2", env_s).obs_mode == "surface"
+    finally:
+        registry.REGISTRY.pop("stand_in2")
+
+
+def test_register_policy_hook(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        registry.register_policy("ppo_x", tmp_path / "missing.zip")
+    (tmp_path / "ppo_x.zip").write_bytes(b"PK")
+    (tmp_path / "ppo_x.json").write_text('{"obs": "surface", "loader": "no_such_pkg:Loader"}')
+    try:
+        (e,) = registry.discover_policies(tmp_path)
+        assert e.name == "ppo_x" and e.kind == "rl" and e.obs == "surface"
+        assert e.kwargs["path"].endswith("ppo_x.zip")
+        assert "ppo_x" in registry.names(kind="rl")
+        with pytest.raises(registry.ControllerImportError, match="ppo_x"):
+            registry.load_class("ppo_x")
+        assert registry.discover_policies(tmp_path) == []  # already registered
+    finally:
+        registry.REGISTRY.pop("ppo_x", None)
