@@ -36,7 +36,6 @@ def run_episode(env, controller, seed: int | None = None, options: dict | None =
     obs, info = env.reset(seed=seed, options=options)
     controller.reset(seed=seed)
     u = env.unwrapped
-    wd, vd = u.scenario.wd, u.scenario.vd
     rows = [[info["signals"][k] for k in TRACE_SIGNALS + ("x_bit",)]]
     ret, steps, term_reason = 0.0, 0, None
     while True:

@@ -75,7 +75,7 @@ import numpy as np
 
 from .bitrock import F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB, F_WOB, NF
 from .bitrock import bit_forces
-from .params import (P_BW, P_CDS, P_CRT, P_CV, P_ESA, P_G, P_J, P_JDW, P_JRT, P_K, P_KDS, P_KM,
+from .params import (P_CDS, P_CRT, P_CV, P_ESA, P_G, P_J, P_JDW, P_JRT, P_K, P_KDS, P_KM,
                      P_KMO, P_LC, P_LI, P_LO, P_MA, P_MBIT, P_MTOP, P_N, P_NDW, P_NL, P_NO,
                      P_RDW, P_RM, P_RMO, P_TFR, P_WBR)
 from .profile import read_surface, sweep

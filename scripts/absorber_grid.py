@@ -46,6 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drill_env import cli
+
 DEFAULT_KMR_PCT = (0.001, 0.01, 0.1, 0.2, 0.4, 1.0, 2.0, 5.0, 10.0, 100.0)
 DEFAULT_CMR_PCT = (1.0, 5.0, 10.0, 25.0, 50.0, 75.0, 100.0)
 QUICK_KMR_PCT = (0.4, 10.0, 100.0)
@@ -138,25 +140,14 @@ def parse_args(argv=None) -> argparse.Namespace:
         a.workers = os.cpu_count() or 1
     a.kmr_pct = sorted(set(a.kmr_pct))
     a.cmr_pct = sorted(set(a.cmr_pct))
-    for name in ("wd_rpm", "vd_mm_s", "t_end", "window_start", "alpha", "sample_dt"):
-        if not math.isfinite(getattr(a, name)):
-            ap.error(f"--{name.replace('_', '-')} must be finite, got {getattr(a, name)}")
-    if a.wd_rpm <= 0:
-        ap.error(f"--wd-rpm must be > 0, got {a.wd_rpm:g}")
-    if a.vd_mm_s <= 0:
-        ap.error(f"--vd-mm-s must be > 0, got {a.vd_mm_s:g}")
-    if a.window_start < 0:
-        ap.error(f"--window-start must be >= 0, got {a.window_start:g}")
-    if a.t_end <= a.window_start:
-        ap.error(f"--t-end ({a.t_end:g}) must be greater than --window-start "
-                 f"({a.window_start:g})")
+    cli.check_finite(ap, a, ("wd_rpm", "vd_mm_s", "t_end", "window_start", "alpha",
+                             "sample_dt"))
+    cli.check_setpoints(ap, a)
+    cli.check_window(ap, a)
     if not 0.0 <= a.alpha <= 1.0:
         ap.error(f"--alpha must be in [0, 1], got {a.alpha:g}")
     if a.workers < 1:
         ap.error(f"--workers must be >= 1, got {a.workers}")
-    if not 0 < a.sample_dt <= (a.t_end - a.window_start) / 2:
-        ap.error(f"--sample-dt must be > 0 and leave at least two samples in the window, "
-                 f"got {a.sample_dt:g}")
     return a
 
 

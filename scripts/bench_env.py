@@ -18,8 +18,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 
 import numpy as np
@@ -28,7 +26,6 @@ import gymnasium as gym
 
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.simulator import DEFAULT_DT
-from drill_env.vector_env import DrillStringVectorEnv
 
 ENV_ID = "DrillString-v0"
 

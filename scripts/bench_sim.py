@@ -20,7 +20,6 @@ import sys
 import time
 import tracemalloc
 
-from drill_env import metrics
 from drill_env.reference import solve_radau
 from drill_env.simulator import DEFAULT_DT, DEFAULT_TOL, Scenario, Simulator, summarize
 

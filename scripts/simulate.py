@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from drill_env import cli
 from drill_env.metrics import to_jsonable
 from drill_env.simulator import (DEFAULT_DT, DEFAULT_TOL, Scenario, SimulationDiverged,
                                  Simulator, summarize)
@@ -67,30 +68,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def check_args(ap: argparse.ArgumentParser, a: argparse.Namespace) -> None:
     """Reject bad arguments with an argparse error (exit code 2), not a traceback."""
-    for name in ("wd_rpm", "vd_mm_s", "kmr_pct", "cmr_pct", "t_end", "window_start", "dt",
-                 "tol", "sample_dt"):
-        if not math.isfinite(getattr(a, name)):
-            ap.error(f"--{name.replace('_', '-')} must be finite, got {getattr(a, name)}")
-    if a.wd_rpm <= 0:
-        ap.error(f"--wd-rpm must be > 0, got {a.wd_rpm:g}")
-    if a.vd_mm_s <= 0:
-        ap.error(f"--vd-mm-s must be > 0, got {a.vd_mm_s:g}")
-    for name in ("kmr_pct", "cmr_pct"):
-        v = getattr(a, name)
-        if not 0 < v <= 100:
-            ap.error(f"--{name.replace('_', '-')} must be in (0, 100], got {v:g}")
-    if a.window_start < 0:
-        ap.error(f"--window-start must be >= 0, got {a.window_start:g}")
-    if a.t_end <= a.window_start:
-        ap.error(f"--t-end ({a.t_end:g}) must be greater than --window-start "
-                 f"({a.window_start:g})")
+    cli.check_finite(ap, a, ("wd_rpm", "vd_mm_s", "kmr_pct", "cmr_pct", "t_end",
+                             "window_start", "dt", "tol", "sample_dt"))
+    cli.check_setpoints(ap, a)
+    cli.check_pct(ap, "kmr_pct", [a.kmr_pct])
+    cli.check_pct(ap, "cmr_pct", [a.cmr_pct])
+    cli.check_window(ap, a)
     if not 0 < a.dt <= 0.01:
         ap.error(f"--dt must be in (0, 0.01] s, got {a.dt:g}")
     if not 0 < a.tol <= 0.1:
         ap.error(f"--tol must be in (0, 0.1], got {a.tol:g}")
-    if not 0 < a.sample_dt <= (a.t_end - a.window_start) / 2:
-        ap.error(f"--sample-dt must be > 0 and leave at least two samples in the window, "
-                 f"got {a.sample_dt:g}")
 
 
 def _fmt(v) -> str:

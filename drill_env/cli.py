@@ -1,0 +1,43 @@
+"""Argument checks shared by the command-line scripts (argparse errors, exit code 2)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def check_finite(ap: argparse.ArgumentParser, a: argparse.Namespace, names) -> None:
+    """Every named option is a finite number."""
+    for name in names:
+        if not math.isfinite(getattr(a, name)):
+            ap.error(f"{_flag(name)} must be finite, got {getattr(a, name)}")
+
+
+def check_setpoints(ap: argparse.ArgumentParser, a: argparse.Namespace) -> None:
+    """``--wd-rpm`` and ``--vd-mm-s`` are > 0."""
+    for name in ("wd_rpm", "vd_mm_s"):
+        if getattr(a, name) <= 0:
+            ap.error(f"{_flag(name)} must be > 0, got {getattr(a, name):g}")
+
+
+def check_pct(ap: argparse.ArgumentParser, name: str, values) -> None:
+    """Absorber percentages are in (0, 100]."""
+    for v in values:
+        if not 0 < v <= 100:
+            ap.error(f"{_flag(name)} must be in (0, 100], got {v:g}")
+
+
+def check_window(ap: argparse.ArgumentParser, a: argparse.Namespace) -> None:
+    """``0 <= --window-start < --t-end`` and ``--sample-dt`` leaves two samples in it."""
+    if a.window_start < 0:
+        ap.error(f"--window-start must be >= 0, got {a.window_start:g}")
+    if a.t_end <= a.window_start:
+        ap.error(f"--t-end ({a.t_end:g}) must be greater than --window-start "
+                 f"({a.window_start:g})")
+    if not 0 < a.sample_dt <= (a.t_end - a.window_start) / 2:
+        ap.error(f"--sample-dt must be > 0 and leave at least two samples in the window, "
+                 f"got {a.sample_dt:g}")
