@@ -1,133 +1,127 @@
-"""LQR and LQG baselines on the linearised, delay-lifted rig model.
+"""LQR and LQG baselines: a discrete LQR on the **torsional subsystem** of the
+linearised rig, acting through a motor-torque command on the rotary table.
 
-Both controllers are designed on the **discrete** model of :meth:`drill_env.linear.
-LinearModel.lifted` at the env's control period ``Ts`` (0.05 s, ``substeps=16``:
-the regenerative delay ``tau = 2 pi / (n Omega)`` is carried as the past samples of
-``z = x_bit - (V/Omega) th`` on the internal grid ``h = Ts/16``), **reduced**
-(``reduced=True``: the structural double eigenvalue at 1 -- rigid rotation and
-lowering of the whole string -- quotiented out, so the Riccati equations are
-solvable).  The design is redone whenever an episode starts on a new scenario.
+Why a torsional design
+----------------------
+The previous design (``control.dlqr`` on the full 66-state delay-lifted model of
+:meth:`drill_env.linear.LinearModel.lifted`, both surface voltages as inputs) had
+to stabilise the unstable 3.95 Hz BHA/bit axial mode (``+3.864 + 24.85i`` 1/s at
+120 rpm, 7 mm/s, absorber 100 %/100 %) through the surface voltages.  That needs
+gains of 1e6-1e7 V per metre of axial state; from fully developed stick-slip the
+commands saturate and the bit bounces (60 s SI_bha 11.1, off bottom 20 %, vs 0.838
+open loop).  The surface actuators cannot sensibly act on that mode; they can act
+on the torsional (stick-slip) motion.  So both controllers are designed on the
+part of the plant the rotary table reaches and leave the drawworks at its nominal
+voltage.
 
-Inputs and what the absorber can do
------------------------------------
-The lifted model has the inputs ``(dV_CD, dV_c, dK_mr, dC_mr)``.  At the steady
-drilling ``v_a = v_bit``, so ``dC_mr`` has no first-order authority, and under the
-simulator's semi-active law (a change of ``K_mr`` re-anchors the spring, the force
-stays continuous) neither has ``dK_mr``: both columns are exactly zero.  The LQR
-therefore acts through the two **voltages** only (``control.dlqr`` on ``B[:, :2]``).
-The absorber channels are commanded at the episode's start setting, clipped to
-what the semi-active MRE device can realise, ``K_mr`` in [0.001 %, 100 %] of
-7.54e9 N/m and ``C_mr`` in [1 %, 100 %] of 5.13e4 N s/m (the env's action box;
-the device cannot add energy, only change its stiffness/damping).  Holding them
-also keeps the spring anchor where the linearisation assumes it.  The voltages
-``u = u_nom - K (x - x_op)`` are clipped to the action box (``V_CD`` in
-[0, 1.5 V_CD,nom], ``V_c`` in [0, 2 V_c,nom]).
+Design model (:func:`design_lqr`)
+---------------------------------
+From ``m = linearize(sc)`` the torsional rows and columns of ``A0 + A1`` (the
+delay-free low-frequency limit: the regenerative delay ``tau`` = 0.167 s is short
+against the 2.4 s torsional period, and the delayed and undelayed halves of the
+``th`` term cancel at low frequency) with the axial coupling (``x_bit``,
+``v_bit`` -> bit torque) dropped: it enters as a bit-torque disturbance.  The
+rotation symmetry is quotiented out by using the pipe twist.  States::
 
-Weights (Bryson's rule on the signals that define the smoothness index)
-------------------------------------------------------------------------
-``SI^2`` is the mean of ``alpha (1 - w/w_d)^2 + (1-alpha)(1 - v_a/V_d)^2``; with an
-acceptable deviation of ``dev_frac`` = 10 % of the set-points::
+    x = (phi = th_rt - th [rad], w_rt [rad/s], w [rad/s], xi [rad])
+    phi' = w_rt - w
+    w_rt' = (T_m - K phi) / J_rt,eff          (A0[w_rt, th_rt], B = A0[w_rt, I_m]/(K_mo n_o))
+    w'    = (K phi - c_w w - dTOB) / J         (A0[w, th_rt], (A0+A1)[w, w])
+    xi'   = w_rt                                (integral of the table-speed error)
 
-    Q = alpha     Cw^T Cw   / (dev_frac w_d)^2
-      + (1-alpha) Cva^T Cva / (dev_frac V_d)^2            (alpha = 0.5)
-    R = rho diag(1 / (u_frac V_CD,nom)^2, 1 / (u_frac V_c,nom)^2)
-                                                          (u_frac = 10 %, rho = 1)
+all as deviations from the steady drilling, input the **motor-torque** deviation
+``dT_m`` [N m], discretised exactly (ZOH, ``expm`` of the augmented matrix) at the
+control period ``Ts`` = 0.05 s.  The torque is realised on ``V_CD`` by
+:class:`agents.pid.TorqueDrive` (steady-state DC-motor law plus a one-period
+current loop), which is what makes a 20 Hz loop usable: the voltage itself is a
+poor actuator near the motor's lightly damped 2.1 Hz electromechanical resonance.
 
-``Cw``, ``Cva``: the bit-speed and BHA-velocity output rows of the reduced lifted
-model (state weights only through the SI signals; the remaining modes are
-detectable because they are stable).
+Weights (Bryson): ``Q = diag(0, 0, 1/(dev_frac w_d)^2, q_int/(dev_frac w_d)^2)`` --
+bit-speed deviation of ``dev_frac`` = 10 % of ``w_d`` acceptable, a small weight
+``q_int`` = 0.1 on the table-speed integral (holds the mean table speed at
+``w_d``; with weight 0 its unit eigenvalue would be undetectable);
+``R = 1/(u_frac TOB_op)^2`` with ``u_frac`` = 1 (a torque deviation of one
+operating bit torque, 5.37 kN m, acceptable).  ``control.dlqr`` gives
+``dT_m = -K x``; at the default scenario ``K`` = (8.38e3 N m/rad, 6.50e3 and
+-1.61e3 N m s/rad, 1.25e3 N m/rad).  The voltage is clipped to ``0 .. 1.5 V_CD,nom`` and the
+integral stops while it is clipped in the error's direction; ``V_c`` is held at
+its nominal value, the absorber at the episode-start setting (clipped to the
+device's range).
 
-State feedback (``LQRController``, ``obs="full"``)
-------------------------------------------------
-The 14 physical deviations are rebuilt from ``self.measure(info)``: all positions,
-velocities, currents and the bit angle are measured in full mode; the table
-angle is ``th + T_surface / K`` and the drum angle follows from the hook load
-(``dF = dF/dx_top dx_top + dF/dth_dw dth_dw``, the model's own hook-load row).
-Positions and angles are taken relative to the equilibrium state ``y_eq`` without
-the co-moving drift ``V t``, ``Omega t``: that drift (and any common offset of the
-string's position or angle) is exactly a combination of the two symmetry vectors,
-which the reduced coordinates ``q = Lv x`` annihilate, and it cancels in ``z``
-(``V - (V/Omega) Omega = 0``), so the episode time is not needed.  The delayed
-samples ``z(t - i h)``, ``i = 1 .. Nh``, come from the controller's own buffer of
-``z`` at the control instants, linearly interpolated onto the fine grid (the
-model's own assumption is linear interpolation between fine samples; the coarse
-interpolation is an approximation, exact for steady motion).  Before the first
-control instant the history is taken as steady (constant ``z``).
+State feedback (``LQRController``, ``obs="full"``): ``phi`` from the surface
+torque (``(T_s - T_s,op)/K``), ``w_rt`` and the bit speed ``w`` measured, ``xi``
+integrated by the controller.
 
-Observer (``LQGController``, ``obs="surface"``)
-----------------------------------------------
-The same gain on the estimate of a Kalman filter (``control.dlqe`` on the reduced
-lifted model; the DARE's prior covariance ``P`` gives the *current* filter gain
-``M = P C^T (C P C^T + Rn)^-1``, so the control at ``t_k`` uses ``y_k``) from the
-surface signals of :data:`agents.base.SURFACE_SIGNALS` the model has: table speed
-``w_rt``, pipe torque at the table, table-motor current ``I_m``, hook load, drum
-speed ``w_dw``, block velocity ``v_top`` and drawworks current ``I`` (block
-*position* is dropped: it sees the quotiented translation; motor torque is
-``K_mo n_o I_m``, redundant).  Noise covariances (per control sample, the env
-itself is noise-free; these are tuning):
+LQG (``LQGController``, ``obs="surface"``): the same gain on a Kalman estimate of
+``(phi, w_rt, w)`` from ``w_rt`` and the surface torque (``control.dlqe``; current
+estimator, ``M = P C^T (C P C^T + Rn)^-1``), the model augmented with a
+random-walk bit-torque disturbance ``dTOB`` (offset-free: the mean bit torque in
+stick-slip is not the operating point's).  The bit-speed estimate is in effect
+``w_rt - d(twist)/dt`` from the torque.  The prediction uses the commanded
+torque; the integral ``xi`` comes from the measured ``w_rt``.  Covariances (per
+control sample, tuning): process noise on ``dTOB`` (white) std ``force_frac`` =
+10 % of ``TOB_op`` through the ZOH disturbance column, random-walk step std
+``drift_frac`` = 5 % of ``TOB_op``; measurement noise std 0.5 % of ``w_op`` on
+``w_rt`` and 1 % of ``TOB_op`` on the surface torque.  The table-motor current is
+not used by the filter (it only enters the torque drive).
 
-* process noise ``w_k`` (held over the sample, lifted like an input): voltage
-  disturbances of std 1 % of the nominal voltages, and bit-force disturbances
-  (WOB and TOB, the unmodelled rock/stick-slip nonlinearity) of std
-  ``force_frac`` = 10 % of ``WOB_op`` and ``TOB_op``;
-* measurement noise ``v_k``, std: ``w_rt`` 0.5 % of ``w_op``; surface torque 1 % of
-  ``TOB_op``; ``I_m`` 0.5 % of ``I_m,op``; hook load 0.5 % of ``WOB_op``; ``w_dw`` 1 %
-  of its operating value; ``v_top`` 2 % of ``v_op``; ``I`` 1 % of ``|I_op|``;
-* offset-free estimation: the state is augmented with one random-walk offset per
-  measured signal (step std ``bias_frac`` = 5 % of that signal's noise std), so a
-  slow model/measurement offset (e.g. the line payout the frozen-line model
-  ignores) is not read as a state deviation -- without it a steady 2.5 um/s
-  block-velocity offset alone moved the estimated command by ~15 V.
+Eigenvalues (:func:`closed_loop_eigenvalues`)
+---------------------------------------------
+``model="design"``: ``eig(A - B K)`` on the 4-state torsional model (and, for the
+LQG, the estimator's ``eig(A_a - L C_a)``): all inside the unit circle.
+``model="full"``: the same controller (the torque drive written as its linear
+map on ``I_m``, ``w_rt``, motor and surface torque) closed around the full
+reduced delay-lifted model (:meth:`LinearModel.lifted`, ``substeps=16``, the
+``V_CD`` column), for the LQG with the filter's states: this closed loop is
+**unstable** -- it keeps the BHA/bit axial root (``|lam|`` ~ 1.21, ``s`` ~ +3.86 1/s),
+which no surface torsional controller moves (its row of the bit torque is the
+only coupling, and the table cannot reach the axial mode).  The torsional roots are
+damped.  Said plainly: neither controller stabilises the linearised steady
+drilling at the default point; they damp the torsional motion, which is what
+keeps the nonlinear rig out of stick-slip.
 
-``closed_loop_eigenvalues(ctrl)`` returns the discrete closed-loop eigenvalues on
-the reduced lifted model (for LQG, the regulator's and the estimator's, which by
-separation are the closed loop's) and their magnitudes: stable if all ``|lam| < 1``.
+Default scenario: LQR design ``|lam|`` 0.984 (``s`` = -0.33, -0.73 +- 3.00i,
+-1.42 1/s), the LQG's estimator 0.980 (``-0.40``, ``-5.4 +- 8.0i``, ``-7.4`` 1/s);
+on the full lifted model the torsional root goes from ``-0.008 + 2.593i`` to
+``-0.82 + 3.07i`` (LQR) / ``-0.77 + 3.09i`` (LQG) while ``+3.863 + 24.85i`` stays.
 
-What it does on the nonlinear rig (60 s episodes, seed 0, ``agents.runner``)
----------------------------------------------------------------------------
-The linear closed loop is stable (``max |lam|`` 0.9908 for the LQR, the slowest
-closed-loop pole ``-0.19 + 16.0i`` 1/s; 0.9979 with the LQG's estimator), but:
-
-* default scenario (120 rpm, 7 mm/s, 100 %/100 %, steady start = fully developed
-  stick-slip): the LQR is **much worse than open loop** (SI_bha 20.9 vs 0.84, the
-  bit off bottom 38 % of the time): the stick-slip state is far outside the region
-  where the linearisation holds, and the gains needed to stabilise the axial
-  3.95 Hz mode through the surface voltages are huge (~1e6-1e7 V per metre of
-  axial state), so the commands saturate at the box edges.  The LQG does not
-  recover either (SI 1.05, stick 11 %).
-* the same scenario started **on the equilibrium** (small perturbation): the LQR
-  holds the linearly unstable steady drilling (SI 0.0064, SSI 1e-4) where open
-  loop falls into stick-slip (SI 0.82): the design is right where the
-  linearisation is.  The surface-only LQG does not (SI 1.01), although it is
-  stable on the linear model and its measurements match the model's outputs of
-  the true state exactly: the BHA/bit axial mode is seen only weakly through the
-  string and the drill line, and the estimate is not robust to the remaining
-  linear-vs-nonlinear mismatch (``drill_env.linear`` reports ~20 % agreement of
-  growth rates).  Adding a downhole BHA-velocity measurement to the same filter
-  (a diagnostic, not a mode offered here) holds it (SI 0.005).
-* a stable point (0.4 %/100 %): both keep the rig there (SI 0.0065 / 0.0066 vs
-  0.0093 open loop).
+What it does on the nonlinear rig (seed 0, ``agents.runner``)
+-------------------------------------------------------------
+* critical scenario (120 rpm, 7 mm/s, 100 %/100 %, steady start = fully developed
+  stick-slip), 60 s (``scripts/benchmark.py``): SI_bha LQR 0.758, LQG 0.758, no
+  stick, on bottom, vs open loop 0.838 (stick 7.2 %); z_torque 0.746.  25 s:
+  0.767 / 0.768 vs 0.827.  The remaining SI is the axial bit bounce, which the
+  torsional loop cannot reach.  Over the benchmark suite the SI_bha is below open
+  loop everywhere except ``high_speed`` (0.650 vs 0.609, where open loop does not
+  stick either).
+* started **on the equilibrium** of the critical scenario: neither holds it (SI
+  0.717 vs 0.728 open loop, SSI 0.14 vs 0.53): the axial root is unstable on the
+  linear closed loop too.  (The former full-model LQR held it, SI 0.006, but failed
+  from stick-slip, SI 11.)
+* a stable point (0.4 %/100 %, 10 s): SI 0.0069 for both vs 0.0102 open loop.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections import deque
 
 import numpy as np
+import scipy.linalg as sla
 
 from drill_env import dynamics as dyn
 from drill_env import linear
-from drill_env.params import P_J, P_K, P_MBIT
 
 from .base import Controller
+from .pid import TorqueDrive
 
 __all__ = ["LQRController", "LQGController", "LQRDesign", "design_lqr",
-           "closed_loop_eigenvalues"]
+           "closed_loop_eigenvalues", "SUBSTEPS"]
 
 SUBSTEPS = 16
+#: design-model state names
+STATES = ("phi", "w_rt", "w", "xi")
 #: surface signals the Kalman filter reads (names in ``info["signals"]``)
-KF_SIGNALS = ("w_rt", "surface_torque", "I_m", "hook_load", "w_dw", "v_top", "I")
+KF_SIGNALS = ("w_rt", "surface_torque")
 
 
 def _quotient_maps(Nv: np.ndarray):
@@ -142,77 +136,71 @@ def _quotient_maps(Nv: np.ndarray):
 
 @dataclasses.dataclass
 class LQRDesign:
-    """Everything one scenario's design needs (see the module docstring)."""
+    """One scenario's torsional design (see the module docstring)."""
 
     model: linear.LinearModel
-    sys: object  # reduced lifted control.StateSpace
-    A: np.ndarray
-    B: np.ndarray  # voltage columns only
-    V: np.ndarray
-    Lv: np.ndarray
-    Nh: int
-    h: float
-    K: np.ndarray  # (2, nq) gain on q
-    Kx: np.ndarray  # (2, 14 + Nh) gain on the full lifted deviation
+    Ac: np.ndarray  # continuous torsional model (4x4), input dT_m, disturbance dTOB
+    Bc: np.ndarray
+    Gc: np.ndarray
+    A: np.ndarray  # discrete (ZOH at Ts)
+    B: np.ndarray
+    G: np.ndarray
+    K: np.ndarray  # (1, 4) gain on (phi, w_rt, w, xi)
     Q: np.ndarray
     R: np.ndarray
     eig_cl: np.ndarray
-    Gd: np.ndarray  # lifted disturbance input (reduced), for the Kalman filter
+    Ts: float
+    T_op: float  # nominal motor torque K_mo n_o I_m,op [N m]
+    Kt: float  # pipe torsional stiffness [N m/rad]
 
 
-def design_lqr(sc, Ts: float, alpha: float = 0.5, dev_frac: float = 0.1,
-               u_frac: float = 0.1, rho: float = 1.0) -> LQRDesign:
-    """Discrete LQR on the reduced lifted model of scenario ``sc`` at period ``Ts``."""
+def design_lqr(sc, Ts: float, dev_frac: float = 0.1, u_frac: float = 1.0,
+               q_int: float = 0.1) -> LQRDesign:
+    """Discrete LQR on the torsional subsystem of ``linearize(sc)`` at period ``Ts``."""
     import control
 
     model = linear.linearize(sc, kmr_law="semi_active")
-    pa = sc.params.to_array()
-    # extended inputs: voltages, then bit-force disturbances (WOB on v_bit, TOB on w)
-    Bx = np.zeros((model.n, 4))
-    Bx[:, :2] = model.B[:, :2]
-    Bx[dyn.V_BIT, 2] = -1.0 / pa[P_MBIT]
-    Bx[dyn.W, 3] = -1.0 / pa[P_J]
-    mx = dataclasses.replace(model, B=Bx, D=np.zeros((model.C.shape[0], 4)),
-                             input_names=("V_CD", "V_c", "dWOB", "dTOB"), _cache={})
-    sysx = mx.lifted(Ts, substeps=SUBSTEPS, reduced=True)
-    full = mx.lifted(Ts, substeps=SUBSTEPS, reduced=False)
-    Nh = full.nstates - model.n
-    Nv = np.vstack([model.sym_vectors, np.tile(model.c @ model.sym_vectors, (Nh, 1))])
-    V, Lv = _quotient_maps(Nv)
-    A = np.asarray(sysx.A)
-    B = np.asarray(sysx.B)[:, :2]
-    Gd = np.asarray(sysx.B)
-    if not np.allclose(Lv @ np.asarray(full.A) @ V, A, rtol=1e-8, atol=1e-8 * np.abs(A).max()):
-        raise RuntimeError("reduced coordinates do not match drill_env.linear's quotient")
-    names = list(sysx.output_labels)
-    C = np.asarray(sysx.C)
-    Cw, Cva = C[names.index("w")], C[names.index("v_a")]
-    wd, vd = sc.wd, sc.vd
-    Q = (alpha * np.outer(Cw, Cw) / (dev_frac * wd) ** 2
-         + (1 - alpha) * np.outer(Cva, Cva) / (dev_frac * vd) ** 2)
-    u_nom = model.u_eq
-    R = rho * np.diag([1.0 / (u_frac * u_nom[0]) ** 2, 1.0 / (u_frac * u_nom[1]) ** 2])
-    K, _, E = control.dlqr(A, B, Q, R)
-    K = np.asarray(K)
-    return LQRDesign(model=model, sys=sysx, A=A, B=B, V=V, Lv=Lv, Nh=Nh,
-                     h=Ts / SUBSTEPS, K=K, Kx=K @ Lv, Q=Q, R=R, eig_cl=np.asarray(E), Gd=Gd)
+    A = model.A0 + model.A1
+    p = sc.params
+    kn = p.rotary.K_mo * p.rotary.n_o
+    Ac = np.zeros((4, 4))
+    Bc = np.zeros((4, 1))
+    Gc = np.zeros((4, 1))
+    Ac[0, 1], Ac[0, 2] = 1.0, -1.0
+    Ac[1, 0], Ac[1, 1] = A[dyn.W_RT, dyn.TH_RT], A[dyn.W_RT, dyn.W_RT]
+    Ac[2, 0], Ac[2, 2] = A[dyn.W, dyn.TH_RT], A[dyn.W, dyn.W]
+    Ac[3, 1] = 1.0
+    Bc[1, 0] = A[dyn.W_RT, dyn.I_RT] / kn
+    Gc[2, 0] = -1.0 / p.J
+    Mx = np.zeros((6, 6))
+    Mx[:4, :4], Mx[:4, 4:5], Mx[:4, 5:6] = Ac, Bc, Gc
+    E = sla.expm(Mx * Ts)
+    Ad, Bd, Gd = E[:4, :4], E[:4, 4:5], E[:4, 5:6]
+    wd = sc.wd
+    Q = np.diag([0.0, 0.0, 1.0, q_int]) / (dev_frac * wd) ** 2
+    R = np.array([[1.0 / (u_frac * model.op.tob) ** 2]])
+    K, _, eig = control.dlqr(Ad, Bd, Q, R)
+    return LQRDesign(model=model, Ac=Ac, Bc=Bc, Gc=Gc, A=Ad, B=Bd, G=Gd, K=np.asarray(K),
+                     Q=Q, R=R, eig_cl=np.asarray(eig), Ts=Ts,
+                     T_op=kn * model.op.I_m, Kt=float(p.K))
 
 
 class LQRController(Controller):
-    """Discrete LQR (``control.dlqr``) on the reduced lifted linear model, full-state
-    feedback rebuilt from the full measurements (module docstring: Q, R, clipping).
+    """Discrete LQR (``control.dlqr``) on the torsional subsystem, motor-torque
+    command realised by :class:`agents.pid.TorqueDrive`; full-state feedback from
+    the full measurements (module docstring: states, Q, R).
 
-    Keyword arguments of :meth:`from_env`: ``alpha`` (0.5), ``dev_frac`` (0.1),
-    ``u_frac`` (0.1), ``rho`` (1.0).
+    Keyword arguments of :meth:`from_env`: ``dev_frac`` (0.1), ``u_frac`` (1.0),
+    ``q_int`` (0.1).
     """
 
     name = "lqr"
     obs_modes = ("full",)
 
-    def __init__(self, env, obs_mode: str = "full", alpha: float = 0.5,
-                 dev_frac: float = 0.1, u_frac: float = 0.1, rho: float = 1.0):
+    def __init__(self, env, obs_mode: str = "full", dev_frac: float = 0.1,
+                 u_frac: float = 1.0, q_int: float = 0.1):
         super().__init__(env, obs_mode)
-        self.tuning = dict(alpha=alpha, dev_frac=dev_frac, u_frac=u_frac, rho=rho)
+        self.tuning = dict(dev_frac=dev_frac, u_frac=u_frac, q_int=q_int)
         self._designs: dict = {}
         self.design = None
         self._key = None
@@ -230,7 +218,7 @@ class LQRController(Controller):
             self.design = self._designs[key]
             self._key = key
             self.scenario = sc
-            self._K = float(sc.params.to_array()[P_K])
+            self.drive = TorqueDrive(sc.params, self.control_dt)
             self._on_new_design()
 
     def _on_new_design(self):
@@ -244,91 +232,58 @@ class LQRController(Controller):
         self._ensure_design()
         if self.design is None:
             raise RuntimeError(f"{self.name}: reset the env before the controller")
-        # the action box in physical units (the nominal voltages are the episode's)
         ones = np.ones(self.env.action_space.shape)
         self._lo = self.env.action_to_physical(-ones)
         self._hi = self.env.action_to_physical(ones)
-        self._zbuf: deque = deque(maxlen=int(np.ceil(self.design.Nh * self.design.h
-                                                     / self.control_dt)) + 3)
-
-    # -- state reconstruction -----------------------------------------------------------
-    def physical_deviation(self, m: dict) -> np.ndarray:
-        """The 14 physical deviations from the full measurements (drift-free frame)."""
-        d = self.design
-        md = d.model
-        y = md.y_eq
-        op = md.op
-        x = np.zeros(md.n)
-        x[dyn.I_DW] = m["I"] - y[dyn.I_DW]
-        x[dyn.W_DW] = m["w_dw"] - y[dyn.W_DW]
-        for i, k in ((dyn.X_TOP, "x_top"), (dyn.V_TOP, "v_top"), (dyn.X_A, "x_a"),
-                     (dyn.V_A, "v_a"), (dyn.X_BIT, "x_bit"), (dyn.V_BIT, "v_bit"),
-                     (dyn.TH, "th"), (dyn.W, "w"), (dyn.W_RT, "w_rt"), (dyn.I_RT, "I_m")):
-            x[i] = m[k] - y[i]
-        x[dyn.TH_RT] = x[dyn.TH] + (m["surface_torque"] - op.surface_torque) / self._K
-        ih = linear.OUTPUT_NAMES.index("hook_load")
-        dFdx, dFdth = md.C[ih, dyn.X_TOP], md.C[ih, dyn.TH_DW]
-        x[dyn.TH_DW] = (m["hook_load"] - op.hook_load - dFdx * x[dyn.X_TOP]) / dFdth
-        return x
-
-    def lifted_deviation(self, m: dict) -> np.ndarray:
-        """Full lifted deviation ``(x, z_{j-1} .. z_{j-Nh})`` from the measurements and
-        the buffer of past ``z`` at the control instants (interpolated on the fine grid)."""
-        d = self.design
-        x = self.physical_deviation(m)
-        z = float(d.model.c @ x)
-        t = float(m["t"])
-        self._zbuf.append((t, z))
-        ts = np.array([s[0] for s in self._zbuf])
-        zs = np.array([s[1] for s in self._zbuf])
-        tq = t - d.h * np.arange(1, d.Nh + 1)
-        # before the first sample: steady (constant) history
-        zd = np.interp(tq, ts, zs, left=zs[0])
-        return np.concatenate([x, zd])
+        self.xi = 0.0
 
     # -- commands -----------------------------------------------------------------------
-    def command(self, q: np.ndarray) -> np.ndarray:
-        """Action for the reduced state deviation ``q``: voltages ``u_nom - K q``
-        clipped to the box; the absorber at the start setting, clipped to the device."""
+    def command(self, x: np.ndarray, m: dict) -> np.ndarray:
+        """Action for the torsional state deviation ``x = (phi, w_rt, w, xi)``:
+        torque ``T_op - K x`` through the torque drive, ``V_CD`` clipped to the box
+        (conditional integration of ``xi``), ``V_c`` nominal, absorber held."""
         d = self.design
-        u_nom = d.model.u_eq
-        dv = -d.K @ q
-        v_cd = float(np.clip(u_nom[0] + dv[0], self._lo["v_cd"], self._hi["v_cd"]))
-        v_c = float(np.clip(u_nom[1] + dv[1], self._lo["v_c"], self._hi["v_c"]))
+        self.last_T = d.T_op - float((d.K @ x)[0])
+        v = self.drive.voltage(self.last_T, m)
+        v_cd = float(np.clip(v, self._lo["v_cd"], self._hi["v_cd"]))
+        v_c = float(np.clip(d.model.u_eq[1], self._lo["v_c"], self._hi["v_c"]))
         self.last_u = np.array([v_cd, v_c])
+        e = m["w_rt"] - d.model.op.w
+        if not ((v > self._hi["v_cd"] and e < 0) or (v < self._lo["v_cd"] and e > 0)):
+            self.xi += self.control_dt * e
         kw = {"v_cd": v_cd, "v_c": v_c}
         if self.action_set == "full":
             kw["k_mr"] = float(np.clip(self.scenario.k_mr, self._lo["k_mr"], self._hi["k_mr"]))
             kw["c_mr"] = float(np.clip(self.scenario.c_mr, self._lo["c_mr"], self._hi["c_mr"]))
         return self.action(**kw)
 
+    def state(self, m: dict) -> np.ndarray:
+        """``(phi, w_rt, w, xi)`` from the full measurements."""
+        op = self.design.model.op
+        return np.array([(m["surface_torque"] - op.surface_torque) / self.design.Kt,
+                         m["w_rt"] - op.w, m["w"] - op.w, self.xi])
+
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         m = self.measure(info)
-        xl = self.lifted_deviation(m)
-        return self.command(self.design.Lv @ xl)
+        return self.command(self.state(m), m)
 
 
 class LQGController(LQRController):
-    """The LQR gain on a Kalman-filter estimate (``control.dlqe``) from surface
-    signals only (module docstring: noise covariances).
+    """The LQR gain on a Kalman-filter estimate (``control.dlqe``) of the torsional
+    state from the table speed and the surface torque (module docstring).
 
-    Extra keyword arguments: ``force_frac`` (0.1, bit-force process noise std
-    relative to ``WOB_op``/``TOB_op``), ``volt_frac`` (0.01), ``meas_scale`` (1.0,
-    multiplies every measurement noise std), ``bias_frac`` (0.05, random-walk
-    step std of the measurement offsets relative to the noise std; 0: no offset
-    states).
+    Extra keyword arguments: ``force_frac`` (0.1, white bit-torque process noise
+    std relative to ``TOB_op``), ``drift_frac`` (0.05, random-walk step std of the
+    bit-torque offset), ``meas_scale`` (1.0, multiplies the measurement noise stds).
     """
 
     name = "lqg"
     obs_modes = ("surface",)
-    #: the signals the Kalman filter reads
     kf_signals = KF_SIGNALS
 
     def __init__(self, env, obs_mode: str = "surface", force_frac: float = 0.1,
-                 volt_frac: float = 0.01, meas_scale: float = 1.0, bias_frac: float = 0.05,
-                 **kw):
-        self.noise = dict(force_frac=force_frac, volt_frac=volt_frac, meas_scale=meas_scale,
-                          bias_frac=bias_frac)
+                 drift_frac: float = 0.05, meas_scale: float = 1.0, **kw):
+        self.noise = dict(force_frac=force_frac, drift_frac=drift_frac, meas_scale=meas_scale)
         self._kf: dict = {}
         super().__init__(env, obs_mode, **kw)
 
@@ -338,86 +293,123 @@ class LQGController(LQRController):
         if self._key in self._kf:
             self.kf = self._kf[self._key]
             return
-        d = self.design
-        md, op = d.model, d.model.op
-        y = md.y_eq
-        nz = self.noise
-        # measurement rows on the full physical state, mapped to q
-        n = md.n
-        y0, std = [], []
-        Cfull = np.zeros((len(self.kf_signals), n + d.Nh))
-        names = list(linear.OUTPUT_NAMES)
-        spec = {"w_rt": (y[dyn.W_RT], 0.005 * op.w),
-                "surface_torque": (op.surface_torque, 0.01 * op.tob),
-                "I_m": (y[dyn.I_RT], 0.005 * abs(op.I_m)),
-                "hook_load": (op.hook_load, 0.005 * op.wob),
-                "w_dw": (y[dyn.W_DW], 0.01 * abs(y[dyn.W_DW])),
-                "v_top": (y[dyn.V_TOP], 0.02 * op.v),
-                "I": (y[dyn.I_DW], 0.01 * abs(op.I)),
-                # downhole (not used in surface mode; for diagnostics with obs="full")
-                "w": (y[dyn.W], 0.005 * op.w), "v_a": (y[dyn.V_A], 0.02 * op.v),
-                "v_bit": (y[dyn.V_BIT], 0.02 * op.v)}
-        sigs = self.kf_signals
-        for k, s in enumerate(sigs):
-            if s == "I":
-                Cfull[k, dyn.I_DW] = 1.0
-            else:
-                Cfull[k, :n] = md.C[names.index(s)]
-            y0.append(spec[s][0])
-            std.append(spec[s][1] * nz["meas_scale"])
-        Cq = Cfull @ d.V
-        nq, ny = d.A.shape[0], len(sigs)
-        u_nom = md.u_eq
-        QN = np.diag([(nz["volt_frac"] * u_nom[0]) ** 2, (nz["volt_frac"] * u_nom[1]) ** 2,
-                      (nz["force_frac"] * op.wob) ** 2, (nz["force_frac"] * op.tob) ** 2])
-        RN = np.diag(np.square(std))
-        W = d.Gd @ QN @ d.Gd.T
-        W = 0.5 * (W + W.T)  # lifted process-noise covariance (symmetrised)
-        # augmented with one random-walk offset per measured signal (offset-free
-        # estimation: a slow model/measurement offset must not read as a state)
-        nb = ny if nz["bias_frac"] > 0 else 0
-        Aa = np.eye(nq + nb)
-        Aa[:nq, :nq] = d.A
-        Ca = np.hstack([Cq, np.eye(ny)[:, :nb]])
-        Wa = np.zeros((nq + nb, nq + nb))
-        Wa[:nq, :nq] = W
-        Wa[nq:, nq:] = np.diag(np.square(nz["bias_frac"] * np.array(std)))[:nb, :nb]
-        L, P, E = control.dlqe(Aa, np.eye(nq + nb), Ca, Wa, RN)
+        d, nz = self.design, self.noise
+        op = d.model.op
+        # estimated: (phi, w_rt, w, dTOB)
+        Aa = np.zeros((4, 4))
+        Aa[:3, :3], Aa[:3, 3:4], Aa[3, 3] = d.A[:3, :3], d.G[:3], 1.0
+        Ba = np.vstack([d.B[:3], [[0.0]]])
+        Ca = np.array([[0.0, 1.0, 0.0, 0.0], [d.Kt, 0.0, 0.0, 0.0]])
+        W = np.zeros((4, 4))
+        W[:3, :3] = d.G[:3] @ d.G[:3].T * (nz["force_frac"] * op.tob) ** 2
+        W[3, 3] = (nz["drift_frac"] * op.tob) ** 2
+        std = nz["meas_scale"] * np.array([0.005 * op.w, 0.01 * op.tob])
+        RN = np.diag(std ** 2)
+        L, P, E = control.dlqe(Aa, np.eye(4), Ca, W, RN)
         P = np.asarray(P)
-        S = Ca @ P @ Ca.T + RN
-        M = np.linalg.solve(S, Ca @ P).T  # current-estimate gain, Aa M = L
-        self.kf = dict(C=Ca, Cq=Cq, A=Aa, nq=nq, y0=np.array(y0), M=M, L=np.asarray(L), P=P,
-                       QN=QN, RN=RN, W=Wa, eig_est=np.asarray(E), signals=sigs,
-                       std=np.array(std))
+        M = np.linalg.solve(Ca @ P @ Ca.T + RN, Ca @ P).T
+        self.kf = dict(A=Aa, B=Ba, C=Ca, M=M, L=np.asarray(L), P=P, W=W, RN=RN,
+                       eig_est=np.asarray(E), signals=self.kf_signals, std=std,
+                       y0=np.array([op.w, op.surface_torque]))
         self._kf[self._key] = self.kf
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
-        self._xpred = np.zeros(self.kf["A"].shape[0])
+        self._xpred = np.zeros(4)
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         m = self.measure(info)
-        kf, d = self.kf, self.design
+        kf = self.kf
         ym = np.array([m[s] for s in kf["signals"]]) - kf["y0"]
         xh = self._xpred + kf["M"] @ (ym - kf["C"] @ self._xpred)
-        nq = kf["nq"]
-        a = self.command(xh[:nq])
-        du = self.last_u - d.model.u_eq[:2]  # the voltages actually applied (clipped)
-        self._xpred = kf["A"] @ xh
-        self._xpred[:nq] += d.B @ du
+        a = self.command(np.array([xh[0], xh[1], xh[2], self.xi]), m)
+        self._xpred = kf["A"] @ xh + kf["B"][:, 0] * (self.last_T - self.design.T_op)
         self.estimate = xh
         return a
 
 
-def closed_loop_eigenvalues(ctrl) -> tuple[np.ndarray, np.ndarray]:
-    """Discrete closed-loop eigenvalues of ``ctrl`` (an :class:`LQRController` or
-    :class:`LQGController`) on the reduced lifted linear model at its control period,
-    and their magnitudes (stable iff all ``< 1``).  For LQG: the regulator's
-    ``eig(A - B K)`` and the estimator's ``eig(A - L C)`` (separation principle)."""
+def _full_closed_loop(ctrl) -> np.ndarray:
+    """Closed-loop matrix of ``ctrl`` around the full reduced lifted model (V_CD
+    input, the torque drive as a linear map, no clipping)."""
     d = ctrl.design
-    lam = np.linalg.eigvals(d.A - d.B @ d.K)
+    md = d.model
+    Ts = d.Ts
+    sysl = md.lifted(Ts, substeps=SUBSTEPS, reduced=True)
+    full = md.lifted(Ts, substeps=SUBSTEPS, reduced=False)
+    Nh = full.nstates - md.n
+    Nv = np.vstack([md.sym_vectors, np.tile(md.c @ md.sym_vectors, (Nh, 1))])
+    V, _ = _quotient_maps(Nv)
+    Af = np.asarray(sysl.A)
+    Bf = np.asarray(sysl.B)[:, :1]
+    nq = Af.shape[0]
+
+    def row(r14):
+        r = np.zeros(md.n + Nh)
+        r[:md.n] = r14
+        return r @ V
+
+    e = np.eye(md.n)
+    ist = linear.OUTPUT_NAMES.index("surface_torque")
+    c_phi = row(e[dyn.TH_RT] - e[dyn.TH])
+    c_wrt, c_w, c_im = row(e[dyn.W_RT]), row(e[dyn.W]), row(e[dyn.I_RT])
+    c_ts = row(md.C[ist])
+    dr = ctrl.drive
+    # dV = aT dT + kn (w_rt + dt/2 (kn I_m - T_s)/J) - L/Tc I_m
+    aT = (dr.R + dr.L / dr.t_c) / dr.kn
+    Dq = (dr.kn * (c_wrt + 0.5 * dr.dt * (dr.kn * c_im - c_ts) / dr.J)
+          - dr.L / dr.t_c * c_im)
+    K = d.K[0]
     if isinstance(ctrl, LQGController):
         kf = ctrl.kf
-        lam = np.concatenate([lam, np.linalg.eigvals(kf["A"] - kf["L"] @ kf["C"])])
+        Cy = np.vstack([c_wrt, c_ts])
+        M, Aa, Ba, Ca = kf["M"], kf["A"], kf["B"], kf["C"]
+        ne = Aa.shape[0]
+        # xh = Hx xp + Hq q ; T = -K3 xh - ki xi
+        Hx, Hq = np.eye(ne) - M @ Ca, M @ Cy
+        K3 = np.zeros(ne)
+        K3[:3] = K[:3]
+        Tq, Txi, Txp = -(K3 @ Hq), -K[3], -(K3 @ Hx)
+        n = nq + 1 + ne
+        Acl = np.zeros((n, n))
+        # plant
+        Acl[:nq, :nq] = Af + Bf @ (aT * Tq + Dq)[None, :]
+        Acl[:nq, nq] = Bf[:, 0] * aT * Txi
+        Acl[:nq, nq + 1:] = np.outer(Bf[:, 0], aT * Txp)
+        # integral of the measured table speed
+        Acl[nq, :nq] = Ts * c_wrt
+        Acl[nq, nq] = 1.0
+        # filter prediction xp+ = Aa xh + Ba T
+        Acl[nq + 1:, :nq] = Aa @ Hq + np.outer(Ba[:, 0], Tq)
+        Acl[nq + 1:, nq] = Ba[:, 0] * Txi
+        Acl[nq + 1:, nq + 1:] = Aa @ Hx + np.outer(Ba[:, 0], Txp)
+        return Acl
+    Tq = -(K[0] * c_phi + K[1] * c_wrt + K[2] * c_w)
+    Acl = np.zeros((nq + 1, nq + 1))
+    Acl[:nq, :nq] = Af + Bf @ (aT * Tq + Dq)[None, :]
+    Acl[:nq, nq] = Bf[:, 0] * aT * (-K[3])
+    Acl[nq, :nq] = Ts * c_wrt
+    Acl[nq, nq] = 1.0
+    return Acl
+
+
+def closed_loop_eigenvalues(ctrl, model: str = "design") -> tuple[np.ndarray, np.ndarray]:
+    """Discrete closed-loop eigenvalues of ``ctrl`` and their magnitudes, sorted by
+    decreasing magnitude (stable iff all ``< 1``).
+
+    ``model="design"``: on the torsional design model, ``eig(A - B K)`` (for the
+    LQG also the estimator's ``eig(A_a - L C_a)``, separation principle).
+    ``model="full"``: the controller closed around the full reduced delay-lifted
+    linear model -- unstable at the default point (the axial BHA/bit root stays;
+    module docstring)."""
+    d = ctrl.design
+    if model == "design":
+        lam = np.linalg.eigvals(d.A - d.B @ d.K)
+        if isinstance(ctrl, LQGController):
+            kf = ctrl.kf
+            lam = np.concatenate([lam, np.linalg.eigvals(kf["A"] - kf["L"] @ kf["C"])])
+    elif model == "full":
+        lam = np.linalg.eigvals(_full_closed_loop(ctrl))
+    else:
+        raise ValueError(f"model must be 'design' or 'full', got {model!r}")
     lam = lam[np.argsort(-np.abs(lam))]
     return lam, np.abs(lam)

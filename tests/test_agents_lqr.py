@@ -1,4 +1,4 @@
-"""Tests of the LQR / LQG baselines (agents.lqr)."""
+"""Tests of the LQR / LQG baselines (agents.lqr): torsional design, torque command."""
 
 import warnings
 
@@ -16,8 +16,9 @@ T_EP = 10.0
 STEPS = int(round(T_EP / 0.05))
 
 
-def make(obs="full", **kw):
-    return gym.make("DrillString-v0", episode_s=T_EP, max_episode_steps=STEPS, obs=obs, **kw)
+def make(obs="full", episode_s=T_EP, **kw):
+    return gym.make("DrillString-v0", episode_s=episode_s,
+                    max_episode_steps=int(round(episode_s / 0.05)), obs=obs, **kw)
 
 
 class OpenLoop(Controller):
@@ -43,33 +44,36 @@ def designs():
 
 @pytest.mark.parametrize("label", ["rigid", "soft"])
 @pytest.mark.parametrize("name", ["lqr", "lqg"])
-def test_closed_loop_stable_on_linear_model(designs, label, name):
+def test_closed_loop_stable_on_design_model(designs, label, name):
     env, ctrl = designs[label, name]
     lam, mag = closed_loop_eigenvalues(ctrl)
-    n_reg = ctrl.design.A.shape[0]
-    assert lam.shape == mag.shape
-    assert len(lam) == (n_reg if name == "lqr" else n_reg + ctrl.kf["A"].shape[0])
-    assert np.all(mag < 1.0), mag.max()
-    # the open-loop lifted model is unstable at the default point (the 3.95 Hz BHA/bit
-    # axial mode, ~ +3.9 1/s) and stable with the soft absorber
-    ol = np.abs(np.linalg.eigvals(ctrl.design.A)).max()
-    if label == "rigid":
-        assert ol > 1.1
-        s = np.log(lam[0]) / env.unwrapped.control_dt
-        assert s.real < 0
-    else:
-        assert ol < 1.0
-
-
-def test_gain_acts_through_voltages_only(designs):
-    env, ctrl = designs["rigid", "lqr"]
     d = ctrl.design
-    assert d.K.shape == (2, d.A.shape[0])
-    # the dK_mr and dC_mr columns of the linearisation are structurally zero
-    assert np.all(d.model.B[:, 2:] == 0)
-    # the full-state gain ignores the symmetries (rigid rotation, lowering)
-    Nv = np.vstack([d.model.sym_vectors, np.tile(d.model.c @ d.model.sym_vectors, (d.Nh, 1))])
-    assert np.abs(d.Kx @ Nv).max() < 1e-10 * np.abs(d.Kx).max()
+    assert d.A.shape == (4, 4) and d.K.shape == (1, 4)
+    assert lam.shape == mag.shape
+    assert len(lam) == (4 if name == "lqr" else 8)
+    assert np.all(mag < 1.0), mag.max()
+    # the torsional open loop is marginal (rigid rotation, the integral) and
+    # lightly damped; the closed loop damps every design root by > 0.3 1/s
+    s = np.log(lam.astype(complex)) / env.unwrapped.control_dt
+    assert np.all(s.real < -0.3), s
+
+
+@pytest.mark.parametrize("name", ["lqr", "lqg"])
+def test_full_model_eigenvalues_reported_honestly(designs, name):
+    """On the full lifted model the axial BHA/bit root (+3.86 1/s) stays unstable
+    (no surface torsional controller moves it); the torsional root is damped."""
+    env, ctrl = designs["rigid", name]
+    lam, mag = closed_loop_eigenvalues(ctrl, model="full")
+    s = np.log(lam.astype(complex)) / env.unwrapped.control_dt
+    assert np.isclose(s[0].real, 3.86, atol=0.05) and np.isclose(abs(s[0].imag), 24.85, atol=0.1)
+    assert np.sum(mag > 1.0) == 2  # only that pair
+    tors = s[np.argmin(np.abs(np.abs(s.imag) - 3.0) + 10 * (np.abs(s.real) > 5))]
+    assert tors.real < -0.5, tors  # open loop -0.008 + 2.593i
+    with pytest.raises(ValueError):
+        closed_loop_eigenvalues(ctrl, model="bogus")
+    # the stable soft point stays stable with the controller closed around it
+    _, ctrl_s = designs["soft", name]
+    assert closed_loop_eigenvalues(ctrl_s, model="full")[1].max() < 1.0
 
 
 def _run_checked(env, ctrl, seed=0):
@@ -118,16 +122,26 @@ def test_obs_modes_enforced():
         ctrl.measure(info)["w"]
 
 
-def test_voltages_clipped_to_box(designs):
+def test_voltages_clipped_to_box_and_drawworks_nominal(designs):
     env, ctrl = designs["rigid", "lqr"]
+    _, info = env.reset(seed=0)
     ctrl.reset(0)
-    q = np.linalg.lstsq(ctrl.design.K, np.array([1e6, -1e6]), rcond=None)[0]
-    a = ctrl.command(q)
-    assert np.all(np.abs(a) <= 1.0) and np.all(np.isfinite(a))
+    m = ctrl.measure(info)
     lo = env.unwrapped.action_to_physical(-np.ones(4))
     hi = env.unwrapped.action_to_physical(np.ones(4))
-    assert ctrl.last_u[0] in (lo["v_cd"], hi["v_cd"])
-    assert ctrl.last_u[1] in (lo["v_c"], hi["v_c"])
+    for sign, edge in ((1.0, lo["v_cd"]), (-1.0, hi["v_cd"])):
+        a = ctrl.command(sign * np.array([1e3, 1e3, 0.0, 0.0]), m)
+        assert np.all(np.abs(a) <= 1.0) and np.all(np.isfinite(a))
+        assert ctrl.last_u[0] == edge
+        assert np.isclose(ctrl.last_u[1], ctrl.design.model.u_eq[1])
+    # conditional integration: no windup while clipped in the error's direction
+    ctrl.reset(0)
+    m2 = dict(m, w_rt=ctrl.design.model.op.w - 5.0)
+    ctrl.command(np.array([1e3, 0.0, 0.0, 0.0]), m2)  # T << 0: V clipped low, e < 0
+    assert ctrl.xi < 0.0
+    ctrl.reset(0)
+    ctrl.command(np.array([-1e3, 0.0, 0.0, 0.0]), m2)  # V clipped high, e < 0: frozen
+    assert ctrl.xi == 0.0
 
 
 @pytest.mark.parametrize("cls, obs", [(LQRController, "full"), (LQGController, "surface")])
@@ -143,14 +157,21 @@ def test_holds_stable_operating_point(cls, obs):
     assert abs(m["rop_mm_s"] - 7.06) < 0.1
 
 
-def test_lqr_stabilises_unstable_equilibrium_on_nonlinear_rig():
-    """At the default (linearly unstable) point, started on the equilibrium (only a
-    small perturbation): open loop falls into vibration, the LQR holds it."""
-    kw = dict(start="equilibrium", settle_s=0.5)
-    env = make("full", **kw)
-    ol = run_episode(env, OpenLoop(env), seed=0).metrics
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        lqr = run_episode(env, LQRController.from_env(env), seed=0).metrics
-    assert ol["si_bha"] > 0.3
-    assert lqr["si_bha"] < 0.02 and lqr["ssi"] < 0.01 and lqr["stick_fraction"] == 0.0
+def test_beat_open_loop_on_critical_scenario():
+    """25 s from the critical steady start (fully developed stick-slip): both
+    give a lower SI_bha than open loop, no stick, bit on bottom."""
+    T = 25.0
+    res = {}
+    for name, cls, obs in (("open", None, "full"), ("lqr", LQRController, "full"),
+                           ("lqg", LQGController, "surface")):
+        env = make(obs, episode_s=T)
+        ctrl = OpenLoop(env) if cls is None else cls.from_env(env, obs_mode=obs)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res[name] = run_episode(env, ctrl, seed=0).metrics
+    ol = res["open"]
+    assert ol["stick_fraction"] > 0.0  # open loop sticks
+    for name in ("lqr", "lqg"):
+        m = res[name]
+        assert m["si_bha"] < 0.97 * ol["si_bha"], (name, m["si_bha"], ol["si_bha"])
+        assert m["stick_fraction"] == 0.0 and m["off_bottom_fraction"] == 0.0, (name, m)
