@@ -105,10 +105,12 @@ class TorqueDrive:
     ``J_rt,eff dw_rt/dt = T_m - T_surface``.  Without the current term the current
     would follow ``I*`` only with the armature's ``L_i/R_mo`` = 5 s, and the motor's
     2.1 Hz electromechanical resonance would stay undamped.  The lag of this loop
-    matters for the impedance controllers: on the linear model (Pade 6,
-    :func:`table_loop_roots`) SoftTorque's torsional pair has real part +0.11 1/s
-    with ``T_c`` = 0.1 s, +0.047 with 0.05 s and -0.028 with an ideal (5 ms) loop;
-    the sampled loop cannot go below one period.  Reads only surface
+    matters for torque-commanding impedance controllers: on the linear model (Pade 6,
+    :func:`table_loop_roots`) SoftTorque in its torque-command form
+    (``structure="torque"``) has a torsional pair at real part +0.11 1/s with
+    ``T_c`` = 0.1 s, +0.047 with 0.05 s and -0.028 with an ideal (5 ms) loop; the
+    sampled loop cannot go below one period, which is why the default SoftTorque
+    acts on the speed command instead (see :mod:`agents.softtorque`).  Reads only surface
     signals (``w_rt``, ``I_m``, ``motor_torque``, ``surface_torque``).
     """
 

@@ -11,7 +11,8 @@ from agents import SURFACE_SIGNALS, run_episode
 from agents import fixed
 from agents.fixed import FixedAbsorber, OpenLoop, tune_absorber
 from agents.pid import PIDController, pi_for_margin, table_admittance, table_loop_roots
-from agents.softtorque import SoftTorque, ZTorque, pipe_impedance, torsional_frequency
+from agents.softtorque import (SoftTorque, ZTorque, pipe_impedance, sampled_loop_roots,
+                               torsional_frequency)
 from drill_env.linear import linearize
 from drill_env.simulator import Scenario
 
@@ -171,8 +172,22 @@ def test_tuning_rules():
     assert f == pytest.approx(2.593 / (2 * math.pi), rel=5e-3)
     env = make(episode_s=1.0)
     st = SoftTorque.from_env(env)
+    w_s = 2 * math.pi * f
+    # K&N: Kp = Z, Ki = w_s^2 J_v; the virtual inertia J_v = Z/(2 w_s) (Q = 1/2)
     assert st.kp == pytest.approx(pipe_impedance(p))
-    assert st.ki == pytest.approx((2 * math.pi * f) ** 2 * p.J_rt_eff)
+    assert st.J_v == pytest.approx(pipe_impedance(p) / (2 * w_s))
+    assert st.ki == pytest.approx(w_s ** 2 * st.J_v)
+    # ... whose compliance s/(J_v s^2 + Kp s + Ki) has the double real pole -w_s
+    np.testing.assert_allclose(np.roots([st.J_v, st.kp, st.ki]), [-w_s, -w_s], rtol=1e-4)
+    # the speed PI meets its 1 Hz / 60 deg spec on the loop it closes (with F T_s)
+    w1 = 2 * math.pi * 1.0
+    L1 = (st.kp_speed + st.ki_speed / (1j * w1)) * st._speed_plant(linearize(sc), 1j * w1)
+    assert abs(L1) == pytest.approx(1.0, rel=1e-9)
+    assert 180 + math.degrees(np.angle(L1)) == pytest.approx(60.0, abs=1e-6)
+    for kw in ({"structure": "torque"}, {"inertia": "table"}):  # the rule on the table
+        assert SoftTorque.from_env(env, **kw).ki == pytest.approx(w_s ** 2 * p.J_rt_eff)
+    with pytest.raises(ValueError):
+        SoftTorque.from_env(env, structure="voltage")
     assert SoftTorque.from_env(env, impedance="lumped").kp == pytest.approx(
         math.sqrt(p.K * p.J))
     # PI design hits the requested crossover and margin on the exact delayed model
@@ -202,12 +217,24 @@ def test_linear_design_checks():
     assert max(e.real for e in torsional(ev_pid)) < -0.02
     ev_z = table_loop_roots(sc, zt.kp, zt.ki, z=zt.Z, k=60)
     assert max(e.real for e in torsional(ev_z)) < -1.0
+    # SoftTorque, sampled at the control period (its own discrete equations):
+    # the torque-PI form is unstable at 20 Hz, the SoftSpeed form damps the mode
+
+    def slow(ev, hi):  # the torsional and speed/compliance pairs (upper half plane)
+        return [e for e in ev if 0.5 < e.imag < hi and e.real > -5.0]
+
+    ev_t = sampled_loop_roots(SoftTorque.from_env(env, structure="torque"), sc, k=40)
+    pairs = slow(ev_t, 4.0)  # +0.108 + 2.950i, +0.078 + 2.292i
+    assert len(pairs) == 2 and min(e.real for e in pairs) > 0.05
+    st = SoftTorque.from_env(env)
+    low = slow(sampled_loop_roots(st, sc, k=40), 8.0)
+    assert len(low) == 2 and max(e.real for e in low) < -0.5  # -0.57 + 1.05i, -1.16 + 5.05i
 
 
 def test_closed_loop_reduces_stick_slip():
     """Over 25 s at the critical point: Z-Torque removes sticking and lowers the SI,
-    PID lowers the stick fraction; SoftTorque (the K&N rule) makes it worse here --
-    asserted too, so a change in that verdict is noticed."""
+    PID lowers the stick fraction; SoftTorque (SoftSpeed on the speed loop) removes
+    sticking and lowers the SI too."""
     env = make(episode_s=25.0)
     res = {c.name: run_episode(env, build(c, env), seed=0).metrics
            for c in (OpenLoop, PIDController, SoftTorque, ZTorque)}
@@ -216,4 +243,5 @@ def test_closed_loop_reduces_stick_slip():
     assert res["z_torque"]["stick_fraction"] < 0.2 * ol["stick_fraction"]
     assert res["z_torque"]["si_bha"] < ol["si_bha"]
     assert res["pid"]["stick_fraction"] < ol["stick_fraction"]
-    assert res["soft_torque"]["stick_fraction"] > ol["stick_fraction"]
+    assert res["soft_torque"]["stick_fraction"] < 0.2 * ol["stick_fraction"]
+    assert res["soft_torque"]["si_bha"] < 0.95 * ol["si_bha"]
