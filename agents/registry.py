@@ -292,6 +292,6 @@ register("soft_torque", "agents.softtorque:SoftTorque",
 register("z_torque", "agents.softtorque:ZTorque",
          description="Z-Torque impedance matching (Dwars 2015)")
 register("lqr", "agents.lqr:LQRController", obs="full",
-         description="LQR on the linearised model, full state")
+         description="LQR on the linearised torsional subsystem (dlqr, integral action)")
 register("lqg", "agents.lqr:LQGController", obs="surface",
-         description="LQR + Kalman observer from surface signals")
+         description="the LQR gain + Kalman filter from table speed and surface torque")
