@@ -2,12 +2,12 @@
 
 Examples
 --------
->>> from drill_env.simulator import Scenario, Simulator
+>>> from drill_env.simulator import Inputs, Scenario, Simulator
 >>> sc = Scenario.paper(wd_rpm=120, vd_mm_s=7, kmr_pct=100, cmr_pct=100)
 >>> sim = Simulator(sc)
 >>> sim.reset_hanging()
 >>> rec = sim.run(5.0, sample_dt=0.01)       # the paper's start: lower the string
->>> rec.t[-1]
+>>> float(rec.t[-1])
 5.0
 >>> state = sim.state                         # continuous state + profile, restorable
 >>> rec2 = sim.advance(1.0, Inputs(sc.v_cd, sc.v_c, sc.k_mr, sc.c_mr), sample_dt=0.1)
