@@ -29,7 +29,7 @@ UNITS = {
     "min_bit_speed_ratio": "-", "off_bottom_fraction": "-", "rop_mm_s": "mm/s",
     "mse_mpa": "MPa", "energy_per_m_mj": "MJ/m", "osc_period_s": "s", "window_s": "s",
     "wall_s": "s", "sim_s": "s", "realtime_factor": "sim s / wall s",
-    "steps_accepted": "", "steps_rejected": "",
+    "steps_accepted": "", "steps_rejected": "", "steps_forced": "",
     "wd_rpm": "rpm", "vd_mm_s": "mm/s", "kmr_pct": "%", "cmr_pct": "%", "dt": "s",
     "tol": "-", "window_start": "s",
 }
@@ -124,7 +124,7 @@ def main(argv=None) -> int:
     result = summarize(rec, sc, a.window_start)
     result.update(
         wall_s=wall, sim_s=a.t_end, realtime_factor=a.t_end / wall if wall > 0 else math.inf,
-        steps_accepted=acc, steps_rejected=rej,
+        steps_accepted=acc, steps_rejected=rej, steps_forced=sim.forced_steps,
         wd_rpm=a.wd_rpm, vd_mm_s=a.vd_mm_s, kmr_pct=a.kmr_pct, cmr_pct=a.cmr_pct,
         dt=a.dt, tol=a.tol, window_start=a.window_start)
 
