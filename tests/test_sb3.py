@@ -1,0 +1,350 @@
+"""Stable-Baselines3 tooling: the VecEnv adapter, short training runs of PPO, SAC and
+TD3 (``scripts/train.py``), loading a saved model (``scripts/evaluate.py``, the
+registry hook) and determinism of the loaded policy."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+yaml = pytest.importorskip("yaml")
+import torch  # noqa: E402
+
+from agents.sb3 import (DrillVecEnv, ObsNormalizer, SB3Policy, algo_of,  # noqa: E402
+                        vecnormalize_path)
+from drill_env.vector_env import DrillStringVectorEnv  # noqa: E402
+
+torch.set_num_threads(1)
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAIN = ROOT / "scripts" / "train.py"
+EVALUATE = ROOT / "scripts" / "evaluate.py"
+HYPER = ROOT / "agents" / "hyperparams"
+
+# short episodes, cheap randomised equilibrium starts
+VKW = dict(episode_s=1.0, start="equilibrium", settle_s=1.0,
+           randomize={"wd_rpm": (100.0, 140.0), "ln_mm": (0.8, 1.6)})
+
+
+def _load_script(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _subprocess(script: Path, *args, timeout=300):
+    env = os.environ.copy()
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    return subprocess.run([sys.executable, str(script), *map(str, args)], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+# -- the VecEnv adapter ------------------------------------------------------------------
+def test_vecenv_reset_and_step_shapes():
+    v = DrillVecEnv(3, **VKW)
+    v.seed(0)
+    obs = v.reset()
+    assert obs.shape == (3,) + v.observation_space.shape and obs.dtype == np.float32
+    assert len(v.reset_infos) == 3 and "si_bha" in v.reset_infos[0]
+    obs, rew, done, infos = v.step(np.zeros((3,) + v.action_space.shape, np.float32))
+    assert obs.shape == (3, 18) and obs.dtype == np.float32
+    assert rew.shape == (3,) and rew.dtype == np.float32
+    assert done.shape == (3,) and done.dtype == np.bool_ and not done.any()
+    assert isinstance(infos, list) and len(infos) == 3
+    assert all(isinstance(i, dict) and "terminal_observation" not in i for i in infos)
+    assert v.get_attr("control_dt") == [0.05] * 3
+    assert v.env_is_wrapped(object) == [False] * 3
+    v.close()
+
+
+def test_vecenv_matches_native_env_bit_for_bit():
+    """Same obs/rewards as the native env; on done: terminal_observation = the native
+    final obs, TimeLimit.truncated, and the returned obs = the native autoreset's."""
+    v, n = DrillVecEnv(3, **VKW), DrillStringVectorEnv(3, **VKW)
+    v.seed(7)
+    obs = v.reset()
+    on, _ = n.reset(seed=7)
+    assert np.array_equal(obs, on)
+    rng = np.random.default_rng(0)
+    n_done = 0
+    for _ in range(45):  # 20 steps per episode: two episode ends
+        a = rng.uniform(-1, 1, (3, 4)).astype(np.float32)
+        obs, rew, done, infos = v.step(a)
+        on, rn, te, tr, _ = n.step(a)
+        assert np.array_equal(rew, rn.astype(np.float32))
+        assert np.array_equal(done, te | tr)
+        if done.any():
+            n_done += 1
+            for i in np.flatnonzero(done):
+                assert np.array_equal(infos[i]["terminal_observation"], on[i])
+                assert infos[i]["TimeLimit.truncated"] is bool(tr[i] and not te[i])
+            on, rn, te, tr, _ = n.step(a)  # the native NEXT_STEP autoreset step
+            assert not (te | tr).any() and np.all(rn == 0)
+        assert np.array_equal(obs, on)
+    assert n_done == 2
+    v.close()
+    n.close()
+
+
+def test_vecenv_seeding_reproducible_and_distinct():
+    def roll(seed):
+        v = DrillVecEnv(2, **VKW)
+        v.seed(seed)
+        out = [v.reset()]
+        for _ in range(25):
+            out.append(v.step(np.full((2, 4), 0.1, np.float32))[0])
+        return np.stack(out)
+
+    a, b, c = roll(3), roll(3), roll(4)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_vecenv_under_sb3_wrappers_reports_episodes():
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    v = VecNormalize(VecMonitor(DrillVecEnv(2, **VKW)))
+    v.seed(0)
+    v.reset()
+    eps, term = [], []
+    for _ in range(21):
+        _, _, done, infos = v.step(np.zeros((2, 4), np.float32))
+        eps += [i["episode"] for i in infos if "episode" in i]
+        term += [i["terminal_observation"] for i in infos if "terminal_observation" in i]
+    assert len(eps) == 2 and all(e["l"] == 20 for e in eps)
+    assert len(term) == 2 and all(t.shape == (18,) for t in term)
+
+
+def test_vecenv_options_must_be_one_dict():
+    v = DrillVecEnv(2, **VKW)
+    v.set_options([{"wd_rpm": 100.0}, {"wd_rpm": 110.0}])
+    with pytest.raises(ValueError, match="one options dict"):
+        v.reset()
+    v.set_options({"wd_rpm": 100.0})
+    v.reset()
+
+
+# -- training ----------------------------------------------------------------------------
+#: per-algorithm overrides that make a run of a few thousand steps do real updates
+SMALL = {
+    "ppo": {"n_steps": 256, "batch_size": 128, "n_epochs": 2},
+    "sac": {"learning_starts": 200, "buffer_size": 5000, "batch_size": 64,
+            "policy_kwargs": {"net_arch": [64, 64]}},
+    "td3": {"learning_starts": 200, "buffer_size": 5000, "batch_size": 64,
+            "policy_kwargs": {"net_arch": [64, 64]}},
+}
+SMALL["recurrent_ppo"] = {"n_steps": 128, "batch_size": 128, "n_epochs": 2,
+                          "policy_kwargs": {"net_arch": [32], "lstm_hidden_size": 32}}
+STEPS = {"ppo": 2048, "sac": 1000, "td3": 1000, "recurrent_ppo": 1024}
+HAVE_CONTRIB = importlib.util.find_spec("sb3_contrib") is not None
+ALGOS = ["ppo", "sac", "td3",
+         pytest.param("recurrent_ppo", marks=pytest.mark.skipif(
+             not HAVE_CONTRIB, reason="sb3-contrib not installed"))]
+OBS = {"ppo": "full", "sac": "full", "td3": "full", "recurrent_ppo": "surface"}
+
+
+def _small_config(algo: str, tmp: Path) -> Path:
+    doc = yaml.safe_load((HYPER / f"{algo}.yml").read_text())
+    cfg = doc["DrillString-v0"]
+    cfg.update(SMALL[algo])
+    cfg["checkpoint_freq"] = 400
+    cfg["eval"] = dict(cfg["eval"], scenarios=["critical", "wd_rpm=100,ln_mm=1.5"])
+    p = tmp / f"{algo}.yml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One short training run per algorithm (in-process ``train.main``)."""
+    train = _load_script(TRAIN, "sb3_train_script")
+    out = {}
+    for algo in ("ppo", "sac", "td3") + (("recurrent_ppo",) if HAVE_CONTRIB else ()):
+        tmp = tmp_path_factory.mktemp(f"train_{algo}")
+        cfg = _small_config(algo, tmp)
+        # PPO with SB3's progress bar (tqdm + rich), the others without
+        bar = [] if algo == "ppo" else ["--no-progress"]
+        rc = train.main(["--algo", algo, "--config", str(cfg), "--timesteps", str(STEPS[algo]),
+                         "--seed", "1", "--out", str(tmp / "run"), "--eval-freq", "600",
+                         "--n-envs", "2", "--episode-s", "2", *bar])
+        assert rc == 0
+        out[algo] = tmp / "run"
+    return out
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_training_run_saves_model_stats_curve(trained, algo):
+    d = trained[algo]
+    zp = d / f"{algo}.zip"
+    for p in (zp, vecnormalize_path(zp), zp.with_suffix(".json"), d / "best.zip",
+              d / "eval.csv", d / "learning_curve.png", d / "config.yml"):
+        assert p.is_file(), p
+    assert list((d / "checkpoints").glob(f"{algo}_*_steps.zip"))
+    meta = json.loads(zp.with_suffix(".json").read_text())
+    assert meta["algo"] == algo and meta["obs"] == OBS[algo]
+    assert meta["action_set"] == "full"
+    assert meta["env_steps"] >= STEPS[algo]
+    assert algo_of(zp) == algo
+    rows = list(csv.DictReader(open(d / "eval.csv")))
+    assert int(rows[0]["env_steps"]) == 0 and int(rows[-1]["env_steps"]) >= STEPS[algo]
+    assert len(rows) >= 3
+    if importlib.util.find_spec("tensorboard") is not None:
+        assert list((d / "tb").rglob("events.out.tfevents.*"))
+    for r in rows:
+        assert 0.0 <= float(r["mean_si"]) < 5.0
+        assert {"si_critical", "si_wd100_ln1.5"} <= set(r)
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_evaluate_script_loads_and_runs(trained, algo):
+    zp = trained[algo] / f"{algo}.zip"
+    proc = _subprocess(EVALUATE, zp, "--scenario", "critical", "--scenario",
+                       "wd_rpm=100,ln_mm=3", "--episode-s", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert "pickle" in proc.stdout and "trusted source" in proc.stdout
+    assert "si_bha" in proc.stdout and "wd100_ln3" in proc.stdout
+    assert "mean SI (BHA) over the held-out scenarios" in proc.stdout
+
+
+def test_evaluate_refuses_missing_stats_and_warns_in_help(trained, tmp_path):
+    zp = tmp_path / "lonely.zip"
+    shutil.copy(trained["ppo"] / "ppo.zip", zp)
+    proc = _subprocess(EVALUATE, zp, "--episode-s", "1")
+    assert proc.returncode == 2 and "VecNormalize statistics" in proc.stderr
+    proc = _subprocess(EVALUATE, "--help")
+    assert proc.returncode == 0 and "pickle" in proc.stdout
+
+
+def _policy_env(episode_s=1.0, obs="full"):
+    import gymnasium as gym
+
+    env = gym.make("DrillString-v0", obs=obs, action_set="full", episode_s=episode_s,
+                   max_episode_steps=int(round(episode_s / 0.05)))
+    env.reset(seed=0)
+    return env
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_loaded_policy_is_deterministic(trained, algo):
+    from agents.runner import run_episode
+
+    zp = trained[algo] / f"{algo}.zip"
+    env = _policy_env(obs=OBS[algo])
+    m = env.observation_space.shape[0]
+    p1 = SB3Policy.from_file(zp, env)
+    p2 = SB3Policy.from_file(zp, env)
+    assert p1.kind == "rl" and p1.name == algo and p1.deterministic
+    assert p1.model._n_updates > 0  # the short run did train
+    assert p1.recurrent == (algo == "recurrent_ppo")
+    obs = np.random.default_rng(0).uniform(-2, 2, (30, m)).astype(np.float32)
+
+    def acts(p):
+        p.reset(seed=0)
+        return np.stack([p.act(o, {}) for o in obs])
+
+    a1, a2, a3 = acts(p1), acts(p2), acts(p1)
+    assert a1.dtype == np.float32 and a1.shape == (30, 4)
+    assert np.array_equal(a1, a2) and np.array_equal(a1, a3)
+    assert np.all(np.abs(a1) <= 1.0)
+    r1 = run_episode(env, p1, seed=3, record=True)
+    r2 = run_episode(env, p2, seed=3, record=True)
+    assert r1.metrics["si_bha"] == r2.metrics["si_bha"]
+    assert np.array_equal(r1.traces["w"], r2.traces["w"])
+
+
+def test_policy_uses_saved_normalisation(trained):
+    zp = trained["ppo"] / "ppo.zip"
+    env = _policy_env()
+    pol = SB3Policy.from_file(zp, env)
+    norm = ObsNormalizer.load(vecnormalize_path(zp))
+    assert norm.norm_obs and norm.mean.shape == (18,)
+    obs = np.full(18, 0.5, np.float32)
+    z = np.clip((obs - norm.mean) / np.sqrt(norm.var + norm.epsilon), -norm.clip_obs,
+                norm.clip_obs)
+    a_expected, _ = pol.model.predict(z.astype(np.float32), deterministic=True)
+    assert np.allclose(pol.act(obs, {}), np.clip(a_expected, -1, 1))
+    with pytest.raises(FileNotFoundError):
+        SB3Policy.from_file(zp, env, vecnormalize=zp.with_name("missing.pkl"))
+    surf = _policy_env(obs="surface")  # 12 entries, the model observes 18
+    with pytest.raises(ValueError, match="observes"):
+        SB3Policy.from_file(zp, surf)
+
+
+def test_registry_hook_runs_a_trained_policy(trained, tmp_path):
+    """A trained run copied into a policy folder: discover_policies registers it and
+    the benchmark's make_env/make/run_episode path runs it (kind rl)."""
+    from agents import registry
+    from agents.runner import run_episode
+
+    pol_dir = tmp_path / "policies"
+    pol_dir.mkdir()
+    src = trained["sac"] / "sac.zip"
+    for s, dst in ((src, "sac_test_policy.zip"),
+                   (vecnormalize_path(src), "sac_test_policy.vecnormalize.pkl"),
+                   (src.with_suffix(".json"), "sac_test_policy.json")):
+        shutil.copy(s, pol_dir / dst)
+    try:
+        entries = registry.discover_policies(pol_dir)
+        assert [e.name for e in entries] == ["sac_test_policy"]
+        e = registry.get("sac_test_policy")
+        assert e.kind == "rl" and e.target == "agents.sb3:SB3Policy"
+        env = registry.make_env(e, episode_s=1.0)
+        env.reset(seed=0)
+        ctrl = registry.make(e, env)
+        assert isinstance(ctrl, SB3Policy) and ctrl.name == "sac_test_policy"
+        res = run_episode(env, ctrl, seed=0)
+        assert res.steps == 20 and np.isfinite(res.metrics["si_bha"])
+    finally:
+        registry.REGISTRY.pop("sac_test_policy", None)
+
+
+def test_training_is_deterministic_given_the_seed(tmp_path):
+    """Two PPO runs with the same seed give the same parameters and eval curve."""
+    train = _load_script(TRAIN, "sb3_train_script_det")
+    cfg = _small_config("ppo", tmp_path)
+    params, curves = [], []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        assert train.main(["--algo", "ppo", "--config", str(cfg), "--timesteps", "512",
+                           "--seed", "5", "--out", str(out), "--eval-freq", "512",
+                           "--n-envs", "2", "--episode-s", "1", "--no-progress"]) == 0
+        pol = SB3Policy.from_file(out / "ppo.zip", _policy_env())
+        params.append([p.detach().clone() for p in pol.model.policy.parameters()])
+        curves.append([r["mean_si"] for r in csv.DictReader(open(out / "eval.csv"))])
+    assert all(torch.equal(a, b) for a, b in zip(*params))
+    assert curves[0] == curves[1]
+
+
+def test_train_rejects_bad_config(tmp_path, capsys):
+    train = _load_script(TRAIN, "sb3_train_script_bad")
+    p = tmp_path / "bad.yml"
+    p.write_text(yaml.safe_dump({"DrillString-v0": {"policy": "MlpPolicy",
+                                                    "eval": {"scenarios": ["nowhere"]}}}))
+    with pytest.raises(SystemExit) as ei:
+        train.main(["--algo", "ppo", "--config", str(p)])
+    assert ei.value.code == 2
+    assert "nowhere" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_shipped_configs_parse(algo):
+    train = _load_script(TRAIN, f"sb3_train_cfg_{algo}")
+    cfg = train.load_config(HYPER / f"{algo}.yml")
+    kw = train.env_kwargs(cfg)
+    assert kw["start"] == "equilibrium" and set(kw["randomize"]) <= {
+        "wd_rpm", "vd_mm_s", "eps_mpa", "sigma_mpa", "kc_mn_m", "ln_mm", "lp_m"}
+    scen = train.eval_scenarios(cfg["eval"]["scenarios"])
+    assert len(scen) >= 2
+    ak = train.algo_kwargs(cfg, algo, 4)
+    assert not set(ak) & set(train.META_KEYS)
