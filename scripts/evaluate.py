@@ -2,7 +2,7 @@
 """Evaluate a saved Stable-Baselines3 policy on the benchmark's scenarios.
 
 The policy runs, deterministically, through the benchmark's own run
-(:func:`benchmark.run_one`, i.e. :func:`agents.runner.run_episode` on ``DrillString-v0``
+(:func:`bench.run_one`, i.e. :func:`agents.runner.run_episode` on ``DrillString-v0``
 started from each scenario's cached steady state) and the same metrics as the
 benchmark are printed per scenario (mean over ``--episodes`` seeds 0..N-1), plus the
 mean SI over the suite and over the held-out ``--scenario`` ones.
@@ -36,12 +36,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-SCRIPTS = Path(__file__).resolve().parent
-for _p in (str(ROOT), str(SCRIPTS)):
-    if _p not in sys.path:
-        sys.path.insert(0, _p)
 
-import benchmark  # noqa: E402  (light: the registry, lazily)
+from agents import bench  # noqa: E402  (light: the registry, lazily)
 from agents import registry  # noqa: E402
 
 TRUST = ("SB3 model files (.zip) and VecNormalize statistics (.pkl) are Python pickles: "
@@ -52,13 +48,13 @@ def _scenario(text: str):
     """A suite name, or ``key=val,...`` (a held-out scenario, as ``--scenario`` of the
     benchmark)."""
     if "=" not in text:
-        if text not in benchmark.SUITE:
+        if text not in bench.SUITE:
             raise argparse.ArgumentTypeError(
-                f"unknown scenario {text!r}; suite: {', '.join(benchmark.SUITE)}, or "
+                f"unknown scenario {text!r}; suite: {', '.join(bench.SUITE)}, or "
                 "KEY=VAL,...")
-        return (text, dict(benchmark.SUITE[text][0]), False)
-    opts = benchmark.parse_scenario(text)
-    return (benchmark.scenario_name(opts), dict(benchmark.CRITICAL, **opts), True)
+        return (text, dict(bench.SUITE[text][0]), False)
+    opts = bench.parse_scenario(text)
+    return (bench.scenario_name(opts), dict(bench.CRITICAL, **opts), True)
 
 
 def build_parser():
@@ -67,7 +63,7 @@ def build_parser():
         description="Run a saved SB3 policy through the benchmark's episode loop and "
                     "metrics. " + TRUST,
         epilog="Scenario suite: " + "; ".join(f"{k}: {d}" for k, (_, d) in
-                                               benchmark.SUITE.items()))
+                                               bench.SUITE.items()))
     ap.add_argument("model", type=Path, metavar="MODEL",
                     help="the SB3 model .zip to load (a pickle: trusted files only)")
     ap.add_argument("--vecnormalize", type=Path, metavar="PATH",
@@ -78,13 +74,13 @@ def build_parser():
     ap.add_argument("--scenario", type=_scenario, action="append", default=[],
                     metavar="NAME|KEY=VAL,...",
                     help="scenario (repeatable): a suite name or a held-out KEY=VAL,... "
-                         "(keys: " + ", ".join(benchmark.SCENARIO_KEYS) + "; unset: the "
+                         "(keys: " + ", ".join(bench.SCENARIO_KEYS) + "; unset: the "
                          "critical point's); default: the whole suite")
-    ap.add_argument("--episodes", type=benchmark._positive_int, default=1, metavar="N",
+    ap.add_argument("--episodes", type=bench._positive_int, default=1, metavar="N",
                     help="seeds 0..N-1 per scenario (default 1)")
-    ap.add_argument("--episode-s", type=benchmark._positive_float,
-                    default=benchmark.DEFAULT_EPISODE_S, metavar="S",
-                    help=f"episode length [s] (default {benchmark.DEFAULT_EPISODE_S:g}, "
+    ap.add_argument("--episode-s", type=bench._positive_float,
+                    default=bench.DEFAULT_EPISODE_S, metavar="S",
+                    help=f"episode length [s] (default {bench.DEFAULT_EPISODE_S:g}, "
                          "the benchmark's)")
     ap.add_argument("--obs", choices=("full", "surface"),
                     help="observation mode (default: the sidecar NAME.json's, else full)")
@@ -114,7 +110,7 @@ def main(argv=None) -> int:
         meta = json.loads(side.read_text())
     obs = a.obs or meta.get("obs", "full")
     action_set = a.action_set or meta.get("action_set", "full")
-    scenarios = a.scenario or [(n, dict(o), False) for n, (o, _) in benchmark.SUITE.items()]
+    scenarios = a.scenario or [(n, dict(o), False) for n, (o, _) in bench.SUITE.items()]
     names = [s[0] for s in scenarios]
     if len(set(names)) != len(names):
         ap.error("a scenario is given twice")
@@ -133,15 +129,15 @@ def main(argv=None) -> int:
     runs = []
     for scen, opts, held in scenarios:
         for seed in range(a.episodes):
-            r = benchmark.run_one({"entry": entry, "scenario": scen, "options": opts,
+            r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
                                    "held_out": held, "seed": seed,
                                    "episode_s": a.episode_s, "quick": False,
                                    "record": False, "keep_going": False})
             runs.append(r["row"])
-    rows = benchmark.aggregate(runs)
-    head = ["scenario", "held", *benchmark.METRICS, "terminated"]
+    rows = bench.aggregate(runs)
+    head = ["scenario", "held", *bench.METRICS, "terminated"]
     table = [[r["scenario"], "yes" if r["held_out"] else "",
-              *(benchmark._fmt(r[k], ".4f") for k in benchmark.METRICS),
+              *(bench._fmt(r[k], ".4f") for k in bench.METRICS),
               str(r["terminated"])] for r in rows]
     w = [max(len(h), *(len(t[j]) for t in table)) for j, h in enumerate(head)]
     print(f"\n{name} ({meta.get('algo', 'sb3')}, obs {obs}, actions {action_set}): "
@@ -157,8 +153,8 @@ def main(argv=None) -> int:
     if held:
         print(f"mean SI (BHA) over the held-out scenarios: {np.mean(held):.4f}")
     if a.csv:
-        cols = [c for c in benchmark.COLUMNS]
-        benchmark.write_csv(a.csv, rows, cols)
+        cols = [c for c in bench.COLUMNS]
+        bench.write_csv(a.csv, rows, cols)
         print(f"wrote {a.csv}")
     return 1 if any(not math.isfinite(r["si_bha"]) for r in rows) else 0
 

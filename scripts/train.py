@@ -53,10 +53,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-SCRIPTS = Path(__file__).resolve().parent
-for _p in (str(ROOT), str(SCRIPTS)):
-    if _p not in sys.path:
-        sys.path.insert(0, _p)
 
 ENV_ID = "DrillString-v0"
 #: config keys that are not keyword arguments of the algorithm
@@ -85,19 +81,19 @@ def eval_scenarios(spec) -> list[tuple[str, dict]]:
     """``[(name, reset options)]`` of the eval block's ``scenarios``: benchmark suite
     names, or ``key=val,...`` strings parsed by the benchmark's ``parse_scenario``
     (unset keys: the critical point's values)."""
-    import benchmark
+    from agents import bench
 
     out, taken = [], set()
     for s in spec:
         s = str(s)
         if "=" in s:
-            opts = benchmark.parse_scenario(s)
-            name, full = benchmark.scenario_name(opts), dict(benchmark.CRITICAL, **opts)
-        elif s in benchmark.SUITE:
-            name, full = s, dict(benchmark.SUITE[s][0])
+            opts = bench.parse_scenario(s)
+            name, full = bench.scenario_name(opts), dict(bench.CRITICAL, **opts)
+        elif s in bench.SUITE:
+            name, full = s, dict(bench.SUITE[s][0])
         else:
             raise ValueError(f"eval scenario {s!r}: not a suite name "
-                             f"({', '.join(benchmark.SUITE)}) nor key=val,...")
+                             f"({', '.join(bench.SUITE)}) nor key=val,...")
         if name in taken:
             raise ValueError(f"eval scenario {name!r} given twice")
         taken.add(name)
