@@ -29,6 +29,20 @@ SUITE: dict[str, tuple[dict, str]] = {
                   "harder rock, eps 60 MPa / sigma 60 MPa"),
     "worn_bit": (dict(CRITICAL, ln_mm=2.0), "worn bit, wear flat 2 mm"),
 }
+#: The benchmark's pre-registered held-out scenarios (``scripts/benchmark.py
+#: --held-out``), for scoring trained policies against the classical controllers.  Drawn
+#: uniformly from the randomisation box of ``agents/hyperparams/ppo_residual_rock.yml``
+#: (wd 80-170 rpm, vd 4-10 mm/s, eps and sigma 30-90 MPa, wear flat 0.5-2.6 mm) with
+#: ``numpy.random.default_rng(20261214)``, rounded (1 rpm, 0.1 mm/s, 1 MPa, 0.1 mm), and
+#: committed before that training run started.  Training never samples them exactly, and
+#: no training run may use them in its eval block (checkpoint selection):
+#: ``agents.training.eval_scenarios`` refuses them.  Unset keys: the critical point's.
+HELD_OUT: tuple[dict, ...] = (
+    {"wd_rpm": 133.0, "vd_mm_s": 9.4, "eps_mpa": 57.0, "sigma_mpa": 42.0, "ln_mm": 1.7},
+    {"wd_rpm": 119.0, "vd_mm_s": 8.4, "eps_mpa": 46.0, "sigma_mpa": 33.0, "ln_mm": 1.9},
+    {"wd_rpm": 93.0, "vd_mm_s": 5.5, "eps_mpa": 36.0, "sigma_mpa": 80.0, "ln_mm": 1.2},
+    {"wd_rpm": 119.0, "vd_mm_s": 9.6, "eps_mpa": 81.0, "sigma_mpa": 56.0, "ln_mm": 2.3},
+)
 DEFAULT_EPISODE_S = 60.0
 #: env id -> the controllers that make sense on it by default (None: every registered
 #: one).  The rigid-bit rig has no absorber: absorber controllers and the policies

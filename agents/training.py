@@ -91,6 +91,10 @@ def eval_scenarios(spec) -> list[tuple[str, dict]]:
                              f"({', '.join(bench.SUITE)}) nor key=val,...")
         if name in taken:
             raise ValueError(f"eval scenario {name!r} given twice")
+        if any(full == dict(bench.CRITICAL, **h) for h in bench.HELD_OUT):
+            raise ValueError(f"eval scenario {name!r} is one of the benchmark's held-out "
+                             "scenarios (agents.bench.HELD_OUT); checkpoint selection "
+                             "must not see them")
         taken.add(name)
         out.append((name, full))
     return out

@@ -21,6 +21,8 @@ The scenario suite (:data:`SUITE`; the absorber starts rigid, 100 %/100 %, in ea
 ``worn_bit``    120 rpm, 7 mm/s with a worn bit: wear flat 2 mm per blade (1.2)
 ==============  =============================================================
 
+``--held-out`` adds the pre-registered held-out scenarios (:data:`agents.bench.HELD_OUT`,
+four points drawn from the training box before the policy was trained).
 ``--quick`` runs ``critical`` and ``hard_rock`` for 10 s with cheap tunings (the
 registry's ``quick_kwargs``, e.g. a 3 x 2 absorber grid).  ``--scenario`` adds held-out
 scenarios (``held_out=True``), e.g. ``--scenario wd_rpm=90,vd_mm_s=5`` (unset keys: the
@@ -81,7 +83,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 from agents import registry  # light: controllers are imported lazily
 from agents.bench import (COLUMNS, CRITICAL, DEFAULT_EPISODE_S, METRICS, RUN_COLUMNS,  # noqa: F401
-                          ENVS, SCENARIO_KEYS, SUITE, _fmt, _positive_float, _positive_int,
+                          ENVS, HELD_OUT, SCENARIO_KEYS, SUITE, _fmt, _positive_float, _positive_int,
                           aggregate, parse_scenario, run_one, scenario_name, write_csv)
 
 QUICK_SCENARIOS = ("critical", "hard_rock")
@@ -130,6 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
                          + ", ".join(SCENARIO_KEYS) + "; unset keys take the critical "
                          "point's values (120 rpm, 7 mm/s, absorber 100 %%/100 %%, "
                          "default rock and bit)")
+    ap.add_argument("--held-out", action="store_true",
+                    help="add the benchmark's pre-registered held-out scenarios "
+                         "(agents.bench.HELD_OUT, before any --scenario)")
     ap.add_argument("--env", default="DrillString-v0", choices=tuple(ENVS),
                     help="the rig configuration (default DrillString-v0; "
                          "DrillString-Rig4DOF-v0: the thesis's rigid-bit rig, with the "
@@ -181,7 +186,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     names = QUICK_SCENARIOS if a.quick else tuple(SUITE)
     a.scenarios = [(n, dict(SUITE[n][0]), False) for n in names]
     taken = set(names)
-    for opts in a.scenario:
+    for opts in (list(HELD_OUT) if a.held_out else []) + a.scenario:
         full = dict(CRITICAL, **opts)
         base = name = scenario_name(opts)
         i = 2
