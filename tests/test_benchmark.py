@@ -240,6 +240,15 @@ def test_parse_scenario_unit():
     assert bench.scenario_name({"wd_rpm": 90.0, "vd_mm_s": 5.0}) == "wd90_vd5"
 
 
+def test_held_out_flag_adds_the_preregistered_scenarios(tmp_path):
+    a = bench.parse_args(["--quick", "--held-out", "--scenario", "wd_rpm=100",
+                          "--out", str(tmp_path)])
+    held = [(n, o) for n, o, h in a.scenarios if h]
+    assert [n for n, _ in held] == [bench.scenario_name(h) for h in bench.HELD_OUT] + ["wd100"]
+    for (_, opts), h in zip(held, bench.HELD_OUT):
+        assert opts == dict(bench.CRITICAL, **h)
+
+
 def test_update_readme_without_markers_is_an_error(tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text("# no markers here\n")

@@ -366,3 +366,22 @@ def test_every_config_parses_and_its_residual_base_exists(path):
         assert kw["start"] == "steady"
     else:
         assert res is None
+
+
+def test_benchmark_held_out_lies_in_the_rock_box_and_is_refused_for_selection():
+    """bench.HELD_OUT: the rock config's box holds every point (so they test
+    interpolation over the trained envelope) and no eval block may select on them."""
+    from agents import bench
+    from agents.training import env_kwargs, eval_scenarios, load_config
+
+    box = env_kwargs(load_config(HYPER / "ppo_residual_rock.yml"))["randomize"]
+    assert len(bench.HELD_OUT) == 4
+    for h in bench.HELD_OUT:
+        assert set(h) == set(box)
+        assert all(box[k][0] < v < box[k][1] for k, v in h.items())
+        spec = ",".join(f"{k}={v:g}" for k, v in h.items())
+        with pytest.raises(ValueError, match="held-out"):
+            eval_scenarios(["critical", spec])
+    for path in sorted(HYPER.glob("*.yml")):  # every shipped config selects elsewhere
+        names = [n for n, _ in eval_scenarios(load_config(path)["eval"]["scenarios"])]
+        assert not set(names) & {bench.scenario_name(h) for h in bench.HELD_OUT}
