@@ -115,7 +115,7 @@ def scenario_name(opts: dict) -> str:
     return "_".join(f"{_SHORT[k]}{opts[k]:g}" for k in SCENARIO_KEYS if k in opts)
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
     try:
         v = int(text)
     except ValueError:
@@ -125,7 +125,7 @@ def _positive_int(text: str) -> int:
     return v
 
 
-def _positive_float(text: str) -> float:
+def positive_float(text: str) -> float:
     try:
         v = float(text)
     except ValueError:

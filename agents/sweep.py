@@ -780,7 +780,7 @@ def _physics() -> str:
     """The hash of the physics sources the steady-start cache also keys on."""
     from drill_env import simulator
 
-    return simulator._physics_hash()
+    return simulator.physics_hash()
 
 
 def _meta(spec: Spec) -> dict:
@@ -1005,9 +1005,9 @@ def add_backend_args(ap, workers: bool = True) -> None:
     ``--backend local|ray``, ``--address ADDR`` and ``--restart``; see
     :func:`backend_from_args`."""
     if workers:
-        from agents.bench import _positive_int
+        from agents.bench import positive_int
 
-        ap.add_argument("--workers", type=_positive_int, metavar="N",
+        ap.add_argument("--workers", type=positive_int, metavar="N",
                         help="local backend: worker processes (default: the cores; 1 runs "
                              "in this process)")
     ap.add_argument("--backend", choices=("local", "ray"), default="local",

@@ -179,7 +179,7 @@ def add_config_args(ap) -> None:
     """The options of ``train.py`` and ``tune.py`` that pick and override a config:
     ``--algo --config --timesteps --eval-freq --n-envs --episode-s --seed
     --threads``."""
-    from agents.bench import _positive_float, _positive_int
+    from agents.bench import positive_float, positive_int
 
     ap.add_argument("--algo", required=True, choices=ALGO_CHOICES,
                     help="recurrent_ppo (sb3-contrib RecurrentPPO, for obs=surface) needs "
@@ -190,12 +190,12 @@ def add_config_args(ap) -> None:
                     help="env steps (default: the config's n_timesteps)")
     ap.add_argument("--eval-freq", type=_steps, metavar="N",
                     help="evaluate every N env steps (default: the config's eval.freq)")
-    ap.add_argument("--n-envs", type=_positive_int, metavar="N",
+    ap.add_argument("--n-envs", type=positive_int, metavar="N",
                     help="parallel rigs (default: the config's n_envs)")
-    ap.add_argument("--episode-s", type=_positive_float, metavar="S",
+    ap.add_argument("--episode-s", type=positive_float, metavar="S",
                     help="override env_kwargs.episode_s (and eval.episode_s) [s]")
     ap.add_argument("--seed", type=int, default=0, help="seed (default 0)")
-    ap.add_argument("--threads", type=_positive_int, default=1,
+    ap.add_argument("--threads", type=positive_int, default=1,
                     help="torch threads (default 1: two were ~12x slower on 2 cores)")
 
 

@@ -115,7 +115,8 @@ INFO_KEYS = ("t", "si_bha", "si_bit", "ssi", "stick", "off_bottom", "stick_fract
 INFO_BOOL_KEYS = ("stick", "off_bottom")
 
 
-def _real(name: str, value) -> float:
+def check_real(name: str, value) -> float:
+    """``value`` as a finite float; ValueError naming ``name`` otherwise (bools too)."""
     if isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
@@ -129,7 +130,7 @@ def _real(name: str, value) -> float:
 
 def check_option(name: str, value, params: RigParams) -> float:
     """Validate one scenario option value (finite, in range); return it as float."""
-    v = _real(name, value)
+    v = check_real(name, value)
     if name in ("kmr_pct", "cmr_pct"):
         lo = 100.0 * (params.absorber.K_frac_min if name == "kmr_pct"
                       else params.absorber.C_frac_min)
@@ -417,7 +418,8 @@ class ActionMap:
                 U[:, c] = physical[name]
         return self._to_z(U, rows)[:, self.channels]
 
-    def check(self, actions, shape) -> np.ndarray:
+    @staticmethod
+    def check(actions, shape) -> np.ndarray:
         """``actions`` as a float64 array of ``shape``; ValueError on NaN/inf/shape."""
         try:
             a = np.asarray(actions, dtype=np.float64)
@@ -482,7 +484,7 @@ class Observer:
         self.names = tuple(OBS_NAMES_ALL[j] for j in self.index)
         self.groups = tuple(OBS_SPEC[j][1] for j in self.index)
         self.downhole_mask = np.array([g == "downhole" for g in self.groups])
-        self.clip = _real("obs_clip", clip)
+        self.clip = check_real("obs_clip", clip)
         if not self.clip > 0:
             raise ValueError(f"obs_clip must be > 0, got {clip}")
         self.dim = len(self.index)
@@ -569,7 +571,7 @@ class SmoothnessReward:
     """
 
     def __init__(self, alpha: float = 0.5, velocity: str = "bha", control_dt: float = 0.05):
-        self.alpha = _real("alpha", alpha)
+        self.alpha = check_real("alpha", alpha)
         if not 0.0 <= self.alpha <= 1.0:
             raise ValueError(f"alpha must lie in [0, 1], got {alpha!r}")
         if velocity not in ("bha", "bit"):
@@ -664,7 +666,7 @@ class DrillCore:
                  obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
                  n_cells: int = DEFAULT_CELLS, history: int = 0, horizon: int = 1200):
         self.n = int(n)
-        self.control_dt = _real("control_dt", control_dt)
+        self.control_dt = check_real("control_dt", control_dt)
         if not 0.0 < self.control_dt <= 10.0:
             raise ValueError(f"control_dt must be in (0, 10] s, got {control_dt!r}")
         if params is not None and not isinstance(params, RigParams):
@@ -676,7 +678,7 @@ class DrillCore:
         self.observer = Observer(self.n, obs, obs_clip)
         self.reward_fn = SmoothnessReward(alpha, reward_velocity, self.control_dt)
         self.termination = Termination(twist_off_torque)
-        self.charge_remaining = _real("charge_remaining", charge_remaining)
+        self.charge_remaining = check_real("charge_remaining", charge_remaining)
         if self.charge_remaining < 0:
             raise ValueError(f"charge_remaining must be >= 0, got {charge_remaining!r}")
         base = {"wd_rpm": 120.0, "vd_mm_s": 7.0, "kmr_pct": 100.0, "cmr_pct": 100.0}
@@ -755,7 +757,7 @@ class DrillCore:
 
     @staticmethod
     def _check_settle(settle_s) -> float:
-        v = _real("settle_s", settle_s)
+        v = check_real("settle_s", settle_s)
         if v < 0:
             raise ValueError(f"settle_s must be >= 0, got {settle_s!r}")
         return v

@@ -48,7 +48,7 @@ import numpy as np
 G_ACCEL = 9.81  # m/s^2, the paper's value
 
 
-def _validate(obj, positive: tuple[str, ...], nonnegative: tuple[str, ...] = ()) -> None:
+def check_fields(obj, positive: tuple[str, ...], nonnegative: tuple[str, ...] = ()) -> None:
     """Raise ``ValueError`` naming the field for NaN/inf or out-of-sign values."""
     name = type(obj).__name__
     for f in fields(obj):
@@ -84,7 +84,7 @@ class Drawworks:
     w_brake: float = 1e-4  #: brake friction regularisation speed [rad/s]
 
     def __post_init__(self):
-        _validate(self, ("L_c", "R_m", "K_m", "n_dw", "J_dw", "J_ms", "R_dw", "N_lines",
+        check_fields(self, ("L_c", "R_m", "K_m", "n_dw", "J_dw", "J_ms", "R_dw", "N_lines",
                          "E_s", "D_line", "L_o", "w_brake"), ("mu_p", "F_brake"))
 
 
@@ -108,7 +108,7 @@ class DrillString:
     C_v: float = 3.75  #: torsional damping of fluid around the BHA [N m s]
 
     def __post_init__(self):
-        _validate(self, ("m_top", "m_bha", "m_bit", "rho_b", "A_p", "E_p", "I_p", "G_p",
+        check_fields(self, ("m_top", "m_bha", "m_bit", "rho_b", "A_p", "E_p", "I_p", "G_p",
                          "L_p", "L_b", "J_bha"), ("m_f", "C_ds", "C_v"))
 
 
@@ -125,7 +125,7 @@ class RotaryTable:
     C_rt: float = 0.0  #: gearbox torsional damping [N m s]
 
     def __post_init__(self):
-        _validate(self, ("L_i", "R_mo", "K_mo", "n_o", "J_rt", "J_m"), ("C_rt",))
+        check_fields(self, ("L_i", "R_mo", "K_mo", "n_o", "J_rt", "J_m"), ("C_rt",))
 
 
 @dataclass(frozen=True)
@@ -140,7 +140,7 @@ class Bit:
     mu: float = 0.3  #: wear-flat/rock friction coefficient [-]
 
     def __post_init__(self):
-        _validate(self, ("n_blades", "R_b", "l_n", "zeta", "gamma"), ("mu",))
+        check_fields(self, ("n_blades", "R_b", "l_n", "zeta", "gamma"), ("mu",))
         if self.n_blades != int(self.n_blades):
             raise ValueError(f"Bit.n_blades must be a whole number, got {self.n_blades!r}")
 
@@ -154,7 +154,7 @@ class Rock:
     k_c: float = 37.5e6  #: linear contact stiffness in phase I [N/m]
 
     def __post_init__(self):
-        _validate(self, ("eps", "sigma", "k_c"))
+        check_fields(self, ("eps", "sigma", "k_c"))
 
 
 @dataclass(frozen=True)
@@ -176,7 +176,7 @@ class Absorber:
     rigid: bool = False  #: no absorber: bit rigid on the BHA (the 4-DOF rig)
 
     def __post_init__(self):
-        _validate(self, ("K_mr_max", "C_mr_max", "K_frac_min", "C_frac_min"))
+        check_fields(self, ("K_mr_max", "C_mr_max", "K_frac_min", "C_frac_min"))
         if self.K_frac_min > 1 or self.C_frac_min > 1:
             raise ValueError("Absorber fraction minima must be <= 1")
         if not isinstance(self.rigid, (bool, np.bool_)):
@@ -202,7 +202,7 @@ class Friction:
     gate_cutting: float = 1.0
 
     def __post_init__(self):
-        _validate(self, ("kv", "kw"))
+        check_fields(self, ("kv", "kw"))
         if self.gate_cutting not in (0.0, 1.0):
             raise ValueError(f"Friction.gate_cutting must be 0 or 1, got {self.gate_cutting!r}")
 
@@ -228,7 +228,7 @@ class RigParams:
     g: float = G_ACCEL  #: gravity [m/s^2]
 
     def __post_init__(self):
-        _validate(self, ("g",))
+        check_fields(self, ("g",))
 
     # -- construction -------------------------------------------------------------
     @classmethod

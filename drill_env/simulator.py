@@ -38,7 +38,7 @@ RPM = math.pi / 30.0  #: rad/s per rpm
 CACHE_VERSION = "1"
 
 
-def _physics_hash() -> str:
+def physics_hash() -> str:
     """Hash of the physics sources, so cached steady starts die with a code change."""
     h = hashlib.sha1(CACHE_VERSION.encode())
     here = Path(__file__).resolve().parent
@@ -553,7 +553,7 @@ class Simulator:
 
 
 # -- steady drilling start ------------------------------------------------------------
-_PHYSICS_HASH = _physics_hash()
+_PHYSICS_HASH = physics_hash()
 _MEMO: "OrderedDict[str, SimState]" = OrderedDict()
 MEMO_SIZE = 256  #: steady starts kept in memory (least recently used dropped)
 _MEMO_LOCK = threading.Lock()

@@ -83,7 +83,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 from agents import registry  # light: controllers are imported lazily
 from agents.bench import (COLUMNS, CRITICAL, DEFAULT_EPISODE_S, METRICS, RUN_COLUMNS,  # noqa: F401
-                          ENVS, HELD_OUT, SCENARIO_KEYS, SUITE, _fmt, _positive_float, _positive_int,
+                          ENVS, HELD_OUT, SCENARIO_KEYS, SUITE, _fmt, positive_float, positive_int,
                           aggregate, parse_scenario, run_one, scenario_name, write_csv)
 
 QUICK_SCENARIOS = ("critical", "hard_rock")
@@ -117,13 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="output folder (default results/)")
     ap.add_argument("--controllers", type=_controller_list, metavar="A,B,...",
                     help="controllers to run, comma-separated (default: all registered)")
-    ap.add_argument("--episode-s", type=_positive_float, metavar="S",
+    ap.add_argument("--episode-s", type=positive_float, metavar="S",
                     help=f"episode length [s] (default {DEFAULT_EPISODE_S:g}, --quick "
                          f"{QUICK_EPISODE_S:g})")
-    ap.add_argument("--seeds", type=_positive_int, default=1, metavar="N",
+    ap.add_argument("--seeds", type=positive_int, default=1, metavar="N",
                     help="seeds 0..N-1 per (controller, scenario); the mean is reported "
                          "(default 1)")
-    ap.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+    ap.add_argument("--workers", type=positive_int, default=1, metavar="N",
                     help="worker processes over runs (default 1: in-process); results "
                          "do not depend on it")
     ap.add_argument("--scenario", type=parse_scenario, action="append", default=[],

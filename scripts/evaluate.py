@@ -81,9 +81,9 @@ def build_parser():
                     help="scenario (repeatable): a suite name or a held-out KEY=VAL,... "
                          "(keys: " + ", ".join(bench.SCENARIO_KEYS) + "; unset: the "
                          "critical point's); default: the whole suite")
-    ap.add_argument("--episodes", type=bench._positive_int, default=1, metavar="N",
+    ap.add_argument("--episodes", type=bench.positive_int, default=1, metavar="N",
                     help="seeds 0..N-1 per scenario (default 1)")
-    ap.add_argument("--episode-s", type=bench._positive_float,
+    ap.add_argument("--episode-s", type=bench.positive_float,
                     default=bench.DEFAULT_EPISODE_S, metavar="S",
                     help=f"episode length [s] (default {bench.DEFAULT_EPISODE_S:g}, "
                          "the benchmark's)")

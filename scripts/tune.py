@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from agents.bench import _positive_float, _positive_int
+    from agents.bench import positive_float, positive_int
 
     ap = argparse.ArgumentParser(prog="tune.py", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -47,15 +47,15 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--space", type=Path, metavar="PATH",
                     help="search space YAML (default: the algorithm's, agents.tuning."
                          "DEFAULT_SPACES)")
-    ap.add_argument("--samples", type=_positive_int, default=4,
+    ap.add_argument("--samples", type=positive_int, default=4,
                     help="trials to draw (default 4; each grid value is crossed with them)")
-    ap.add_argument("--grace-steps", type=_positive_int, metavar="N",
+    ap.add_argument("--grace-steps", type=positive_int, metavar="N",
                     help="env steps before ASHA may stop a trial (default two evaluations)")
     ap.add_argument("--out", type=Path, metavar="DIR",
                     help="output folder (default runs/tune_<algo>)")
     ap.add_argument("--address", metavar="ADDR",
                     help="Ray cluster address (default: a local Ray instance)")
-    ap.add_argument("--cpus-per-trial", type=_positive_float, default=1.0,
+    ap.add_argument("--cpus-per-trial", type=positive_float, default=1.0,
                     help="Ray CPUs reserved per trial (default 1)")
     ap.add_argument("--quiet", action="store_true", help="no Tune progress table")
     return ap

@@ -14,7 +14,7 @@ import gymnasium as gym
 from gymnasium import spaces
 
 from .. import dynamics as dyn
-from ..core import ActionMap, SmoothnessReward, _real
+from ..core import ActionMap, SmoothnessReward, check_real
 from ..profile import DEFAULT_CELLS
 from ..simulator import SimulationDiverged
 from . import kernel
@@ -145,7 +145,7 @@ class ModelEnv(gym.Env):
 
             self.model = make_model(model, params)
         m = self.model
-        self.control_dt = _real("control_dt", m.control_dt if control_dt is None
+        self.control_dt = check_real("control_dt", m.control_dt if control_dt is None
                                 else control_dt)
         if not self.control_dt > 0:
             raise ValueError(f"control_dt must be > 0, got {control_dt!r}")
@@ -172,10 +172,10 @@ class ModelEnv(gym.Env):
         self.default_start = self._option("start", start)
         self.default_perturb = self._option("perturb", perturb)
         self.default_settle = self._option("settle", m.settle_time if settle is None else settle)
-        self.charge_remaining = _real("charge_remaining", charge_remaining)
+        self.charge_remaining = check_real("charge_remaining", charge_remaining)
         if self.charge_remaining < 0:
             raise ValueError(f"charge_remaining must be >= 0, got {charge_remaining!r}")
-        self.obs_clip = _real("obs_clip", obs_clip)
+        self.obs_clip = check_real("obs_clip", obs_clip)
         if not self.obs_clip > 0:
             raise ValueError(f"obs_clip must be > 0, got {obs_clip!r}")
         self.sim = ModelSimulator(m, h_max=h_max, tol=tol, n_cells=n_cells)
@@ -201,7 +201,7 @@ class ModelEnv(gym.Env):
             if value not in START_MODES:
                 raise ValueError(f"start must be one of {START_MODES}, got {value!r}")
             return value
-        v = _real(name, value)
+        v = check_real(name, value)
         if name == "perturb" and not 0.0 <= v <= 1.0:
             raise ValueError(f"perturb must lie in [0, 1], got {value!r}")
         if name == "settle" and v < 0:
@@ -221,8 +221,7 @@ class ModelEnv(gym.Env):
         return u
 
     def _check_action(self, action) -> np.ndarray:
-        # the main env's check (ActionMap.check reads no instance state)
-        return ActionMap.check(None, action, (len(self.channels),))
+        return ActionMap.check(action, (len(self.channels),))  # the main env's check
 
     # -- episodes -------------------------------------------------------------------
     def _developed_state(self, settle: float) -> ModelState:

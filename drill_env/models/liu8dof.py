@@ -250,7 +250,7 @@ import numpy as np
 from ..bitrock import (F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB,
                        F_WOB, NF, bit_forces)
 from ..dynamics import STICK_THRESHOLD
-from ..params import NP, P_N, Bit, Friction, RigParams, Rock, _validate
+from ..params import NP, P_N, Bit, Friction, RigParams, Rock, check_fields
 from ..profile import DEFAULT_CELLS
 from .base import Model, ModelState, helix_profile
 
@@ -599,7 +599,7 @@ class Pipe:
     e_1: float = 5e-3  #: mass eccentricity of disk 1 [m]
 
     def __post_init__(self):
-        _validate(self, ("L_p", "D_p1", "E", "G", "rho", "R_tj"), ("D_p2", "e_1"))
+        check_fields(self, ("L_p", "D_p1", "E", "G", "rho", "R_tj"), ("D_p2", "e_1"))
         if not self.D_p2 < self.D_p1:
             raise ValueError(f"Pipe.D_p2 (inner) must be < D_p1 (outer), got {self.D_p2!r} "
                              f">= {self.D_p1!r}")
@@ -630,7 +630,7 @@ class BHA:
     e_2: float = 2e-3  #: mass eccentricity of disk 2 [m]
 
     def __post_init__(self):
-        _validate(self, ("L_b", "D_c1"), ("D_c2", "e_2"))
+        check_fields(self, ("L_b", "D_c1"), ("D_c2", "e_2"))
         if not self.D_c2 < self.D_c1:
             raise ValueError(f"BHA.D_c2 (inner) must be < D_c1 (outer), got {self.D_c2!r} "
                              f">= {self.D_c1!r}")
@@ -645,7 +645,7 @@ class Damping:
     c_b: float = 2.0e4  #: lateral (bending) [N s/m]
 
     def __post_init__(self):
-        _validate(self, (), ("c_a", "c_t", "c_b"))
+        check_fields(self, (), ("c_a", "c_t", "c_b"))
 
 
 @dataclass(frozen=True)
@@ -665,7 +665,7 @@ class Borehole:
     v_f: float = 1e-3  #: friction direction regularisation speed [m/s]
 
     def __post_init__(self):
-        _validate(self, ("R_w1", "k_w", "v_st", "v_f"), ("c_w", "mu_k1", "mu_s1", "mu_k2",
+        check_fields(self, ("R_w1", "k_w", "v_st", "v_f"), ("c_w", "mu_k1", "mu_s1", "mu_k2",
                                                          "mu_s2", "incl_1_deg", "incl_2_deg"))
         for name in ("incl_1_deg", "incl_2_deg"):
             if getattr(self, name) >= 90.0:
@@ -680,7 +680,7 @@ class LateralCutting:
     h_g: float = 0.05  #: effective gauge height [m]: k_lc = eps h_g
 
     def __post_init__(self):
-        _validate(self, (), ("h_g",))
+        check_fields(self, (), ("h_g",))
 
 
 @dataclass(frozen=True)
@@ -691,7 +691,7 @@ class Operation:
     wob_0: float = 60e3  #: weight on bit of the stationary motion [N]
 
     def __post_init__(self):
-        _validate(self, ("omega_0", "wob_0"))
+        check_fields(self, ("omega_0", "wob_0"))
 
 
 _GROUPS = ("pipe", "bha", "damping", "borehole", "lateral", "operation", "bit", "rock",
@@ -719,7 +719,7 @@ class Liu8DOFParams:
     geometric_stiffness: bool = True  #: the axial-tension (geometric) lateral stiffness
 
     def __post_init__(self):
-        _validate(self, ("g",))
+        check_fields(self, ("g",))
         for gname, cls in zip(_GROUPS, (Pipe, BHA, Damping, Borehole, LateralCutting,
                                          Operation, Bit, Rock, Friction)):
             if not isinstance(getattr(self, gname), cls):

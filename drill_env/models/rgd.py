@@ -105,7 +105,7 @@ from ..bitrock import (F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_
                        F_WOB, bit_forces, bit_forces_py)
 from ..dynamics import STICK_THRESHOLD
 from ..params import (NP, P_BV, P_BW, P_EPS, P_GAMMA, P_GATE, P_KC, P_KV, P_KW, P_MU, P_N,
-                      P_RB, P_SIGMA, P_WL, P_ZETA, _validate)
+                      P_RB, P_SIGMA, P_WL, P_ZETA, check_fields)
 from ..profile import DEFAULT_CELLS
 from .base import Model, ModelState, helix_profile
 
@@ -218,7 +218,7 @@ def family_integrand(y, u, frc, p, out):
 
 def _check(obj, positive=(), nonnegative=()):
     """The rig parameters' validation (finite, signs), and a whole ``n_blades >= 1``."""
-    _validate(obj, positive, nonnegative)
+    check_fields(obj, positive, nonnegative)
     nb_ = obj.n_blades
     if isinstance(nb_, bool) or int(nb_) != nb_ or nb_ < 1:
         raise ValueError(f"{type(obj).__name__}.n_blades must be a whole number >= 1, got "
