@@ -27,15 +27,55 @@ import numpy as np
 __all__ = ["ENV_ID", "META_KEYS", "ALGO_CHOICES", "DEFAULT_EVAL", "load_config",
            "resolve_config", "eval_scenarios", "algo_kwargs", "env_kwargs",
            "check_held_out", "add_config_args", "config_from_args", "make_callbacks",
-           "save_model", "train", "TrainResult"]
+           "save_model", "train", "TrainResult", "reward_floor", "RewardFloor"]
 
 ENV_ID = "DrillString-v0"
 #: config keys that are not keyword arguments of the algorithm
 META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "randomize",
-             "eval", "checkpoint_freq", "noise_type", "noise_std", "residual")
+             "eval", "checkpoint_freq", "noise_type", "noise_std", "residual",
+             "reward_floor")
 ALGO_CHOICES = ("ppo", "sac", "td3", "recurrent_ppo")
 DEFAULT_EVAL = {"freq": 50000, "episode_s": 20.0, "n_episodes": 1,
                 "scenarios": ["critical", "hard_rock"]}
+
+
+# -- reward floor ------------------------------------------------------------------------
+def reward_floor(value) -> float | None:
+    """A config's ``reward_floor`` validated: a finite number < 0, or ``None`` (absent)."""
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"reward_floor must be a negative number, got {value!r}") from None
+    if not (math.isfinite(v) and v < 0.0):
+        raise ValueError(f"reward_floor must be a finite number < 0, got {value!r}")
+    return v
+
+
+def RewardFloor(venv, floor: float):
+    """``venv`` with every step reward raised to at least ``floor`` (training only).
+
+    The env's reward is minus the control-period mean of the SI integrand, so an
+    episode returns ``-N SI^2``: across a wide randomisation box one bouncing rig (SI
+    15-50 at a 4 mm/s set-point) returns 10^2-10^3 times a typical episode, sets
+    ``VecNormalize``'s return scale by itself and leaves the value function unable to
+    fit (negative explained variance).  A floor of, e.g., -4 (an integrand of 4, twice
+    the BHA speed set-point off) keeps such steps the worst the policy can see without
+    letting them swamp the batch.  Wraps ``VecMonitor`` (outside it), so the logged
+    episode returns stay the env's; evaluation always uses the true SI.
+    """
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _Floor(VecEnvWrapper):
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, rew, done, info = self.venv.step_wait()
+            return obs, np.maximum(rew, floor), done, info
+
+    return _Floor(venv)
 
 
 # -- config ------------------------------------------------------------------------------
@@ -59,6 +99,7 @@ def resolve_config(cfg: dict, n_envs: int | None = None, episode_s: float | None
     completed from :data:`DEFAULT_EVAL` (``episode_s`` [s] sets both the training
     and the evaluation episodes)."""
     cfg = dict(cfg)
+    reward_floor(cfg.get("reward_floor"))  # a bad value fails here, before training
     if n_envs:
         cfg["n_envs"] = n_envs
     if episode_s:
@@ -384,6 +425,9 @@ def train(cfg: dict, algo: str, seed: int, timesteps: int, out: Path,
     n_envs = int(cfg.get("n_envs", 1))
     residual = residual_spec(cfg.get("residual"))
     venv = VecMonitor(training_vec_env(n_envs, train_kw, residual))
+    floor = reward_floor(cfg.get("reward_floor"))
+    if floor is not None:
+        venv = RewardFloor(venv, floor)
     norm = cfg.get("normalize", False)
     norm_kw = dict(norm) if isinstance(norm, dict) else ({} if norm else None)
     if norm_kw is not None:

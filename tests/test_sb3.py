@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -385,3 +386,33 @@ def test_benchmark_held_out_lies_in_the_rock_box_and_is_refused_for_selection():
     for path in sorted(HYPER.glob("*.yml")):  # every shipped config selects elsewhere
         names = [n for n, _ in eval_scenarios(load_config(path)["eval"]["scenarios"])]
         assert not set(names) & {bench.scenario_name(h) for h in bench.HELD_OUT}
+
+
+def test_reward_floor_clips_training_rewards_but_not_the_monitor():
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from agents.residual import training_vec_env
+    from agents.training import RewardFloor, resolve_config, reward_floor
+
+    assert reward_floor(None) is None and reward_floor("-4") == -4.0
+    for bad in (0, 1.0, float("nan"), -math.inf, "x"):
+        with pytest.raises(ValueError, match="reward_floor"):
+            reward_floor(bad)
+    with pytest.raises(ValueError, match="reward_floor"):
+        resolve_config({"policy": "MlpPolicy", "reward_floor": 2.0})
+    kw = {"episode_s": 1.0, "start": "steady", "wd_rpm": 60.0, "vd_mm_s": 9.0}
+    raw, floored = (VecMonitor(training_vec_env(2, kw)) for _ in range(2))
+    floored = RewardFloor(floored, -0.05)
+    raw.seed(3), floored.seed(3)
+    raw.reset(), floored.reset()
+    act = np.zeros((2, 4), dtype=np.float32)
+    seen = []
+    for _ in range(20):
+        _, r, _, info = raw.step(act)
+        _, rf, _, info_f = floored.step(act)
+        np.testing.assert_array_equal(rf, np.maximum(r, -0.05))
+        seen.append(r.min())
+        for a, b in zip(info, info_f):  # the monitor logs the env's own return
+            if "episode" in a:
+                assert a["episode"]["r"] == b["episode"]["r"]
+    assert min(seen) < -0.05  # the floor was active in this run
