@@ -8,6 +8,10 @@
 # an SI integrand of 4; evaluation and the benchmark use the true SI.  Same base, box,
 # eval block and held-out set (agents.bench.HELD_OUT, not seen) as ppo_residual_rock.yml.
 #   python scripts/train.py --algo ppo --config agents/hyperparams/ppo_residual_rock_floor.yml --out runs/ppo_residual_rock_floor
+# Selection rule, fixed before any result on HELD_OUT: the shipped full-observation policy
+# is the best.* (lowest eval-block mean SI) of the runs of this file -- seeds 0 and 1 at
+# 1 M env steps (--seed 0|1) and seed 0 at 2 M (--timesteps 2000000) -- and only that
+# policy is then scored on HELD_OUT, once, by the benchmark.
 DrillString-v0:
   n_envs: 8
   n_timesteps: !!float 1e6

@@ -1,24 +1,25 @@
-# Residual PPO over the whole operating box, hard rock included, SURFACE-ONLY
-# observations: ppo_residual_rock.yml with ``obs: surface`` (the base runs on surface
-# signals only -- SoftTorque reads table speed and torques; the absorber setting is open
-# loop -- and the policy sees no downhole signal).  Same base, box, held-out set
-# (agents.bench.HELD_OUT) and eval block; see that file for the reasons.  Quieter
-# learning than the full-observation run: learning rate 1e-4 (not 3e-4) and initial
-# exploration std e^-2 = 0.14 (not e^-1): with lr 3e-4 / std 0.37 the eval SI only
-# wandered, 0.92 (the base) -> 0.86 -> 1.04 over 200 k env steps.
+# Residual PPO over the whole operating box, SURFACE-ONLY observations:
+# ppo_residual_rock_floor.yml with ``obs: surface`` (the base runs on surface signals
+# only -- SoftTorque reads table speed and torques, the absorber setting is open loop --
+# and the policy sees no downhole signal).  Same base, box, reward floor, eval block and
+# held-out set (agents.bench.HELD_OUT, not seen); see that file for the reasons.
+# History (2026-12-14): without the reward floor two surface runs did not learn: eval SI
+# 0.92 (the base) -> 0.86 -> 1.04 over 200 k env steps (lr 3e-4, exploration std 0.37),
+# and 0.90-1.01 over 225 k (lr 1e-4, std 0.14).
 #   python scripts/train.py --algo ppo --config agents/hyperparams/ppo_residual_rock_surface.yml --out runs/ppo_residual_rock_surface
 DrillString-v0:
   n_envs: 8
   n_timesteps: !!float 1e6
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
+  reward_floor: -4.0
   residual:
     base: soft_torque_absorber
     base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 100.0}}
     scale: 0.3
-  learning_rate: lin_1e-4
-  n_steps: 256
-  batch_size: 256
+  learning_rate: lin_3e-4
+  n_steps: 512
+  batch_size: 512
   n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
@@ -26,7 +27,7 @@ DrillString-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -2.0}
+  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -1.0}
   env_kwargs:
     obs: surface
     action_set: full
