@@ -1,5 +1,5 @@
 """Training machinery shared by ``scripts/train.py`` and ``scripts/tune.py``: RL-Zoo
-style configs, the training env, the model, the held-out SI evaluation callback and
+style configs, the training env, the model, the evaluation callback (SI on the eval scenarios) and
 one whole training run (:func:`train`).
 
 A config is the ``DrillString-v0`` mapping of a YAML file like
@@ -8,8 +8,9 @@ A config is the ``DrillString-v0`` mapping of a YAML file like
 ``randomize``, ``eval``, ...).  The training env is :class:`agents.sb3.DrillVecEnv`
 over the native batched env, in ``VecMonitor`` and (``normalize``) ``VecNormalize``;
 the evaluation runs the deterministic policy through
-:func:`agents.runner.run_episode` on scalar envs of the held-out scenarios, so its SI
-is the benchmark's.  Runs are deterministic given the seed (one torch thread).
+:func:`agents.runner.run_episode` on scalar envs of the eval scenarios, so its SI is
+the benchmark's.  The eval scenarios are never trained on but pick the best checkpoint,
+so they are not a test set: the benchmark's is ``agents.bench.HELD_OUT``.  Runs are deterministic given the seed (one torch thread).
 
 Stable-Baselines3 and torch are imported inside the functions: importing this module
 is cheap.
@@ -256,7 +257,7 @@ def config_from_args(ap, a) -> tuple[dict, int]:
 # -- callbacks ---------------------------------------------------------------------------
 def make_callbacks(model_dir: Path, scen, eval_cfg, train_kw, algo, t_start,
                    on_eval: Callable[[dict], None] | None = None, residual=None):
-    """The class of the held-out SI evaluation callback (SB3 ``BaseCallback``).
+    """The class of the eval-scenario SI callback (SB3 ``BaseCallback``).
 
     Every ``eval_cfg["freq"]`` env steps (and at the start and the end) it runs the
     deterministic policy on the scenarios ``scen`` (``eval_cfg["n_episodes"]`` seeds
@@ -286,7 +287,7 @@ def make_callbacks(model_dir: Path, scen, eval_cfg, train_kw, algo, t_start,
                       "actuator_rate", "obs_clip", "charge_remaining")}
 
     class SIEval(BaseCallback):
-        """Every ``freq`` env steps: SI of the deterministic policy on the held-out
+        """Every ``freq`` env steps: SI of the deterministic policy on the eval
         scenarios (scalar envs, :func:`run_episode`), logged and kept in ``rows``;
         saves ``best.*``; prints the training throughput."""
 
@@ -403,7 +404,7 @@ def train(cfg: dict, algo: str, seed: int, timesteps: int, out: Path,
           progress: bool = False, tensorboard: bool = True,
           on_eval: Callable[[dict], None] | None = None) -> TrainResult:
     """Train ``algo`` on the resolved config ``cfg`` (:func:`resolve_config`) for
-    ``timesteps`` env steps from ``seed``, evaluating on its held-out scenarios
+    ``timesteps`` env steps from ``seed``, evaluating on its eval scenarios
     (``on_eval(row)`` after each evaluation); ``best.*``, checkpoints and TensorBoard
     logs go to ``out``.  Raises ``ValueError`` for a bad eval block and
     ``ImportError`` for an algorithm that is not installed."""

@@ -7,7 +7,7 @@ The training env is the native batched vector env (:class:`agents.sb3.DrillVecEn
 and domain randomisation (``randomize``, drawn at every reset from each row's seeded
 RNG), wrapped in ``VecMonitor`` and ``VecNormalize`` (saved with the model).  An
 evaluation callback runs the current policy, deterministically, through
-:func:`agents.runner.run_episode` on scalar envs of the held-out scenarios of the
+:func:`agents.runner.run_episode` on scalar envs of the eval scenarios (checkpoint selection) of the
 config's ``eval`` block (benchmark suite names or ``key=val,...`` as the benchmark's
 ``--scenario``; each started from its cached steady state -- fully developed
 stick-slip -- which the equilibrium-start training episodes never see), and logs the
@@ -84,7 +84,7 @@ def plot_curves(rows, path: Path, title: str) -> None:
         ax.plot(x, [r["mean_si"] for r in rows], "k.-", lw=2, label="mean")
         ax.set_xlabel(lab)
         ax.grid(alpha=0.3)
-    axs[0].set_ylabel("SI (BHA) on held-out scenarios")
+    axs[0].set_ylabel("SI (BHA) on the eval scenarios")
     axs[1].legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
@@ -145,7 +145,7 @@ def main(argv=None) -> int:
     write_eval_csv(ev_cb.rows, out / "eval.csv")
     if ev_cb.rows:
         plot_curves(ev_cb.rows, out / "learning_curve.png",
-                    f"{a.algo.upper()} seed {a.seed}: eval SI on held-out scenarios")
+                    f"{a.algo.upper()} seed {a.seed}: eval SI (scenarios never trained on)")
     model.get_env().close()
     print(f"done: {steps} env steps in {wall:.1f} s ({train_wall:.1f} s training, "
           f"{sps:.0f} env steps/s during training); model {zp}", flush=True)
