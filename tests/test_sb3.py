@@ -416,3 +416,36 @@ def test_reward_floor_clips_training_rewards_but_not_the_monitor():
             if "episode" in a:
                 assert a["episode"]["r"] == b["episode"]["r"]
     assert min(seen) < -0.05  # the floor was active in this run
+
+
+def test_ship_policy_copies_best_with_its_provenance(trained, tmp_path, capsys):
+    """scripts/ship_policy.py: best.* of a run into a policy folder, the sidecar names
+    the exact train.py command, config and seed, and the registry runs it."""
+    from agents import registry
+    from agents.runner import run_episode
+
+    ship = _load_script(ROOT / "scripts" / "ship_policy.py", "ship_policy_script")
+    run, dest = trained["ppo"], tmp_path / "policies"
+    assert ship.main([str(run), "ppo_ship_test", "--dest", str(dest),
+                      "--description", "a test policy"]) == 0
+    assert (dest / "ppo_ship_test.zip").read_bytes() == (run / "best.zip").read_bytes()
+    meta = json.loads((dest / "ppo_ship_test.json").read_text())
+    best = json.loads((run / "best.json").read_text())
+    assert meta["description"] == "a test policy" and meta["seed"] == 1
+    assert meta["env_steps"] == best["env_steps"] and meta["config"].endswith("ppo.yml")
+    assert meta["command"].startswith("python scripts/train.py --algo ppo --config ")
+    assert meta["train_wall_s"] >= 0 and meta["env_steps_per_s"] >= 0
+    for argv, msg in (([str(run), "ppo_ship_test", "--dest", str(dest)], "--force"),
+                      ([str(run), "not-a-name", "--dest", str(dest)], "identifier"),
+                      ([str(tmp_path), "x", "--dest", str(dest)], "missing")):
+        with pytest.raises(SystemExit) as exc:
+            ship.main(argv)
+        assert exc.value.code == 2 and msg in capsys.readouterr().err
+    try:
+        [e] = registry.discover_policies(dest)
+        env = registry.make_env(e, episode_s=1.0)
+        env.reset(seed=0)
+        res = run_episode(env, registry.make(e, env), seed=0)
+        assert res.steps == 20 and np.isfinite(res.metrics["si_bha"])
+    finally:
+        registry.REGISTRY.pop("ppo_ship_test", None)
