@@ -5,7 +5,8 @@ The policy runs, deterministically, through the benchmark's own run
 (:func:`bench.run_one`, i.e. :func:`agents.runner.run_episode` on ``DrillString-v0``
 started from each scenario's cached steady state) and the same metrics as the
 benchmark are printed per scenario (mean over ``--episodes`` seeds 0..N-1), plus the
-mean SI over the suite and over the held-out ``--scenario`` ones.
+mean SI over the suite and over the held-out ones (``--scenario KEY=VAL,...``, and
+``--held-out``: the benchmark's pre-registered set :data:`agents.bench.HELD_OUT`).
 
 SECURITY: SB3 model files (``.zip``) and VecNormalize statistics (``.pkl``) are Python
 pickles -- loading one can execute arbitrary code.  This script loads only MODEL and
@@ -17,7 +18,8 @@ controller ``kwargs``) if present.  Load only files from a trusted source.
 Examples::
 
     python scripts/evaluate.py runs/ppo_seed0/best.zip
-    python scripts/evaluate.py agents/policies/ppo_full.zip --scenario critical \\
+    python scripts/evaluate.py agents/policies/ppo_residual_rock.zip --held-out
+    python scripts/evaluate.py agents/policies/ppo_residual_rock.zip --scenario critical \\
         --scenario wd_rpm=100,ln_mm=3 --episodes 3 --csv /tmp/eval.csv
 """
 
@@ -58,7 +60,12 @@ def _scenario(text: str):
                 f"unknown scenario {text!r}; suite: {', '.join(bench.SUITE)}, or "
                 "KEY=VAL,...")
         return (text, dict(bench.SUITE[text][0]), False)
-    opts = bench.parse_scenario(text)
+    return _held_out(bench.parse_scenario(text))
+
+
+def _held_out(opts: dict):
+    """``(name, full reset options, True)`` of a held-out scenario (unset keys: the
+    critical point's)."""
     return (bench.scenario_name(opts), dict(bench.CRITICAL, **opts), True)
 
 
@@ -76,6 +83,9 @@ def build_parser():
                          "default NAME.vecnormalize.pkl next to MODEL)")
     ap.add_argument("--no-vecnormalize", action="store_true",
                     help="the model was trained without VecNormalize: raw observations")
+    ap.add_argument("--held-out", action="store_true",
+                    help="the benchmark's pre-registered held-out scenarios "
+                         "(agents.bench.HELD_OUT), after the suite or the --scenario ones")
     ap.add_argument("--scenario", type=_scenario, action="append", default=[],
                     metavar="NAME|KEY=VAL,...",
                     help="scenario (repeatable): a suite name or a held-out KEY=VAL,... "
@@ -116,6 +126,8 @@ def main(argv=None) -> int:
     obs = a.obs or meta.get("obs", "full")
     action_set = a.action_set or meta.get("action_set", "full")
     scenarios = a.scenario or [(n, dict(o), False) for n, (o, _) in bench.SUITE.items()]
+    if a.held_out:
+        scenarios += [_held_out(h) for h in bench.HELD_OUT]
     names = [s[0] for s in scenarios]
     if len(set(names)) != len(names):
         ap.error("a scenario is given twice")

@@ -218,6 +218,17 @@ def test_evaluate_script_loads_and_runs(trained, algo):
     assert "mean SI (BHA) over the held-out scenarios" in proc.stdout
 
 
+def test_evaluate_held_out_runs_the_preregistered_set(trained):
+    from agents import bench
+
+    proc = _subprocess(EVALUATE, trained["ppo"] / "ppo.zip", "--scenario", "critical",
+                       "--held-out", "--episode-s", "0.5")
+    assert proc.returncode == 0, proc.stderr
+    for h in bench.HELD_OUT:
+        assert bench.scenario_name(h) in proc.stdout
+    assert "mean SI (BHA) over the held-out scenarios" in proc.stdout
+
+
 def test_evaluate_refuses_missing_stats_and_warns_in_help(trained, tmp_path):
     zp = tmp_path / "lonely.zip"
     shutil.copy(trained["ppo"] / "ppo.zip", zp)
