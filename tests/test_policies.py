@@ -35,3 +35,25 @@ def test_shipped_policy_runs_an_episode_deterministically(path):
     np.testing.assert_array_equal(a1, a2)  # deterministic=True, fixed seed
     assert r1.ret == r2.ret
     assert a1.dtype == np.float32 and np.all(np.abs(a1) <= 1.0)
+
+
+@pytest.mark.slow
+def test_best_shipped_policy_beats_the_best_classical_on_the_held_out_set():
+    """The RL issue's claim, as the benchmark computes it (60 s episodes, seed 0): on
+    the pre-registered held-out scenarios (agents.bench.HELD_OUT) ``ppo_residual_rock``
+    has a lower mean SI (BHA) than SoftTorque + the closed-loop-tuned absorber, the
+    best classical controller there (0.226 against 0.392 when shipped)."""
+    from agents import bench
+
+    registry.discover_policies()
+    mean = {}
+    for name in ("ppo_residual_rock", "soft_torque_absorber"):
+        sis = []
+        for i, h in enumerate(bench.HELD_OUT):
+            task = {"entry": registry.get(name), "scenario": f"h{i}", "held_out": True,
+                    "options": dict(bench.CRITICAL, **h), "seed": 0, "quick": False,
+                    "episode_s": bench.DEFAULT_EPISODE_S, "record": False,
+                    "keep_going": False}
+            sis.append(bench.run_one(task)["row"]["si_bha"])
+        mean[name] = float(np.mean(sis))
+    assert mean["ppo_residual_rock"] < 0.8 * mean["soft_torque_absorber"], mean
