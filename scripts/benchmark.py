@@ -21,8 +21,9 @@ The scenario suite (:data:`SUITE`; the absorber starts rigid, 100 %/100 %, in ea
 ``worn_bit``    120 rpm, 7 mm/s with a worn bit: wear flat 2 mm per blade (1.2)
 ==============  =============================================================
 
-``--held-out`` adds the pre-registered held-out scenarios (:data:`agents.bench.HELD_OUT`,
-four points drawn from the training box before the policy was trained).
+The pre-registered held-out scenarios (:data:`agents.bench.HELD_OUT`, four points drawn
+from the RL training box before the policies were trained) run too, ``held_out=True``
+(``--no-held-out`` leaves them out; ``--quick`` leaves them out unless ``--held-out``).
 ``--quick`` runs ``critical`` and ``hard_rock`` for 10 s with cheap tunings (the
 registry's ``quick_kwargs``, e.g. a 3 x 2 absorber grid).  ``--scenario`` adds held-out
 scenarios (``held_out=True``), e.g. ``--scenario wd_rpm=90,vd_mm_s=5`` (unset keys: the
@@ -132,9 +133,10 @@ def build_parser() -> argparse.ArgumentParser:
                          + ", ".join(SCENARIO_KEYS) + "; unset keys take the critical "
                          "point's values (120 rpm, 7 mm/s, absorber 100 %%/100 %%, "
                          "default rock and bit)")
-    ap.add_argument("--held-out", action="store_true",
+    ap.add_argument("--held-out", action=argparse.BooleanOptionalAction, default=None,
                     help="add the benchmark's pre-registered held-out scenarios "
-                         "(agents.bench.HELD_OUT, before any --scenario)")
+                         "(agents.bench.HELD_OUT, before any --scenario; default: on, "
+                         "off with --quick)")
     ap.add_argument("--env", default="DrillString-v0", choices=tuple(ENVS),
                     help="the rig configuration (default DrillString-v0; "
                          "DrillString-Rig4DOF-v0: the thesis's rigid-bit rig, with the "
@@ -186,6 +188,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     names = QUICK_SCENARIOS if a.quick else tuple(SUITE)
     a.scenarios = [(n, dict(SUITE[n][0]), False) for n in names]
     taken = set(names)
+    if a.held_out is None:
+        a.held_out = not a.quick
     for opts in (list(HELD_OUT) if a.held_out else []) + a.scenario:
         full = dict(CRITICAL, **opts)
         base = name = scenario_name(opts)

@@ -247,6 +247,10 @@ def test_held_out_flag_adds_the_preregistered_scenarios(tmp_path):
     assert [n for n, _ in held] == [bench.scenario_name(h) for h in bench.HELD_OUT] + ["wd100"]
     for (_, opts), h in zip(held, bench.HELD_OUT):
         assert opts == dict(bench.CRITICAL, **h)
+    names = {bench.scenario_name(h) for h in bench.HELD_OUT}
+    for argv, on in (([], True), (["--no-held-out"], False), (["--quick"], False)):
+        a = bench.parse_args([*argv, "--out", str(tmp_path)])
+        assert ({n for n, _, h in a.scenarios if h} == names) is on, argv
 
 
 def test_update_readme_without_markers_is_an_error(tmp_path):
