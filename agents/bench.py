@@ -29,8 +29,8 @@ SUITE: dict[str, tuple[dict, str]] = {
                   "harder rock, eps 60 MPa / sigma 60 MPa"),
     "worn_bit": (dict(CRITICAL, ln_mm=2.0), "worn bit, wear flat 2 mm"),
 }
-#: The benchmark's pre-registered held-out scenarios (``scripts/benchmark.py
-#: --held-out``), for scoring trained policies against the classical controllers.  Drawn
+#: The benchmark's pre-registered held-out scenarios (run by ``scripts/benchmark.py``
+#: unless ``--no-held-out``), for scoring trained policies against the classical controllers.  Drawn
 #: uniformly from the randomisation box of ``agents/hyperparams/ppo_residual_rock.yml``
 #: (wd 80-170 rpm, vd 4-10 mm/s, eps and sigma 30-90 MPa, wear flat 0.5-2.6 mm) with
 #: ``numpy.random.default_rng(20261214)``, rounded (1 rpm, 0.1 mm/s, 1 MPa, 0.1 mm), and

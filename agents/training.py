@@ -1,6 +1,6 @@
 """Training machinery shared by ``scripts/train.py`` and ``scripts/tune.py``: RL-Zoo
-style configs, the training env, the model, the evaluation callback (SI on the eval scenarios) and
-one whole training run (:func:`train`).
+style configs, the training env, the model, the evaluation callback (SI on the eval
+scenarios) and one whole training run (:func:`train`).
 
 A config is the ``DrillString-v0`` mapping of a YAML file like
 ``agents/hyperparams/ppo.yml``: the algorithm's keyword arguments plus the
@@ -10,7 +10,8 @@ over the native batched env, in ``VecMonitor`` and (``normalize``) ``VecNormaliz
 the evaluation runs the deterministic policy through
 :func:`agents.runner.run_episode` on scalar envs of the eval scenarios, so its SI is
 the benchmark's.  The eval scenarios are never trained on but pick the best checkpoint,
-so they are not a test set: the benchmark's is ``agents.bench.HELD_OUT``.  Runs are deterministic given the seed (one torch thread).
+so they are not a test set: the benchmark's is ``agents.bench.HELD_OUT``.  Runs are
+deterministic given the seed (one torch thread).
 
 Stable-Baselines3 and torch are imported inside the functions: importing this module
 is cheap.
@@ -61,9 +62,9 @@ def RewardFloor(venv, floor: float):
     episode returns ``-N SI^2``: across a wide randomisation box one bouncing rig (SI
     15-50 at a 4 mm/s set-point) returns 10^2-10^3 times a typical episode, sets
     ``VecNormalize``'s return scale by itself and leaves the value function unable to
-    fit (negative explained variance).  A floor of, e.g., -4 (an integrand of 4, twice
-    the BHA speed set-point off) keeps such steps the worst the policy can see without
-    letting them swamp the batch.  Wraps ``VecMonitor`` (outside it), so the logged
+    fit (negative explained variance).  A floor of, e.g., -4 (an integrand of 4: an SI
+    of 2 over that step) keeps such steps the worst the policy can see without letting
+    them swamp the batch.  Wraps ``VecMonitor`` (outside it), so the logged
     episode returns stay the env's; evaluation always uses the true SI.
     """
     from stable_baselines3.common.vec_env import VecEnvWrapper
