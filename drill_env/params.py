@@ -85,7 +85,7 @@ class Drawworks:
 
     def __post_init__(self):
         check_fields(self, ("L_c", "R_m", "K_m", "n_dw", "J_dw", "J_ms", "R_dw", "N_lines",
-                         "E_s", "D_line", "L_o", "w_brake"), ("mu_p", "F_brake"))
+                            "E_s", "D_line", "L_o", "w_brake"), ("mu_p", "F_brake"))
 
 
 @dataclass(frozen=True)
@@ -109,7 +109,7 @@ class DrillString:
 
     def __post_init__(self):
         check_fields(self, ("m_top", "m_bha", "m_bit", "rho_b", "A_p", "E_p", "I_p", "G_p",
-                         "L_p", "L_b", "J_bha"), ("m_f", "C_ds", "C_v"))
+                            "L_p", "L_b", "J_bha"), ("m_f", "C_ds", "C_v"))
 
 
 @dataclass(frozen=True)

@@ -146,7 +146,7 @@ class ModelEnv(gym.Env):
             self.model = make_model(model, params)
         m = self.model
         self.control_dt = check_real("control_dt", m.control_dt if control_dt is None
-                                else control_dt)
+                                     else control_dt)
         if not self.control_dt > 0:
             raise ValueError(f"control_dt must be > 0, got {control_dt!r}")
         if isinstance(episode_steps, bool) or int(episode_steps) != episode_steps \

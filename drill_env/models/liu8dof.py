@@ -666,7 +666,7 @@ class Borehole:
 
     def __post_init__(self):
         check_fields(self, ("R_w1", "k_w", "v_st", "v_f"), ("c_w", "mu_k1", "mu_s1", "mu_k2",
-                                                         "mu_s2", "incl_1_deg", "incl_2_deg"))
+                                                            "mu_s2", "incl_1_deg", "incl_2_deg"))
         for name in ("incl_1_deg", "incl_2_deg"):
             if getattr(self, name) >= 90.0:
                 raise ValueError(f"Borehole.{name} must be in [0, 90) deg, got "
