@@ -561,8 +561,10 @@ _MEMO_LOCK = threading.Lock()
 
 def cache_dir() -> Path:
     """Where steady starts are cached on disk: ``$DRILL_ENV_CACHE`` or
-    ``~/.cache/drill_env``."""
-    return Path(os.environ.get("DRILL_ENV_CACHE", Path.home() / ".cache" / "drill_env"))
+    ``~/.cache/drill_env`` (see :mod:`drill_env.cache`)."""
+    from . import cache
+
+    return cache.cache_dir()
 
 
 def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_DT,
@@ -572,23 +574,26 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
 
     Simulates the paper's start (hanging, ramped feed) for ``settle`` seconds once,
     then serves copies from memory and from ``cache_dir()`` (an ``.npz`` per
-    scenario key, dt, tol, cells, settle time and a hash of the physics sources).  The returned state's time is reset
+    scenario key, dt, tol, cells, settle time and a hash of the code that shapes it,
+    checked on load, recomputed if damaged or stale, bounded in size: see
+    :mod:`drill_env.cache`).  The returned state's time is reset
     to 0 and its drive holds the nominal inputs (ramp finished).
     """
-    key = f"steady-{_PHYSICS_HASH}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
+    from . import cache
+
+    key = f"steady-{cache.code_tag()}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
     with _MEMO_LOCK:
         hit = _MEMO.get(key)
         if hit is not None:
             _MEMO.move_to_end(key)
     if hit is not None:
         return hit.copy()
-    path = cache_dir() / f"{key}.npz"
     state = None
-    if use_disk and path.exists():
-        try:
-            state = SimState.from_npz(path)
-        except (OSError, ValueError, KeyError):
-            state = None
+    if use_disk:
+        z = cache.load(key, {"t": (), "y": (dyn.NX,), "profile": (n_cells,), "meta": (2,),
+                             "drive": (dyn.NU,)})
+        if z is not None:
+            state = SimState(float(z["t"]), z["y"], z["profile"], z["meta"], z["drive"])
     if state is None:
         sim = Simulator(scenario, dt=dt, tol=tol, n_cells=n_cells)
         sim.reset_hanging()
@@ -597,13 +602,8 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
         state = sim.state
         state.t = 0.0
         if use_disk:
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-                state.to_npz(tmp)
-                os.replace(tmp, path)
-            except OSError:
-                pass
+            cache.store(key, {"t": state.t, "y": state.y, "profile": state.profile,
+                              "meta": state.meta, "drive": state.drive})
     with _MEMO_LOCK:
         _MEMO[key] = state.copy()
         while len(_MEMO) > MEMO_SIZE:
