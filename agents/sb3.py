@@ -21,17 +21,24 @@ the controller that runs a saved SB3 policy.
    SB3 ``.zip`` model files and ``VecNormalize`` ``.pkl`` files contain Python
    pickles: loading one can run arbitrary code.  Load only files from a trusted
    source (ones you trained, or the policies shipped in this repository).  Nothing
-   here loads a file other than the path it is given.
+   here loads a file other than the path it is given.  Given an expected SHA-256
+   (``sha256=``, ``vecnormalize_sha256=``; the registry pins the hashes of the policy
+   manifest, see :mod:`agents.registry`), the file is read once, hashed, and only
+   those bytes are unpickled -- a mismatch raises :class:`~agents.registry.PolicyRefused`
+   before anything is unpickled.
 
 File layout written by ``scripts/train.py`` for a policy ``NAME``: ``NAME.zip`` (the
 model), ``NAME.vecnormalize.pkl`` (the statistics, :func:`vecnormalize_path`) and
 ``NAME.json`` (the registry sidecar: ``obs``, ``action_set``, ``description``, plus
-``algo`` and the training metadata), so a trained policy can be copied into
-``agents/policies/`` and :func:`agents.registry.discover_policies` picks it up.
+``algo`` and the training metadata); ``scripts/ship_policy.py`` copies a trained policy
+into ``agents/policies/`` and records the files' SHA-256 in its ``MANIFEST``, without
+which :func:`agents.registry.discover_policies` refuses it.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import pickle
 import zipfile
@@ -208,7 +215,10 @@ def algo_of(model_path) -> str:
     p = Path(model_path)
     side = p.with_suffix(".json")
     if side.is_file():
-        algo = json.loads(side.read_text()).get("algo")
+        try:
+            algo = json.loads(side.read_text()).get("algo")
+        except (ValueError, AttributeError):  # a malformed sidecar: tell from the zip
+            algo = None
         if algo in ALGOS:
             return algo
     with zipfile.ZipFile(p) as zf:
@@ -232,18 +242,34 @@ def algo_of(model_path) -> str:
                      f"{mod!r}); pass algo=")
 
 
-def load_model(path, algo: str | None = None):
+def _verified_bytes(path: Path, sha256: str | None) -> bytes:
+    """The bytes of ``path``; with ``sha256``, refused unless they hash to it."""
+    data = path.read_bytes()
+    if sha256 is not None:
+        h = hashlib.sha256(data).hexdigest()
+        if h != str(sha256).lower():
+            from .registry import PolicyRefused
+
+            raise PolicyRefused(f"{path}: SHA-256 {h[:16]}... is not the verified "
+                                f"{str(sha256)[:16]}... (file changed?); not unpickled")
+    return data
+
+
+def load_model(path, algo: str | None = None, sha256: str | None = None):
     """Load the SB3 model at ``path`` (CPU).  The file is a pickle: trusted sources
-    only (:data:`TRUST_WARNING`)."""
+    only (:data:`TRUST_WARNING`).  ``sha256``: the expected hash; the bytes that are
+    loaded are those that were checked (:class:`~agents.registry.PolicyRefused` on a
+    mismatch, before anything is unpickled)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no model file {path}")
+    data = _verified_bytes(path, sha256)
     algo = algo or algo_of(path)
     algos = _algos()
     if algo not in algos:
         raise ImportError(f"{path}: algorithm {algo!r} is not available"
                           + (" (pip install sb3-contrib)" if algo == "recurrent_ppo" else ""))
-    return algos[algo].load(str(path), device="cpu")
+    return algos[algo].load(io.BytesIO(data), device="cpu")
 
 
 class ObsNormalizer:
@@ -263,13 +289,14 @@ class ObsNormalizer:
         return cls(vn.obs_rms.mean, vn.obs_rms.var, vn.clip_obs, vn.epsilon, vn.norm_obs)
 
     @classmethod
-    def load(cls, path) -> "ObsNormalizer":
-        """From a ``VecNormalize.save`` file (a pickle: trusted sources only)."""
+    def load(cls, path, sha256: str | None = None) -> "ObsNormalizer":
+        """From a ``VecNormalize.save`` file (a pickle: trusted sources only);
+        ``sha256``: its expected hash, checked on the bytes before unpickling them."""
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no VecNormalize statistics file {path}")
-        with open(path, "rb") as f:
-            vn = pickle.load(f)  # noqa: S301 -- documented: trusted files only
+        data = _verified_bytes(path, sha256)
+        vn = pickle.loads(data)  # noqa: S301 -- documented: trusted files only
         return cls.from_vecnormalize(vn)
 
     @classmethod
@@ -314,6 +341,10 @@ class SB3Policy(Controller):
     model, normalizer : optional
         An in-memory model and :class:`ObsNormalizer` instead of files (used by the
         training script's evaluation callback); then ``path`` only names it.
+    sha256, vecnormalize_sha256 : str, optional
+        Expected SHA-256 of ``path`` and of the statistics file: checked on the bytes
+        that are unpickled (:class:`~agents.registry.PolicyRefused` on a mismatch).
+        The registry passes the hashes it verified against the policy manifest.
     """
 
     kind = "rl"
@@ -322,12 +353,13 @@ class SB3Policy(Controller):
 
     def __init__(self, env, obs_mode: str | None = None, path=None, vecnormalize=None,
                  deterministic: bool = True, algo: str | None = None, model=None,
-                 normalizer: ObsNormalizer | None = None, name: str | None = None):
+                 normalizer: ObsNormalizer | None = None, name: str | None = None,
+                 sha256: str | None = None, vecnormalize_sha256: str | None = None):
         u = env.unwrapped
         if model is None:
             if path is None:
                 raise TypeError("SB3Policy needs path= (the model .zip) or model=")
-            model = load_model(path, algo)
+            model = load_model(path, algo, sha256=sha256)
         if normalizer is None:
             if vecnormalize is False:
                 normalizer = ObsNormalizer.identity()
@@ -337,7 +369,7 @@ class SB3Policy(Controller):
                         raise TypeError("SB3Policy(model=...) needs normalizer= or "
                                         "vecnormalize=")
                     vecnormalize = vecnormalize_path(path)
-                normalizer = ObsNormalizer.load(vecnormalize)
+                normalizer = ObsNormalizer.load(vecnormalize, sha256=vecnormalize_sha256)
         self.model, self.normalizer = model, normalizer
         self.recurrent = hasattr(model.policy, "lstm_actor")
         self._state, self._start = None, True

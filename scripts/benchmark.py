@@ -54,9 +54,17 @@ Examples (from the repository root)::
     python scripts/benchmark.py --controllers open_loop,pid --scenario wd_rpm=100,ln_mm=3
     python scripts/benchmark.py --update-readme README.md        # regenerate its leaderboard
 
-Exit status: 0 on success, 2 on a bad argument (before anything runs), 1 when a
-controller cannot be imported or a run raised (with ``--keep-going`` the other runs
-finish and the failed ones are reported with ``status=error``).
+RL policies are code (their files are pickles): only the policies of
+``agents/policies`` (``$DRILL_ENV_POLICY_DIR``) whose files are listed with matching
+SHA-256 in its ``MANIFEST`` are run (:mod:`agents.registry`); every other ``*.zip`` there,
+or one with a bad sidecar, is refused with one line on stderr (the file and why) and
+left out of the run, which goes on.  ``--allow-untrusted PATH`` runs the policy PATH
+anyway, after printing the files it will unpickle and their SHA-256.
+
+Exit status: 0 on success, 2 on a bad argument (before anything runs; a refused policy
+named in ``--controllers``), 1 when a controller cannot be imported or a run raised
+(with ``--keep-going`` the other runs finish and the failed ones are reported with
+``status=error``).
 """
 
 from __future__ import annotations
@@ -153,6 +161,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="record a run that raises as status=error and go on (exit 1 at "
                          "the end) instead of stopping at the first failure")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--allow-untrusted", type=Path, action="append", default=[],
+                    metavar="PATH",
+                    help="also run the policy .zip PATH (repeatable) although it is not "
+                         "listed with matching hashes in the policy directory's MANIFEST; "
+                         "prints the files it will unpickle first. Policies are code: "
+                         "only for files you trust")
     return ap
 
 
@@ -169,16 +183,41 @@ def check_markers(text: str) -> tuple[int, int]:
     return i, j
 
 
+def _fail(msg: str):
+    """A user error found after parsing: one line on stderr, exit status 2."""
+    print(f"benchmark.py: error: {msg}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def parse_args(argv=None) -> argparse.Namespace:
-    """Parse and validate everything (argparse error, exit 2, before anything runs)."""
+    """Parse and validate everything (argparse error, exit 2, before anything runs).
+
+    The RL policies are discovered here (:func:`agents.registry.discover_policies`):
+    only those listed with matching SHA-256 in the policy directory's ``MANIFEST`` are
+    registered; each refused one is reported on one line (file and reason) and left
+    out, and naming it in ``--controllers`` is an error (exit 2).  ``--allow-untrusted
+    PATH`` registers PATH anyway, after printing what it will unpickle."""
     ap = build_parser()
     a = ap.parse_args(argv)
     a.argv = list(sys.argv[1:] if argv is None else argv)
     if a.episode_s is None:
         a.episode_s = QUICK_EPISODE_S if a.quick else DEFAULT_EPISODE_S
-    registry.discover_policies()
+    for p in a.allow_untrusted:
+        if p.suffix != ".zip" or not p.is_file():
+            _fail(f"--allow-untrusted {p}: no policy file (an SB3 model .zip)")
+    try:
+        registry.discover_policies(
+            allow_untrusted=a.allow_untrusted,
+            report=lambda line: print(f"benchmark.py: {line}", file=sys.stderr))
+    except registry.PolicyRefused as exc:
+        _fail(f"--allow-untrusted: {exc}")
     if a.controllers is None:
         a.controllers = list(ENVS[a.env] or registry.names())
+    refused = [c for c in a.controllers if c not in registry.REGISTRY
+               and c in registry.REFUSED]
+    if refused:
+        _fail(f"controller {refused[0]!r} refused: {registry.REFUSED[refused[0]]} "
+              "(--allow-untrusted PATH runs it anyway)")
     unknown = [c for c in a.controllers if c not in registry.REGISTRY]
     if unknown:
         ap.error(f"unknown controller(s) {', '.join(unknown)}; registered: "

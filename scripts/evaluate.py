@@ -9,15 +9,21 @@ mean SI over the suite and over the held-out ones (``--scenario KEY=VAL,...``, a
 ``--held-out``: the benchmark's pre-registered set :data:`agents.bench.HELD_OUT`).
 
 SECURITY: SB3 model files (``.zip``) and VecNormalize statistics (``.pkl``) are Python
-pickles -- loading one can execute arbitrary code.  This script loads only MODEL and
-the statistics file (``--vecnormalize``, default ``NAME.vecnormalize.pkl`` next to
-``NAME.zip``); it reads the JSON sidecar ``NAME.json`` (``obs``, ``action_set``, and
-for a residual policy its ``loader`` -- one of :data:`LOADERS` only -- and base
-controller ``kwargs``) if present.  Load only files from a trusted source.
+pickles -- loading one can execute arbitrary code.  This script loads MODEL and its
+statistics file (``--vecnormalize``, default ``NAME.vecnormalize.pkl`` next to
+``NAME.zip``) only if they are trusted: inside the policy directory
+(``agents/policies``, or ``$DRILL_ENV_POLICY_DIR``) and listed with their SHA-256 in its
+``MANIFEST``, as is the sidecar ``NAME.json`` (see :mod:`agents.registry`).  Anything
+else is refused (exit status 2, one line naming the file and why) unless you vouch for
+it with ``--allow-untrusted MODEL`` (MODEL may then be omitted): the script prints the
+files it will unpickle, with their SHA-256, before loading them.  The sidecar (``obs``,
+``action_set``, a ``loader`` from :data:`agents.registry.POLICY_LOADERS` -- the same
+whitelist as the benchmark's -- and the base controller ``kwargs`` of a residual
+policy) is validated before anything is imported, trusted or not.
 
 Examples::
 
-    python scripts/evaluate.py runs/ppo_seed0/best.zip
+    python scripts/evaluate.py --allow-untrusted runs/ppo_seed0/best.zip   # your own run
     python scripts/evaluate.py agents/policies/ppo_residual_rock.zip --held-out
     python scripts/evaluate.py agents/policies/ppo_residual_rock.zip --scenario critical \\
         --scenario wd_rpm=100,ln_mm=3 --episodes 3 --csv /tmp/eval.csv
@@ -31,7 +37,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -47,8 +52,9 @@ TRUST = ("SB3 model files (.zip) and VecNormalize statistics (.pkl) are Python p
          "loading one can execute arbitrary code. Load only files from a trusted source.")
 
 
-#: the policy loaders a sidecar may name (nothing else is imported on its say-so)
-LOADERS = ("agents.sb3:SB3Policy", "agents.residual:ResidualPolicy")
+#: the policy loaders a sidecar may name (nothing else is imported on its say-so): the
+#: registry's whitelist, shared with the benchmark
+LOADERS = registry.POLICY_LOADERS
 
 
 def _scenario(text: str):
@@ -76,8 +82,13 @@ def build_parser():
                     "metrics. " + TRUST,
         epilog="Scenario suite: " + "; ".join(f"{k}: {d}" for k, (_, d) in
                                                bench.SUITE.items()))
-    ap.add_argument("model", type=Path, metavar="MODEL",
-                    help="the SB3 model .zip to load (a pickle: trusted files only)")
+    ap.add_argument("model", type=Path, nargs="?", metavar="MODEL",
+                    help="the SB3 model .zip to load (a pickle: only a policy listed in "
+                         "the policy directory's MANIFEST, or the --allow-untrusted one)")
+    ap.add_argument("--allow-untrusted", type=Path, metavar="PATH",
+                    help="load the model PATH (= MODEL, which may then be omitted) and "
+                         "its statistics without the manifest check, after printing what "
+                         "will be unpickled: only for files you trust (your own runs)")
     ap.add_argument("--vecnormalize", type=Path, metavar="PATH",
                     help="its VecNormalize statistics (a pickle: trusted files only; "
                          "default NAME.vecnormalize.pkl next to MODEL)")
@@ -105,24 +116,43 @@ def build_parser():
     return ap
 
 
+def _fail(msg: str) -> int:
+    """A user error: one line on stderr; the exit status 2."""
+    print(f"evaluate.py: error: {msg}", file=sys.stderr)
+    return 2
+
+
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
     model = a.model
+    if model is None:
+        if a.allow_untrusted is None:
+            return _fail("give MODEL (or --allow-untrusted MODEL)")
+        model = a.allow_untrusted
     if not model.is_file():
-        ap.error(f"no model file {model}")
+        return _fail(f"no model file {model}")
+    untrusted = a.allow_untrusted is not None
+    if untrusted and a.allow_untrusted.resolve() != model.resolve():
+        return _fail(f"--allow-untrusted {a.allow_untrusted} is not MODEL {model}")
     if a.vecnormalize is not None and a.no_vecnormalize:
-        ap.error("--vecnormalize and --no-vecnormalize exclude each other")
+        return _fail("--vecnormalize and --no-vecnormalize exclude each other")
     from agents.sb3 import vecnormalize_path
 
-    vn = False if a.no_vecnormalize else (a.vecnormalize or vecnormalize_path(model))
-    if vn is not False and not Path(vn).is_file():
-        ap.error(f"no VecNormalize statistics {vn} (pass --vecnormalize PATH, or "
-                 "--no-vecnormalize for a model trained without it)")
-    meta = {}
-    side = model.with_suffix(".json")
-    if side.is_file():
-        meta = json.loads(side.read_text())
+    explicit_vn = False if a.no_vecnormalize else a.vecnormalize  # None: the sidecar's
+    try:
+        side = registry.read_sidecar(model.with_suffix(".json"))
+        vn = explicit_vn if explicit_vn is not None else \
+            side.get("kwargs", {}).get("vecnormalize", vecnormalize_path(model))
+        if vn is not False and not Path(vn).is_file():
+            return _fail(f"no VecNormalize statistics {vn} (pass --vecnormalize PATH, or "
+                         "--no-vecnormalize for a model trained without it)")
+        pf = registry.inspect_policy(model, trusted=not untrusted, vecnormalize=explicit_vn)
+    except registry.PolicyRefused as exc:
+        hint = "" if untrusted else f" (to run it anyway: --allow-untrusted {model})"
+        return _fail(f"refused {exc}{hint}")
+    meta = pf.meta
+    vn = pf.vecnormalize or False
     obs = a.obs or meta.get("obs", "full")
     action_set = a.action_set or meta.get("action_set", "full")
     scenarios = a.scenario or [(n, dict(o), False) for n, (o, _) in bench.SUITE.items()]
@@ -130,30 +160,41 @@ def main(argv=None) -> int:
         scenarios += [_held_out(h) for h in bench.HELD_OUT]
     names = [s[0] for s in scenarios]
     if len(set(names)) != len(names):
-        ap.error("a scenario is given twice")
+        return _fail("a scenario is given twice")
 
-    print(f"WARNING: {TRUST}", flush=True)
-    print(f"loading model {model}" + (f" and statistics {vn}" if vn is not False else
-                                      " (no VecNormalize statistics)"), flush=True)
+    if untrusted:
+        print(f"WARNING: {TRUST}", flush=True)
+        print(f"--allow-untrusted: will unpickle {pf.unpickles()}", flush=True)
+    else:
+        print(f"loading model {model}" + (f" and statistics {vn}" if vn is not False else
+                                          " (no VecNormalize statistics)")
+              + f", verified against {registry.policy_dir() / registry.MANIFEST_NAME}",
+              flush=True)
     import torch
 
     torch.set_num_threads(1)
     name = model.stem
-    # the sidecar's loader and kwargs: a residual policy runs with its base controller
-    if meta.get("loader", registry.POLICY_LOADER) not in LOADERS:
-        ap.error(f"{side}: loader {meta['loader']!r} is not one of {', '.join(LOADERS)}")
-    entry = registry.Entry(name, meta.get("loader", registry.POLICY_LOADER), obs=obs,
-                           kind="rl", action_set=action_set,
-                           kwargs={**dict(meta.get("kwargs") or {}), "path": str(model),
-                                   "vecnormalize": vn},
+    # the sidecar's loader (whitelisted) and kwargs, the files and their hashes pinned:
+    # a residual policy runs with its base controller
+    kw = pf.register_kwargs()
+    loader = kw.pop("loader")
+    for k in ("obs", "action_set", "description"):
+        kw.pop(k)
+    entry = registry.Entry(name, loader, obs=obs, kind="rl", action_set=action_set,
+                           kwargs={**kw, "path": str(pf.zip)},
                            description=f"RL policy {model.name}")
     runs = []
     for scen, opts, held in scenarios:
         for seed in range(a.episodes):
-            r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
+            try:
+                r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
                                    "held_out": held, "seed": seed,
                                    "episode_s": a.episode_s, "quick": False,
                                    "record": False, "keep_going": False})
+            except RuntimeError as exc:  # "... failed:\n<traceback>": its first and last line
+                lines = [x for x in str(exc).splitlines() if x.strip()]
+                print(f"evaluate.py: error: {lines[0]} {lines[-1].strip()}", file=sys.stderr)
+                return 1
             runs.append(r["row"])
     rows = bench.aggregate(runs)
     head = ["scenario", "held", *bench.METRICS, "terminated"]

@@ -349,14 +349,23 @@ def test_register_policy_hook(tmp_path):
     with pytest.raises(FileNotFoundError):
         registry.register_policy("ppo_x", tmp_path / "missing.zip")
     (tmp_path / "ppo_x.zip").write_bytes(b"PK")
-    (tmp_path / "ppo_x.json").write_text('{"obs": "surface", "loader": "no_such_pkg:Loader"}')
+    (tmp_path / "ppo_x.vecnormalize.pkl").write_bytes(b"")
+    (tmp_path / "ppo_x.json").write_text('{"obs": "surface"}')
+    reports = []
+    # not in a manifest: refused (policies are code, see tests/test_policy_trust.py)
+    assert registry.discover_policies(tmp_path, report=reports.append) == []
+    assert "ppo_x" not in registry.REGISTRY and "not listed" in reports[0]
+    registry.update_manifest(tmp_path, sorted(tmp_path.iterdir()))
     try:
         (e,) = registry.discover_policies(tmp_path)
         assert e.name == "ppo_x" and e.kind == "rl" and e.obs == "surface"
+        assert e.target == registry.POLICY_LOADER
         assert e.kwargs["path"].endswith("ppo_x.zip")
+        assert e.kwargs["sha256"] == registry.sha256_file(tmp_path / "ppo_x.zip")
         assert "ppo_x" in registry.names(kind="rl")
-        with pytest.raises(registry.ControllerImportError, match="ppo_x"):
-            registry.load_class("ppo_x")
         assert registry.discover_policies(tmp_path) == []  # already registered
     finally:
         registry.REGISTRY.pop("ppo_x", None)
+        registry.REFUSED.clear()
+    with pytest.raises(ValueError, match="loader"):  # the one loader whitelist
+        registry.register_policy("ppo_y", tmp_path / "ppo_x.zip", loader="no_such_pkg:Loader")

@@ -210,8 +210,8 @@ def test_training_run_saves_model_stats_curve(trained, algo):
 @pytest.mark.parametrize("algo", ALGOS)
 def test_evaluate_script_loads_and_runs(trained, algo):
     zp = trained[algo] / f"{algo}.zip"
-    proc = _subprocess(EVALUATE, zp, "--scenario", "critical", "--scenario",
-                       "wd_rpm=100,ln_mm=3", "--episode-s", "1")
+    proc = _subprocess(EVALUATE, zp, "--allow-untrusted", zp, "--scenario", "critical",
+                       "--scenario", "wd_rpm=100,ln_mm=3", "--episode-s", "1")
     assert proc.returncode == 0, proc.stderr
     assert "pickle" in proc.stdout and "trusted source" in proc.stdout
     assert "si_bha" in proc.stdout and "wd100_ln3" in proc.stdout
@@ -221,8 +221,8 @@ def test_evaluate_script_loads_and_runs(trained, algo):
 def test_evaluate_held_out_runs_the_preregistered_set(trained):
     from agents import bench
 
-    proc = _subprocess(EVALUATE, trained["ppo"] / "ppo.zip", "--scenario", "critical",
-                       "--held-out", "--episode-s", "0.5")
+    proc = _subprocess(EVALUATE, "--allow-untrusted", trained["ppo"] / "ppo.zip",
+                       "--scenario", "critical", "--held-out", "--episode-s", "0.5")
     assert proc.returncode == 0, proc.stderr
     for h in bench.HELD_OUT:
         assert bench.scenario_name(h) in proc.stdout
@@ -306,6 +306,7 @@ def test_registry_hook_runs_a_trained_policy(trained, tmp_path):
                    (vecnormalize_path(src), "sac_test_policy.vecnormalize.pkl"),
                    (src.with_suffix(".json"), "sac_test_policy.json")):
         shutil.copy(s, pol_dir / dst)
+    registry.update_manifest(pol_dir, sorted(pol_dir.iterdir()))  # what ship_policy does
     try:
         entries = registry.discover_policies(pol_dir)
         assert [e.name for e in entries] == ["sac_test_policy"]
@@ -446,6 +447,9 @@ def test_ship_policy_copies_best_with_its_provenance(trained, tmp_path, capsys):
     assert meta["env_steps"] == best["env_steps"] and meta["config"].endswith("ppo.yml")
     assert meta["command"].startswith("python scripts/train.py --algo ppo --config ")
     assert meta["train_wall_s"] >= 0 and meta["env_steps_per_s"] >= 0
+    listed, _ = registry.read_manifest(dest)  # the hashes that make the benchmark trust it
+    assert sorted(listed) == [f"ppo_ship_test.{x}" for x in ("json", "vecnormalize.pkl", "zip")]
+    assert all(h == registry.sha256_file(dest / n) for n, h in listed.items())
     for argv, msg in (([str(run), "ppo_ship_test", "--dest", str(dest)], "--force"),
                       ([str(run), "not-a-name", "--dest", str(dest)], "identifier"),
                       ([str(tmp_path), "x", "--dest", str(dest)], "missing")):
