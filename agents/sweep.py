@@ -48,17 +48,31 @@ the package version, a hash of the physics sources, the number of points and the
 spec's hash, then the CSV header
 and one row per finished point, appended and flushed as each point finishes
 (``point, key, <every parameter>, <the kind's metrics>, wall_s, cpu_s, status,
-error``;
-floats written with ``repr`` so they read back bit for bit).  Running the same spec
+error, row_sha``;
+floats written with ``repr`` so they read back bit for bit; ``row_sha`` is the first
+12 hex digits of SHA-256 over the row's other cells).  Running the same spec
 on the same table again resumes: the points whose ``key`` is in the table are not
-run again (a partly written last line from a killed run is dropped).  A table from
-another spec, package version or physics is refused (``restart=True`` overwrites it).
-:func:`read_table` reads one back.
+run again.  A damaged row (cut short, a value changed in place: the checksum does
+not match) is reported (one line each, logger ``agents.sweep``) and dropped, and its
+point runs again; a partly written last line from a killed run is dropped silently;
+the table is then rewritten (atomically) with the good rows only.  A table from
+another spec, package version, physics or table format is refused (``restart=True``
+overwrites it).  :func:`read_table` reads one back (format 1 tables, without
+checksums, too).
+
+One writer per table: a sweep holds an exclusive ``fcntl.flock`` on the sidecar
+``TABLE.lock`` (it holds the writer's pid) while it writes, and a second sweep on the
+same table stops at once with :class:`TableLocked` (``scripts/sweep.py``: one line,
+exit status 2) rather than wait.  The lock is advisory and local (it may not hold
+across NFS clients); the kernel drops it when its holder dies, however.
 
 Backends
 --------
 ``"local"`` (default): a process pool (``spawn``) of ``workers`` processes (default
-``os.cpu_count()``); ``workers=1`` runs the points in this process.  ``"ray"``: one
+``os.cpu_count()``); ``workers=1`` runs the points in this process.  The workers
+die with the sweep's process, even a SIGKILLed one (:func:`_worker_init`); an error,
+Ctrl-C or SIGTERM/SIGHUP (:func:`stop_on_signals`) kills them at once when
+:func:`run_sweep` made the backend (``LocalBackend.terminate`` otherwise).  ``"ray"``: one
 Ray task per point (``num_cpus=1``) on the cluster at ``address`` (default: a Ray
 instance already initialised in this process, else a new local one); needs the
 optional extra, ``pip install -e .[ray]``.  Both run each point with one BLAS/OpenMP
@@ -80,9 +94,12 @@ import hashlib
 import io
 import itertools
 import json
+import logging
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -91,16 +108,22 @@ from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
+try:
+    import fcntl
+except ImportError:  # not POSIX: tables are not locked
+    fcntl = None
+
 from agents.bench import SCENARIO_KEYS  # the benchmark's scenario options, in order
 
 __all__ = ["Spec", "Point", "Kind", "KINDS", "SpecError", "SweepError", "TableMismatch",
-           "SweepResult",
+           "TableLocked", "SweepResult",
            "LocalBackend", "RayBackend", "make_backend", "add_backend_args",
            "backend_from_args", "run_sweep", "run_point",
            "read_table", "load_spec", "RAY_HINT", "THREAD_ENV"]
 
-FORMAT = 1  #: version of the table layout
+FORMAT = 2  #: version of the table layout (2: a checksum per row)
 HEADER = "# drill_env sweep "
+ROW_SUM = "row_sha"  #: the last column: a checksum of the row's other cells
 RAY_HINT = "the ray backend needs Ray: pip install -e .[ray]"
 #: one BLAS/OpenMP thread per point: the pool or the cluster already uses every core
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -108,6 +131,7 @@ SPEC_KEYS = ("name", "description", "kind", "seed", "fixed", "grid", "random", "
 #: every kind's last columns: the point's wall and CPU time [s] (its simulation, not
 #: the process's start or warm-up), its status and error message
 TAIL = {"wall_s": float, "cpu_s": float, "status": str, "error": str}
+log = logging.getLogger("agents.sweep")
 
 
 class SpecError(ValueError):
@@ -792,53 +816,171 @@ def _meta(spec: Spec) -> dict:
             "spec": spec.to_dict(), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
 
-def read_table(path) -> tuple[dict, list[dict]]:
-    """``(meta, rows)`` of a sweep table: the header's JSON and the finished points
-    (typed: floats, ints, bools; ``None`` for an empty cell), in point order.  A partly
-    written last line (a killed run) is ignored."""
-    path = Path(path)
-    text = path.read_text()
+def _row_sum(cells: list[str]) -> str:
+    """The row checksum: the first 12 hex digits of SHA-256 over the other cells."""
+    return hashlib.sha256(json.dumps(cells, ensure_ascii=False).encode()).hexdigest()[:12]
+
+
+@dataclass
+class _Scan:
+    """What :func:`_scan` found in a table file."""
+
+    meta: dict
+    header: list  #: the column names of the file (``row_sha`` last from format 2)
+    rows: list  #: typed rows of the good records, first per key, in point order
+    records: list  #: the good records (cell lists), first per key, in file order
+    damaged: list  #: ``(line, point or None, reason)`` of each damaged record
+    duplicates: int  #: good records of a key already seen (dropped)
+    partial: bool  #: the file ends in a partly written line (a killed writer)
+
+
+def _scan(path: Path) -> _Scan:
+    """Parse a table: the header's JSON, then every record checked (number of cells,
+    the row checksum, each cell's type); a damaged record is listed, never raised."""
+    with open(path, newline="") as f:
+        text = f.read()
     if not text.startswith(HEADER):
         raise SweepError(f"{path} is not a sweep table (no '{HEADER.strip()}' line)")
     first, _, body = text.partition("\n")
     meta = json.loads(first[len(HEADER):])
-    if not body.endswith("\n"):
+    partial = not body.endswith("\n") and body != ""
+    if partial:
         body = body[:body.rfind("\n") + 1]
     cols = kind(meta["spec"]["kind"]).columns
-    rows, seen = [], set()
-    for r in csv.DictReader(io.StringIO(body)):
-        if r["key"] in seen:
+    fmt = meta.get("format", 1)
+    header = list(cols) + ([ROW_SUM] if fmt >= 2 else [])
+    reader = csv.reader(io.StringIO(body, newline=""))
+    found = next(reader, None)
+    if found is None:
+        raise SweepError(f"{path} has no column header")
+    if fmt >= 2 and found != header:
+        raise SweepError(f"{path}: unexpected columns (a table of another layout)")
+    if fmt < 2:  # format 1: the columns by name, no checksums
+        header = found
+    rows, records, damaged, seen, dupes = [], [], [], set(), 0
+    while True:
+        line = reader.line_num + 1
+        try:
+            cells = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            damaged.append((line, None, f"unreadable: {exc}"))
             continue
-        seen.add(r["key"])
-        rows.append({c: _parse(r[c], t) for c, t in cols.items() if c in r})
+        point = cells[0] if cells and cells[0].isdigit() else None
+        if len(cells) != len(header):
+            damaged.append((line, point, f"{len(cells)} cells, expected {len(header)}"))
+            continue
+        if fmt >= 2 and _row_sum(cells[:-1]) != cells[-1]:
+            damaged.append((line, point, "checksum mismatch"))
+            continue
+        r = dict(zip(header, cells))
+        try:
+            row = {c: _parse(r[c], t) for c, t in cols.items() if c in r}
+        except (TypeError, ValueError) as exc:
+            damaged.append((line, point, f"bad value: {exc}"))
+            continue
+        if row["key"] in seen:
+            dupes += 1
+            continue
+        seen.add(row["key"])
+        rows.append(row)
+        records.append(cells)
     rows.sort(key=lambda r: r["point"])
-    return meta, rows
+    return _Scan(meta, header, rows, records, damaged, dupes, partial)
+
+
+def _report(path: Path, scan: _Scan, action: str) -> None:
+    for line, point, reason in scan.damaged:
+        log.warning(f"{path}: line {line}: damaged row"
+                    f"{f' (point {point})' if point is not None else ''}: {reason}; {action}")
+
+
+def read_table(path) -> tuple[dict, list[dict]]:
+    """``(meta, rows)`` of a sweep table: the header's JSON and the finished points
+    (typed: floats, ints, bools; ``None`` for an empty cell), in point order.  A partly
+    written last line (a running or killed writer) is ignored; a damaged row (wrong
+    number of cells, a checksum that does not match, a value that does not parse) is
+    left out and reported (one line each, logger ``agents.sweep``); of rows with the
+    same key the first is kept.  Reads the tables of format 1 (no checksums) too."""
+    path = Path(path)
+    scan = _scan(path)
+    _report(path, scan, "left out")
+    return scan.meta, scan.rows
+
+
+class TableLocked(SweepError):
+    """Another sweep is writing the table (its lock file is held)."""
+
+
+def _lock_path(path: Path) -> Path:
+    return path.with_name(path.name + ".lock")
+
+
+def _acquire(path: Path):
+    """An exclusive advisory lock (``fcntl.flock``) on the sidecar ``TABLE.lock``:
+    the open file descriptor, or :class:`TableLocked` at once if another process holds
+    it.  The kernel releases it when the holder exits, however it dies; the lock file
+    stays (it holds the last writer's pid).  ``None`` where ``fcntl`` is missing."""
+    if fcntl is None:
+        return None
+    lock = _lock_path(path)
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
+        os.close(fd)
+        raise TableLocked(f"{path} is being written by another sweep (pid "
+                          f"{holder or '?'}, lock {lock.name}); wait for it to finish or "
+                          "use another output") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    return fd
+
+
+def _release(fd) -> None:
+    if fd is not None:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        finally:
+            os.close(fd)
 
 
 class _Table:
     """The sweep's CSV file: opened for a fresh start or a resume, one row appended
-    (and flushed) per finished point."""
+    (and flushed) per finished point, each with its checksum (``row_sha``).  The
+    writer holds the table's lock (:func:`_acquire`) from opening to :meth:`close`."""
 
     def __init__(self, path: Path, spec: Spec, restart: bool):
         self.path, self.spec = path, spec
         self.columns = list(kind(spec.kind).columns)
         self.done: list[dict] = []
-        if path.exists() and path.stat().st_size and not restart:
-            self._resume()
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with open(path, "w", newline="") as f:
-                f.write(HEADER + json.dumps(_meta(spec)) + "\n")
-                csv.writer(f).writerow(self.columns)
-        self.fh = open(path, "a", newline="")
-        self.writer = csv.writer(self.fh)
+        self.n_damaged = 0
+        self.fh = None
+        self._lock = _acquire(path)
+        try:
+            if path.exists() and path.stat().st_size and not restart:
+                self._resume()
+            else:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                with open(path, "w", newline="") as f:
+                    f.write(HEADER + json.dumps(_meta(spec)) + "\n")
+                    csv.writer(f).writerow(self.columns + [ROW_SUM])
+            self.fh = open(path, "a", newline="")
+            self.writer = csv.writer(self.fh)
+        except BaseException:
+            _release(self._lock)
+            raise
 
     def _resume(self) -> None:
         try:
-            meta, rows = read_table(self.path)
-        except (SweepError, ValueError, KeyError) as exc:
+            scan = _scan(self.path)
+        except (SweepError, ValueError, KeyError, csv.Error) as exc:
             raise SweepError(f"{self.path}: cannot resume from this file ({exc}); "
                              "use another output or restart it (--restart)") from None
+        meta = scan.meta
         import drill_env
 
         hint = "use another output or restart it (--restart)"
@@ -852,18 +994,38 @@ class _Table:
         if meta.get("physics") != _physics():
             raise TableMismatch(f"{self.path} was computed with other physics sources (hash "
                                 f"{meta.get('physics')}, now {_physics()}); {hint}")
-        with open(self.path, "rb+") as f:  # drop a partly written last line
-            data = f.read()
-            if not data.endswith(b"\n"):
-                f.truncate(data.rfind(b"\n") + 1)
-        self.done = rows
+        if meta.get("format", 1) != FORMAT:
+            raise TableMismatch(f"{self.path} is in table format {meta.get('format', 1)} (no "
+                                f"row checksums), this is format {FORMAT}; {hint}")
+        _report(self.path, scan, "dropped, its point runs again")
+        self.n_damaged = len(scan.damaged)
+        if scan.damaged or scan.duplicates or scan.partial:
+            # keep the good rows only (atomically): the table reads as if never damaged
+            with open(self.path, newline="") as f:
+                first = f.readline()
+            tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+            with open(tmp, "w", newline="") as f:
+                f.write(first)
+                w = csv.writer(f)
+                w.writerow(scan.header)
+                w.writerows(scan.records)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        self.done = scan.rows
 
     def append(self, row: dict) -> None:
-        self.writer.writerow([_cell(row.get(c)) for c in self.columns])
+        cells = [_cell(row.get(c)) for c in self.columns]
+        self.writer.writerow(cells + [_row_sum(cells)])
         self.fh.flush()
 
     def close(self) -> None:
-        self.fh.close()
+        try:
+            if self.fh is not None:
+                self.fh.close()
+        finally:
+            _release(self._lock)
+            self._lock = None
 
 
 # -- backends ------------------------------------------------------------------------------
@@ -893,7 +1055,9 @@ class LocalBackend:
             for var, val in THREAD_ENV.items():  # inherited by the spawned workers
                 os.environ.setdefault(var, val)
             self._pool = ProcessPoolExecutor(self.workers,
-                                             mp_context=mp.get_context("spawn"))
+                                             mp_context=mp.get_context("spawn"),
+                                             initializer=_worker_init,
+                                             initargs=(os.getpid(),))
 
     def imap(self, tasks: list[tuple]) -> Iterator[tuple]:
         """The results of ``tasks`` (see :func:`_run_task`) as they finish."""
@@ -921,6 +1085,85 @@ class LocalBackend:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+    def terminate(self) -> None:
+        """Stop now: kill the workers (their running points are lost; the finished
+        ones are in the table) and drop the pool."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        for p in procs:
+            try:
+                p.kill()
+            except (OSError, ValueError, AttributeError):
+                pass
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            try:
+                p.join(5)
+            except (OSError, ValueError, AssertionError, AttributeError):
+                pass
+
+
+#: Linux prctl(2) option: the signal a process gets when its parent dies
+PR_SET_PDEATHSIG = 1
+
+
+def _worker_init(parent: int) -> None:
+    """The initializer of each local pool worker: die with the sweep's process.
+
+    On Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` (ctypes): the kernel kills the
+    worker as soon as its parent dies (even by SIGKILL).  Everywhere a daemon thread
+    also checks every second that the parent is still the sweep's process (the
+    parent pid changes when it dies) and ends the worker otherwise.  (Linux sends
+    the death signal when the *thread* that started the worker ends: the pool
+    starts its workers from the thread submitting the points, the main thread in
+    ``scripts/sweep.py``.)"""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before the prctl
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="sweep-parent-watch",
+                     daemon=True).start()
+
+
+def _watch_parent(parent: int, every_s: float = 1.0) -> None:
+    while True:
+        time.sleep(every_s)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+class SweepInterrupted(SweepError):
+    """The sweep's process got SIGTERM or SIGHUP (see :func:`stop_on_signals`)."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(f"stopped by {signal.Signals(signum).name}; the finished points "
+                         "are in the table: run the sweep again to resume")
+
+
+def stop_on_signals(signals=("SIGTERM", "SIGHUP")) -> dict:
+    """Make SIGTERM and SIGHUP raise :class:`SweepInterrupted` in the main thread, so
+    that :func:`run_sweep` tears its pool down (workers killed) and the table is
+    closed before the process exits (``scripts/sweep.py`` does this).  Returns the
+    previous handlers (``{signal: handler}``, for :func:`signal.signal`)."""
+    def handler(signum, frame):
+        raise SweepInterrupted(signum)
+
+    old = {}
+    for name in signals:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            old[sig] = signal.signal(sig, handler)
+    return old
 
 
 def import_ray():
@@ -984,6 +1227,10 @@ class RayBackend:
             self._owned = False
         self._fn = None
 
+    def terminate(self) -> None:
+        """Stop now (the pending tasks are cancelled by :meth:`imap`)."""
+        self.close()
+
 
 def make_backend(backend: str = "local", workers: int | None = None,
                  address: str | None = None):
@@ -1043,6 +1290,7 @@ class SweepResult:
     workers: int
     table: Path
     replaced: str | None = None  #: why a table of another spec was overwritten
+    n_damaged: int = 0  #: damaged rows found in the table (dropped, their points re-run)
 
     @property
     def complete(self) -> bool:
@@ -1100,6 +1348,7 @@ def run_sweep(spec: Spec | dict, table, backend="local", workers: int | None = N
                disable=not progress, file=sys.stderr)
     by_index = {p.index: p for p in points}
     n_workers = 0
+    aborted = True
     try:
         if todo:
             tasks = [(p.index, p.key, spec.kind, p.params) for p in todo]
@@ -1110,14 +1359,16 @@ def run_sweep(spec: Spec | dict, table, backend="local", workers: int | None = N
                 rows.append(row)
                 bar.set_postfix_str(_postfix(k, row), refresh=False)
                 bar.update()
+        aborted = False
     finally:
         bar.close()
         tab.close()
         if own:
-            be.close()
+            be.terminate() if aborted else be.close()  # an error or a signal: stop now
     rows.sort(key=lambda r: r["point"])
     return SweepResult(rows, len(points), len(todo), len(done),
-                       time.perf_counter() - t_start, be.name, n_workers, table, replaced)
+                       time.perf_counter() - t_start, be.name, n_workers, table, replaced,
+                       tab.n_damaged)
 
 
 def _postfix(k: Kind, row: dict) -> str:

@@ -24,7 +24,11 @@ Examples (from the repository root)::
     python scripts/sweep.py --kinds                                      # parameters
 
 Exit status: 0 when every point ran (diverged simulations are results), 1 when a
-point failed with an error (its row says which), 2 for a bad spec or options.
+point failed with an error (its row says which), 2 for a bad spec or options, or
+when another sweep is writing the same table (one line; it holds ``TABLE.lock``:
+this one does not wait), 128 + N after signal N (SIGTERM, SIGHUP: the workers are
+killed, the finished points stay in the table).  Damaged rows of a resumed table
+are reported, one line each, and their points run again.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import math  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -127,14 +132,29 @@ def main(argv=None) -> int:
             print(f"  {p.index:>4} {p.key} " + ", ".join(
                 f"{n}={_fmt(p.params[n])}" for n in (*spec.grid, *spec.random, "seed")))
         return 0
+    handlers = sweep.stop_on_signals()  # SIGTERM/SIGHUP: kill the workers, close the table
     try:
         res = sweep.run_sweep(spec, out, backend=backend, restart=a.restart,
                               progress=not a.no_progress)
+    except sweep.TableLocked as exc:
+        print(f"sweep.py: {exc}", file=sys.stderr)
+        return 2
+    except sweep.SweepInterrupted as exc:
+        backend.terminate()
+        print(f"sweep.py: {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except sweep.SweepError as exc:
         ap.error(str(exc))
+    except BaseException:  # Ctrl-C or a crash: do not wait for the running points
+        backend.terminate()
+        raise
     finally:
         backend.close()
+        for sig, h in handlers.items():
+            signal.signal(sig, h)
     rate = res.n_run / res.wall_s * 60 if res.n_run else 0.0
+    if res.n_damaged:
+        print(f"{res.n_damaged} damaged row(s) dropped from the table and run again")
     print(f"{res.n_run} point(s) run, {res.n_resumed} already in the table; "
           f"{res.wall_s:.1f} s on {res.backend}"
           + (f" ({res.workers} worker(s), {rate:.0f} points/min)" if res.n_run else ""))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import doctest
 import importlib.util
+import json
 import math
 import os
 import signal
@@ -260,3 +261,192 @@ def test_ray_resume_after_a_local_start(ray_local, local_runs, tmp_path):
     res = run_sweep(SIMULATE, table, backend="ray", progress=False)
     assert (res.n_run, res.n_resumed) == (2, 2)
     assert _metrics(res.rows) == _metrics(local_runs[("sim", 1)].rows)
+
+
+# -- damaged tables, one writer per table, workers die with the sweep -----------------------
+def _data_lines(table: Path) -> list[str]:
+    return table.read_text().splitlines()[2:]
+
+
+def test_damaged_rows_are_reported_and_run_again(local_runs, tmp_path, caplog):
+    """A last row cut short (still ending in a newline: the old resume crashed on it)
+    and a number shortened in place (the old resume kept it): both reported, dropped
+    and run again; the table then reads as an uninterrupted one."""
+    table = tmp_path / "d.csv"
+    run_sweep(SIMULATE, table, workers=1, progress=False)
+    lines = table.read_text().splitlines(keepends=True)
+    assert lines[1].rstrip("\n").split(",")[-1] == "row_sha"
+    row1 = lines[3].split(",")
+    col = lines[1].rstrip("\n").split(",").index("si_bha")
+    assert len(row1[col]) > 6
+    row1[col] = row1[col][:6]  # 0.8438... -> 0.8438: a number shortened in place
+    lines[3] = ",".join(row1)
+    lines[-1] = lines[-1][: len(lines[-1]) // 2] + "\n"  # the last row cut short
+    lines.insert(4, "not,a,row\n")  # and a line of garbage
+    table.write_text("".join(lines))
+    with caplog.at_level("WARNING", logger="agents.sweep"):
+        _, rows = read_table(table)
+    assert [r["point"] for r in rows] == [0, 2]
+    assert len(caplog.records) == 3 and "damaged row" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="agents.sweep"):
+        again = run_sweep(SIMULATE, table, workers=1, progress=False)
+    msgs = [r.getMessage() for r in caplog.records]
+    assert len(msgs) == 3 and all("runs again" in m and "\n" not in m for m in msgs), msgs
+    assert "checksum mismatch" in msgs[0] and "(point 1)" in msgs[0]
+    assert (again.n_run, again.n_resumed, again.n_damaged) == (2, 2, 3) and again.complete
+    assert _metrics(again.rows) == _metrics(local_runs[("sim", 1)].rows)
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="agents.sweep"):
+        _, rows = read_table(table)
+    assert not caplog.records  # the damaged lines are gone from the file
+    assert _metrics(rows) == _metrics(local_runs[("sim", 1)].rows)
+    data = _data_lines(table)
+    assert len(data) == 4 and len({line.split(",")[1] for line in data}) == 4
+    assert run_sweep(SIMULATE, table, workers=1, progress=False).n_run == 0
+
+
+def test_format_1_tables_still_read(tmp_path, local_runs):
+    """A table of the previous layout (no row_sha column) reads back; resuming it is
+    refused as another layout (restart overwrites)."""
+    table = tmp_path / "old.csv"
+    run_sweep(SIMULATE, table, workers=1, progress=False)
+    lines = table.read_text().splitlines()
+    meta = json.loads(lines[0][len(sweep.HEADER):])
+    meta["format"] = 1
+    old = [sweep.HEADER + json.dumps(meta)] + [line.rsplit(",", 1)[0] for line in lines[1:]]
+    table.write_text("\n".join(old) + "\n")
+    _, rows = read_table(table)
+    assert _metrics(rows) == _metrics(local_runs[("sim", 1)].rows)
+    with pytest.raises(sweep.TableMismatch, match="table format 1"):
+        run_sweep(SIMULATE, table, workers=1, progress=False)
+
+
+KILL_SPEC = ("kind: simulate\nfixed: {t_end: 12.0, window_start: 6.0}\n"
+             "grid: {kmr_pct: [0.3, 0.4, 1.0, 100.0], cmr_pct: [50.0, 100.0]}\n")
+
+
+@pytest.mark.skipif(sweep.fcntl is None, reason="no fcntl: tables are not locked")
+def test_a_second_writer_stops_at_once(tmp_path):
+    table = tmp_path / "locked.csv"
+    fd = sweep._acquire(table)  # another writer holds the table
+    try:
+        with pytest.raises(sweep.TableLocked, match="being written by another sweep"):
+            run_sweep(SIMULATE, table, workers=1, progress=False)
+        assert not table.exists()
+        spec = tmp_path / "s.yml"
+        spec.write_text(KILL_SPEC)
+        out = subprocess.run([sys.executable, str(SCRIPT), str(spec), "--out", str(table),
+                              "--workers", "1", "--no-progress"], cwd=ROOT, env=_env(),
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 2
+        err = out.stderr.strip().splitlines()
+        assert len(err) == 1 and "being written by another sweep" in err[0], out.stderr
+        assert f"pid {os.getpid()}" in err[0]
+    finally:
+        sweep._release(fd)
+    assert run_sweep(SIMULATE, table, workers=1, progress=False, stop_after=1).n_run == 1
+
+
+@pytest.mark.skipif(sweep.fcntl is None, reason="no fcntl: tables are not locked")
+def test_two_concurrent_sweeps_leave_no_duplicates(tmp_path):
+    spec = tmp_path / "two.yml"
+    spec.write_text(KILL_SPEC)
+    table = tmp_path / "two.csv"
+    cmd = [sys.executable, str(SCRIPT), str(spec), "--out", str(table), "--workers", "1",
+           "--no-progress"]
+    procs = [subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    codes = sorted(p.returncode for p in procs)
+    assert codes in ([0, 0], [0, 2]), outs
+    for p, (_, err) in zip(procs, outs):
+        if p.returncode == 2:
+            assert "being written by another sweep" in err
+    data = _data_lines(table)
+    keys = [line.split(",")[1] for line in data]
+    assert len(keys) == len(set(keys)) == 8
+    assert [r["point"] for r in read_table(table)[1]] == list(range(8))
+
+
+def _children(pid: int) -> set[int]:
+    """Every live descendant of ``pid`` (from /proc)."""
+    parents = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rfind(")") + 2:].split()
+            if fields[0] != "Z":
+                parents.setdefault(int(fields[1]), set()).add(int(d.name))
+    out, todo = set(), [pid]
+    while todo:
+        for c in parents.get(todo.pop(), ()):
+            if c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+def _alive(pids) -> set[int]:
+    out = set()
+    for p in pids:
+        try:
+            if Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+                out.add(p)
+        except (OSError, IndexError):
+            pass
+    return out
+
+
+def _start_pool_sweep(tmp_path, name: str):
+    spec = tmp_path / f"{name}.yml"
+    spec.write_text("kind: simulate\nfixed: {t_end: 150.0, window_start: 60.0}\n"
+                    "grid: {kmr_pct: [0.3, 0.4, 1.0, 100.0], cmr_pct: [20.0, 50.0, 100.0]}\n")
+    table = tmp_path / f"{name}.csv"
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), str(spec), "--out", str(table),
+                             "--workers", "2", "--no-progress"], cwd=ROOT, env=_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    kids: set[int] = set()
+    while time.monotonic() - t0 < 120 and proc.poll() is None:
+        kids = _children(proc.pid)
+        if len(kids) >= 3:  # the two workers and the resource tracker
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None and len(kids) >= 3, (kids, proc.poll())
+    time.sleep(0.5)
+    return proc, _children(proc.pid) | kids, table
+
+
+def _gone_within(pids, seconds: float) -> set[int]:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds and _alive(pids):
+        time.sleep(0.1)
+    return _alive(pids)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_sigkill_of_a_pool_sweep_leaves_no_process_behind(tmp_path):
+    proc, kids, table = _start_pool_sweep(tmp_path, "k")
+    proc.kill()
+    proc.wait(30)
+    left = _gone_within(kids, 10.0)
+    assert not left, f"processes left behind: {left}"
+    # the lock died with the writer: the same sweep resumes
+    res = run_sweep(sweep.load_spec(tmp_path / "k.yml"), table, workers=1, progress=False)
+    assert res.complete
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_sigterm_tears_the_pool_down(tmp_path):
+    proc, kids, table = _start_pool_sweep(tmp_path, "t")
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "stopped by SIGTERM" in err and "Traceback" not in err, err
+    left = _gone_within(kids, 10.0)
+    assert not left, f"processes left behind: {left}"
+    read_table(table)  # whole rows only
