@@ -634,6 +634,69 @@ def _accumulate(acc, g0, g1, h, y, frc):
     acc_extrema(acc, y[W], frc[F_WOB], frc[F_TOB])
 
 
+@nb.njit(cache=True, inline="always")
+def _seg_extrema(seg, w, wob, tob):
+    if w > seg[0]:
+        seg[0] = w
+    if w < seg[1]:
+        seg[1] = w
+    if wob > seg[2]:
+        seg[2] = wob
+    if tob > seg[3]:
+        seg[3] = tob
+
+
+@nb.njit(cache=True)
+def _hermite(y0, f0, y1, f1, h, s, m, gh, out):
+    """The cubic Hermite interpolant of a step of length ``h`` at fraction ``s``; a
+    component that is stiff over the step (``h |J_ii| > 1``, read from the step's
+    matrix ``m = I - gh J``: the bit held in a friction band, where its speed is a
+    fast function of the forces) is interpolated linearly, as its derivative says
+    nothing of its path between the step's ends."""
+    s2 = s * s
+    s3 = s2 * s
+    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+    h10 = (s3 - 2.0 * s2 + s) * h
+    h01 = 3.0 * s2 - 2.0 * s3
+    h11 = (s3 - s2) * h
+    stiff = gh / h  # = gamma: |1 - m_ii| = gh |J_ii| > gamma  <=>  h |J_ii| > 1
+    for i in range(NX):
+        if abs(1.0 - m[i, i]) > stiff:
+            out[i] = (1.0 - s) * y0[i] + s * y1[i]
+        else:
+            out[i] = h00 * y0[i] + h10 * f0[i] + h01 * y1[i] + h11 * f1[i]
+
+
+@nb.njit(cache=True)
+def _sample_acc(row, acc, g0, gs, ds, seg, wd, vd):
+    """The step-integral columns of a sample row (see :func:`advance`): ``acc`` (through
+    the step's start) plus the trapezoid over the ``ds`` [s] from the step's start to
+    the sample, and the extremes since the previous sample, which restart here."""
+    w = row[O_W]
+    ew = 1.0 - w / wd
+    ea = 1.0 - row[O_VA] / vd
+    eb = 1.0 - row[O_VBIT] / vd
+    gs[0] = ew * ew
+    gs[1] = ea * ea
+    gs[2] = eb * eb
+    gs[3] = row[O_TOB] * w
+    gs[4] = row[O_WOB] * row[O_VBIT]
+    gs[5] = 1.0 if w < STICK_THRESHOLD * wd else 0.0
+    gs[6] = 1.0 if row[O_PHASE] == 0.0 else 0.0
+    for i in range(7):
+        row[NOBS + i] = acc[i] + 0.5 * ds * (g0[i] + gs[i])
+    row[NOBS + A_TIME] = acc[A_TIME] + ds
+    _seg_extrema(seg, w, row[O_WOB], row[O_TOB])
+    row[NOBS + A_WMAX] = seg[0]
+    row[NOBS + A_WMIN] = seg[1]
+    row[NOBS + A_WOBMAX] = seg[2]
+    row[NOBS + A_TOBMAX] = seg[3]
+    seg[0] = w
+    seg[1] = w
+    seg[2] = row[O_WOB]
+    seg[3] = row[O_TOB]
+
+
 # error-norm scales: tolerance * typical magnitude of each state [SI]
 ERR_SCALE = np.array([100.0, 1e-2, 1e-1, 1e-3, 7e-3, 1e-3, 7e-3, 1e-3, 7e-3,
                       1.0, 12.0, 1.0, 12.0, 100.0])
@@ -646,15 +709,23 @@ NHST = 4  # controller state: next step, accepted, rejected, forced (accepted at
 
 @nb.njit(cache=True)
 def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sample_dt,
-            t_origin, rec, acc):
+            t_origin, rec, acc, t_pause=math.inf):
     """Integrate from ``t`` to ``t_end`` [s] in place with adaptive ROS34PW2 steps.
 
     The step is chosen by the embedded error estimate (the difference of the
     third- and second-order solutions) measured against ``tol * ERR_SCALE``
-    (relative for currents and speeds), never above ``h_max`` [s]; steps end exactly on the sample times
-    ``t_origin + k sample_dt`` (when ``sample_dt > 0``), where a row of ``rec`` is
-    written, and exactly at ``t_end`` (so one long call and several shorter ones
-    ending on sample times take the same steps).  ``hstate[0]`` carries the controller's
+    (relative for currents and speeds), never above ``h_max`` [s]; the last step ends
+    exactly at ``t_end``.  **Samples do not touch the trajectory**: at each sample time
+    ``t_origin + k sample_dt`` (when ``sample_dt > 0``) inside an accepted step, a row
+    of ``rec`` is written from the step's cubic Hermite interpolant (the state and
+    its derivative at both ends; third order, as the method), the surface read as the
+    blade found it.  When ``rec`` has ``NOBS + NACC`` columns, the extra ones hold the
+    integrals of :data:`ACC_NAMES` from the call's start to the sample (the step
+    trapezoids, the last one cut at the sample) and the extremes over the steps since
+    the previous sample, so that window metrics come from the step integrals
+    (:func:`drill_env.simulator.summarize`).  The call returns early, after the first
+    accepted step that reaches ``t_pause`` (the step is not shortened to it), so a
+    long integration in chunks takes the same steps as one call.  ``hstate[0]`` carries the controller's
     step between calls (0: start at ``h_max``); ``hstate[1]`` counts accepted,
     ``hstate[2]`` rejected and ``hstate[3]`` forced steps: where the linearly
     implicit step meets a kink it cannot resolve (the bit's friction switching
@@ -693,6 +764,13 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     if sample_dt > 0.0:
         n_sample = int(math.floor((t - t_origin) / sample_dt + 1e-6)) + 1
         t_sample = t_origin + n_sample * sample_dt
+    want_cum = rec.shape[1] >= NOBS + NACC
+    fn = np.empty(NX)
+    ys = np.empty(NX)
+    gs = np.empty(7)
+    seg = np.empty(4)  # extremes since the last sample: w max, w min, WOB max, TOB max
+    seg[0] = seg[2] = seg[3] = -np.inf
+    seg[1] = np.inf
     nrow = 0
     status = OK
     have_prev = False
@@ -700,7 +778,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     h_acc = 0.0
     eps_t = 1e-12 * max(1.0, abs(t_end))
     while t_end - t > eps_t:
-        target = min(t_end, t_sample)
+        target = t_end
         hh = min(h, target - t)
         clipped = hh < h
         if target - t - hh < eps_t:
@@ -713,6 +791,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
             _integrand(y, frc, wd, vd, g1)
             if h_acc > 0.0:
                 _accumulate(acc, g0, g1, h_acc, y, frc)
+                _seg_extrema(seg, y[W], frc[F_WOB], frc[F_TOB])
             for k in range(7):
                 g0[k] = g1[k]
             have_prev = True
@@ -754,25 +833,40 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
         if verdict == RW_FAIL:
             status = rw_fail_status(_check(yn), err)
             break
+        t_new = t + hh
+        if target - t_new < eps_t:
+            t_new = target
+        if sample_dt > 0.0 and t_sample <= t_new + eps_t:
+            # the derivative at the step's end, the surface as the blade finds it
+            u2[1] = drawworks_voltage(drive, t_new)
+            S2, Sp2 = read_surface(prof, yn[TH], period)
+            rhs_core(yn, u2, S2, Sp2, p, fn, m, frc2, False)
+            while t_sample <= t_new + eps_t:
+                if nrow < rec.shape[0]:
+                    s = (t_sample - t) / hh
+                    if s > 1.0:
+                        s = 1.0
+                    _hermite(y, f1, yn, fn, hh, s, m, gh, ys)
+                    u2[1] = drawworks_voltage(drive, t_sample)
+                    row = rec[nrow]
+                    observe(ys, u2, prof, period, p, row, t_sample)
+                    if want_cum:
+                        _sample_acc(row, acc, g0, gs, s * hh, seg, wd, vd)
+                    nrow += 1
+                n_sample += 1
+                t_sample = t_origin + n_sample * sample_dt
         if not sweep(prof, meta, y[TH], y[X_BIT], yn[TH], yn[X_BIT], period):
             status = SWEEP
             break
         for i in range(NX):
             y[i] = yn[i]
-        t = t + hh
-        if target - t < eps_t:
-            t = target
+        t = t_new
         h_acc = hh
         have_prev = False
         h = rw_next_step(hh, h, err, rejected, clipped, h_max, hstate)
         rejected = False
-        if sample_dt > 0.0 and t >= t_sample - eps_t:
-            if nrow < rec.shape[0]:
-                u1[1] = drawworks_voltage(drive, t)
-                observe(y, u1, prof, period, p, rec[nrow], t)
-                nrow += 1
-            n_sample += 1
-            t_sample = t_origin + n_sample * sample_dt
+        if t >= t_pause:
+            break
     if status == OK and h_acc > 0.0:
         # close the last trapezoid interval at the final state
         u1[1] = drawworks_voltage(drive, t)

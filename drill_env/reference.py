@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import Radau
+from scipy.integrate import BDF, Radau
 
 from . import dynamics as dyn
 from .bitrock import NF
@@ -79,9 +79,11 @@ def _initial_history(state: SimState, period: float) -> _History:
 
 def solve_radau(scenario: Scenario, state: SimState, duration: float,
                 inputs: Inputs | None = None, sample_dt: float = 0.001, rtol: float = 1e-8,
-                atol_scale: float = 1e-8, max_step: float = 1e-3) -> Recording:
-    """Integrate from ``state`` for ``duration`` [s] with Radau, under held ``inputs``
-    or (``None``) the state's own drive, the paper's start-up ramp included.
+                atol_scale: float = 1e-8, max_step: float = 1e-3, method: str = "Radau"
+                ) -> Recording:
+    """Integrate from ``state`` for ``duration`` [s] with Radau (or ``method="BDF"``,
+    scipy's variable-order BDF), under held ``inputs`` or (``None``) the state's own
+    drive, the paper's start-up ramp included.
 
     ``atol`` per component is ``atol_scale * dynamics.ERR_SCALE``.  Returns a
     :class:`~drill_env.simulator.Recording` sampled every ``sample_dt`` [s]
@@ -123,8 +125,11 @@ def solve_radau(scenario: Scenario, state: SimState, duration: float,
     t0 = state.t
     t_end = t0 + duration
     atol = atol_scale * dyn.ERR_SCALE
-    solver = Radau(fun, t0, state.y.copy(), t_end, max_step=max_step, rtol=rtol, atol=atol,
-                   jac=jacfun)
+    solvers = {"Radau": Radau, "BDF": BDF}
+    if method not in solvers:
+        raise ValueError(f"method must be one of {sorted(solvers)}, got {method!r}")
+    solver = solvers[method](fun, t0, state.y.copy(), t_end, max_step=max_step, rtol=rtol,
+                             atol=atol, jac=jacfun)
     dphi = period / state.profile.shape[0]
     rows = []
     n_samp = int(math.floor(duration / sample_dt + 1e-9))
@@ -134,7 +139,7 @@ def solve_radau(scenario: Scenario, state: SimState, duration: float,
         solver.step()
         steps += 1
         if solver.status == "failed":
-            raise RuntimeError(f"Radau failed at t = {solver.t}")
+            raise RuntimeError(f"{method} failed at t = {solver.t}")
         dense = solver.dense_output()
         ta, tb = solver.t_old, solver.t
         tha, thb = dense(ta)[dyn.TH], dense(tb)[dyn.TH]

@@ -35,6 +35,7 @@ from .profile import DEFAULT_CELLS, new_profile
 DEFAULT_DT = 2e-3  #: default largest integrator step [s] (the step adapts below it)
 DEFAULT_TOL = dyn.DEFAULT_TOL  #: default local error tolerance (see drill_env.dynamics)
 RPM = math.pi / 30.0  #: rad/s per rpm
+PAUSE_S = 1.0  #: simulated seconds between the kernel's returns to Python in advance()
 CACHE_VERSION = "1"
 
 
@@ -187,13 +188,25 @@ class SimState:
 class Recording:
     """Observables sampled during a run; each name of ``OBS_NAMES`` is an array
     attribute (``rec.t, rec.w, rec.wob ...``), plus ``rec.acc``: exact integrals
-    over every integrator step (see ``drill_env.dynamics.ACC_NAMES``)."""
+    over every integrator step (see ``drill_env.dynamics.ACC_NAMES``).
+
+    A recording of :meth:`Simulator.advance` also holds ``rec.steps`` (one row per
+    sample, columns ``ACC_NAMES``): the step integrals from ``rec.t_start`` to each
+    sample and the step extremes since the previous sample, from which
+    :func:`summarize` takes its window metrics."""
 
     names = dyn.OBS_NAMES
 
-    def __init__(self, data: np.ndarray, acc: dict | None = None):
+    def __init__(self, data: np.ndarray, acc: dict | None = None,
+                 steps: np.ndarray | None = None, t_start: float | None = None):
         self.data = np.asarray(data, dtype=np.float64).reshape(-1, dyn.NOBS)
         self.acc = dict(acc or {})
+        self.steps = None
+        if steps is not None:
+            self.steps = np.asarray(steps, dtype=np.float64).reshape(-1, dyn.NACC)
+            if self.steps.shape[0] != self.data.shape[0]:
+                raise ValueError("steps must have one row per sample")
+        self.t_start = t_start
 
     def __getattr__(self, name):
         try:
@@ -218,9 +231,16 @@ class Recording:
 
     @classmethod
     def concat(cls, recs) -> "Recording":
+        """One recording of consecutive ones (their step integrals chained)."""
         recs = list(recs)
         acc = {}
+        steps = []
+        chained = all(r.steps is not None for r in recs) and bool(recs)
         for r in recs:
+            if chained:
+                s = r.steps.copy()
+                s[:, :dyn.A_WMAX] += [acc.get(k, 0.0) for k in dyn.ACC_NAMES[:dyn.A_WMAX]]
+                steps.append(s)
             for k, v in r.acc.items():
                 if k == "w_min":
                     acc[k] = min(acc.get(k, math.inf), v)
@@ -228,7 +248,9 @@ class Recording:
                     acc[k] = max(acc.get(k, -math.inf), v)
                 else:
                     acc[k] = acc.get(k, 0.0) + v
-        return cls(np.concatenate([r.data for r in recs]) if recs else np.empty((0, dyn.NOBS)), acc)
+        data = np.concatenate([r.data for r in recs]) if recs else np.empty((0, dyn.NOBS))
+        return cls(data, acc, np.concatenate(steps) if chained else None,
+                   recs[0].t_start if recs else None)
 
 
 def hanging_state(sc: Scenario) -> tuple[np.ndarray, float]:
@@ -472,8 +494,9 @@ class Simulator:
             Held over the whole interval (ends the start-up ramp).  ``None`` keeps
             the current drive (e.g. the paper's ramp after :meth:`reset_hanging`).
         sample_dt : float, optional
-            Record the observables every ``sample_dt`` [s]; the integrator lands on
-            each sample time exactly.
+            Record the observables every ``sample_dt`` [s], from the steps' cubic
+            Hermite interpolants: the steps, and so the trajectory and every metric
+            of :func:`summarize` but the periods, do not depend on ``sample_dt``.
         schedule : sequence of (t_offset [s], Inputs), optional
             Piecewise-constant inputs: each entry holds from ``t_offset`` after the
             start until the next entry (the first offset must be 0).
@@ -509,10 +532,9 @@ class Simulator:
             if sdt <= 0:
                 raise ValueError("sample_dt must be > 0")
         t_start, t_stop = st.t, st.t + duration
-        # progress: about one simulated second per bar update, chunks end on sample
-        # times of the same grid, so the steps taken do not depend on the bar
-        per_chunk = max(1, round(1.0 / sdt)) if sdt > 0 else 1
-        unit = sdt if sdt > 0 else 1.0
+        # the kernel returns to Python about every simulated second (a pause after a
+        # step, not a step cut short, so the trajectory does not depend on it): for the
+        # progress bar, and so that Ctrl-C is seen
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -522,29 +544,28 @@ class Simulator:
         acc[dyn.A_WMAX] = acc[dyn.A_WOBMAX] = acc[dyn.A_TOBMAX] = -np.inf
         acc[dyn.A_WMIN] = np.inf
         sc = self.scenario
-        k = 0
+        width = dyn.NOBS + dyn.NACC
         try:
             while st.t < t_stop - 1e-12 * max(1.0, t_stop):
-                k += 1
-                t_end = min(t_stop, t_start + k * per_chunk * unit) if progress else t_stop
-                seg = t_end - st.t
-                nrec = int(math.floor(seg / sdt + 1e-9)) + 1 if sdt > 0 else 1
-                rec = np.empty((nrec, dyn.NOBS))
+                t_pause = min(st.t + PAUSE_S, t_stop)
+                nrec = int(math.floor((t_pause - st.t) / sdt + 1e-9)) + 2 if sdt > 0 else 1
+                rec = np.empty((nrec, width))
                 t_before = st.t
                 status, t, nrow = dyn.advance(
-                    st.y, st.profile, st.meta, st.t, t_end, self.dt, self.tol, self._hstate,
-                    st.drive, self.p, sc.wd, sc.vd, sdt, t_start, rec, acc)
+                    st.y, st.profile, st.meta, st.t, t_stop, self.dt, self.tol, self._hstate,
+                    st.drive, self.p, sc.wd, sc.vd, sdt, t_start, rec, acc, t_pause)
                 st.t = t
                 rows.append(rec[:nrow])
                 if bar is not None:
-                    bar.update(round(t - t_before, 6))
+                    bar.update(min(round(t - t_before, 6), bar.total - bar.n))
                 if status != dyn.OK:
                     raise SimulationDiverged(dyn.STATUS_TEXT[status], t, st.copy())
         finally:
             if bar is not None:
                 bar.close()
-        return Recording(np.concatenate(rows) if rows else np.empty((0, dyn.NOBS)),
-                         dict(zip(dyn.ACC_NAMES, acc.tolist())))
+        data = np.concatenate(rows) if rows else np.empty((0, width))
+        return Recording(data[:, :dyn.NOBS], dict(zip(dyn.ACC_NAMES, acc.tolist())),
+                         steps=data[:, dyn.NOBS:], t_start=t_start)
 
     def run(self, t_end: float, sample_dt: float | None = 0.01, progress: bool = False
             ) -> Recording:
@@ -613,7 +634,56 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
 
 def summarize(rec: Recording, scenario: Scenario, window_start: float = 60.0,
               window_end: float | None = None, alpha: float = 0.5) -> dict:
-    """The metrics of :func:`drill_env.metrics.summary` over a recording window."""
-    return metrics.summary(rec.t, rec.w, rec.v_a, rec.v_bit, rec.x_bit, rec.wob, rec.tob,
-                           rec.off_bottom, scenario.wd, scenario.vd, scenario.params.R_b,
-                           alpha=alpha, t0=window_start, t1=window_end)
+    """The metrics of :func:`drill_env.metrics.summary` over a recording window.
+
+    For a recording of :meth:`Simulator.advance` (which carries ``rec.steps``) the
+    integral metrics -- ``si_bha``, ``si_bit``, ``rms_w``, ``rms_v_bha``, ``rms_v_bit``,
+    ``stick_fraction``, ``off_bottom_fraction``, ``mse_mpa``, ``energy_per_m_mj`` and
+    ``window_s`` -- come from the integrator's step integrals between the window's
+    ends, and the speed extremes from the steps; the window's ends are taken at the
+    nearest samples (exact for ends on the sample grid).  The sampled series then
+    gives only ``ssi``, the periods and the positions for ``rop_mm_s``, so these
+    metrics do not depend on ``sample_dt`` (to rounding).  Other recordings (e.g.
+    :meth:`Recording.window`, scipy's reference) are summarised from the samples.
+    """
+    out = metrics.summary(rec.t, rec.w, rec.v_a, rec.v_bit, rec.x_bit, rec.wob, rec.tob,
+                          rec.off_bottom, scenario.wd, scenario.vd, scenario.params.R_b,
+                          alpha=alpha, t0=window_start, t1=window_end)
+    if rec.steps is None or rec.t_start is None or len(rec) == 0:
+        return out
+    t = rec.t
+    i0 = -1  # the window starts at the recording's start (integrals 0) or a sample
+    if window_start is not None and window_start > rec.t_start:
+        i0 = int(np.argmin(np.abs(t - window_start)))
+    i1 = len(t) - 1
+    if window_end is not None:
+        i1 = int(np.argmin(np.abs(t - window_end)))
+    if i1 <= i0:
+        return out
+    s = rec.steps
+    d = s[i1, :dyn.A_WMAX] - (s[i0, :dyn.A_WMAX] if i0 >= 0 else 0.0)
+    T = d[dyn.A_TIME]
+    if not T > 0.0:
+        return out
+    a = alpha
+    mean = d / T
+    out["si_bha"] = math.sqrt(max(a * mean[dyn.A_EW2] + (1 - a) * mean[dyn.A_EVA2], 0.0))
+    out["si_bit"] = math.sqrt(max(a * mean[dyn.A_EW2] + (1 - a) * mean[dyn.A_EVB2], 0.0))
+    out["rms_w"] = math.sqrt(max(mean[dyn.A_EW2], 0.0))
+    out["rms_v_bha"] = math.sqrt(max(mean[dyn.A_EVA2], 0.0))
+    out["rms_v_bit"] = math.sqrt(max(mean[dyn.A_EVB2], 0.0))
+    out["stick_fraction"] = float(mean[dyn.A_STICK])
+    out["off_bottom_fraction"] = float(mean[dyn.A_OFF])
+    seg = s[i0 + 1:i1 + 1]
+    out["max_bit_speed_ratio"] = float(seg[:, dyn.A_WMAX].max() / scenario.wd)
+    out["min_bit_speed_ratio"] = float(seg[:, dyn.A_WMIN].min() / scenario.wd)
+    x0 = rec.x_bit[i0] if i0 >= 0 else None
+    if x0 is not None:
+        dx = float(rec.x_bit[i1] - x0)
+        work = d[dyn.A_WTOB] + d[dyn.A_WWOB]
+        r = scenario.params.R_b
+        out["rop_mm_s"] = dx / T * 1e3
+        out["mse_mpa"] = (work / (math.pi * r * r * dx) / 1e6) if dx > 0 else math.inf
+        out["energy_per_m_mj"] = (work / dx / 1e6) if dx > 0 else math.inf
+    out["window_s"] = float(T)
+    return out
