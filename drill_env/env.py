@@ -10,6 +10,7 @@ import gymnasium as gym
 from gymnasium import spaces
 
 from .core import INPUT_NAMES, TWIST_OFF_TORQUE, DrillCore
+from .pickling import OwnsArrays
 from .profile import DEFAULT_CELLS
 from .simulator import DEFAULT_DT, DEFAULT_TOL
 
@@ -67,7 +68,7 @@ class CoreViews:
         return self.core.actions.names
 
 
-class DrillStringEnv(CoreViews, gym.Env):
+class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     """
     ## Description
 
@@ -311,6 +312,7 @@ class DrillStringEnv(CoreViews, gym.Env):
 
     # -- API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._own_arrays()  # unpickled from Ray's store: read-only arrays copied once
         super().reset(seed=seed)
         ep = self.core.resolve(options, self.np_random)
         self.core.reset_rows([0], [ep])
@@ -324,6 +326,7 @@ class DrillStringEnv(CoreViews, gym.Env):
     def step(self, action):
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        self._own_arrays()
         a = self.core.actions.check(action, self._ashape)[None, :]
         obs, reward, term, reasons = self.core.step(a)
         info = self.core.info_row(0)

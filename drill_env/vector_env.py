@@ -13,9 +13,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .env import CoreViews, DrillStringEnv, build_core
+from .pickling import OwnsArrays
 
 
-class DrillStringVectorEnv(CoreViews, VectorEnv):
+class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
     """``num_envs`` independent :class:`~drill_env.env.DrillStringEnv` rigs, batched.
 
     All rigs live in one :class:`~drill_env.core.RigBatch` and are advanced by one
@@ -113,6 +114,7 @@ class DrillStringVectorEnv(CoreViews, VectorEnv):
 
     # -- API --------------------------------------------------------------------------
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        self._own_arrays()  # unpickled from Ray's store: read-only arrays copied once
         n = self.num_envs
         if seed is None:
             seeds = [None] * n
@@ -147,6 +149,7 @@ class DrillStringVectorEnv(CoreViews, VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        self._own_arrays()
         a = self.core.actions.check(actions, self._ashape)
         active = None
         if self._autoreset.any():

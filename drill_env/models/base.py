@@ -66,6 +66,7 @@ import numpy as np
 
 from .. import dynamics as dyn
 from ..bitrock import NF
+from ..pickling import OwnsArrays
 from ..profile import DEFAULT_CELLS, read_surface
 from ..simulator import SimulationDiverged, _finite
 from . import kernel
@@ -369,7 +370,7 @@ def _nz(x: float) -> float:
     return x if x != 0.0 else 1.0
 
 
-class ModelSimulator:
+class ModelSimulator(OwnsArrays):
     """Integrates a :class:`Model` (the generic kernel), with exact sample times.
 
     Parameters
@@ -413,6 +414,7 @@ class ModelSimulator:
     # -- state ------------------------------------------------------------------------
     def reset(self, state: ModelState) -> None:
         """Restore ``state`` (copied); clears the step controller."""
+        self._own_arrays()  # unpickled from Ray's store: read-only arrays copied once
         if state.y.shape != (self.model.n,):
             raise ValueError(f"state has {state.y.shape} states, the model {self.model.n}")
         if not np.all(np.isfinite(state.y)):
@@ -465,6 +467,7 @@ class ModelSimulator:
         with ``acc`` (an array of ``dynamics.NACC``) they are added to it instead (in
         place).  Raises :class:`SimulationDiverged` (the simulator keeps the last good
         state)."""
+        self._own_arrays()
         st = self._require()
         if inputs is not None:
             self.set_inputs(inputs)

@@ -15,6 +15,7 @@ from gymnasium import spaces
 
 from .. import dynamics as dyn
 from ..core import ActionMap, SmoothnessReward, check_real
+from ..pickling import OwnsArrays
 from ..profile import DEFAULT_CELLS
 from ..simulator import SimulationDiverged
 from . import kernel
@@ -26,7 +27,7 @@ INFO_KEYS = ("t", "si_bha", "si_bit", "stick", "off_bottom", "stick_fraction",
              "off_bottom_fraction", "wob", "tob", "doc")
 
 
-class ModelEnv(gym.Env):
+class ModelEnv(OwnsArrays, gym.Env):
     """
     ## Description
 
@@ -264,6 +265,7 @@ class ModelEnv(gym.Env):
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._own_arrays()  # unpickled from Ray's store: read-only arrays copied once
         super().reset(seed=seed)
         options = {} if options is None else options
         if not isinstance(options, dict):
@@ -300,6 +302,7 @@ class ModelEnv(gym.Env):
     def step(self, action):
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        self._own_arrays()
         u = self.action_to_physical(action)
         before = self._acc.copy()
         reason = None
