@@ -216,8 +216,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     refused = [c for c in a.controllers if c not in registry.REGISTRY
                and c in registry.REFUSED]
     if refused:
-        _fail(f"controller {refused[0]!r} refused: {registry.REFUSED[refused[0]]} "
-              "(--allow-untrusted PATH runs it anyway)")
+        why = registry.REFUSED[refused[0]]
+        _fail(f"controller {refused[0]!r} refused: {why}"
+              + (" (--allow-untrusted PATH runs it anyway)"
+                 if registry.MANIFEST_NAME in why else ""))
     unknown = [c for c in a.controllers if c not in registry.REGISTRY]
     if unknown:
         ap.error(f"unknown controller(s) {', '.join(unknown)}; registered: "

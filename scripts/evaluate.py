@@ -149,7 +149,9 @@ def main(argv=None) -> int:
                          "--no-vecnormalize for a model trained without it)")
         pf = registry.inspect_policy(model, trusted=not untrusted, vecnormalize=explicit_vn)
     except registry.PolicyRefused as exc:
-        hint = "" if untrusted else f" (to run it anyway: --allow-untrusted {model})"
+        manifest = registry.MANIFEST_NAME in str(exc)  # not listed / mismatch / outside
+        hint = f" (to run it anyway: --allow-untrusted {model})" if manifest and not \
+            untrusted else ""
         return _fail(f"refused {exc}{hint}")
     meta = pf.meta
     vn = pf.vecnormalize or False
