@@ -110,6 +110,7 @@ import scipy.linalg as sla
 
 from drill_env import dynamics as dyn
 from drill_env import linear
+from drill_env.fixedla import dot, matvec, round_design
 
 from .base import Controller
 from .pid import TorqueDrive
@@ -180,7 +181,11 @@ def design_lqr(sc, Ts: float, dev_frac: float = 0.1, u_frac: float = 1.0,
     Q = np.diag([0.0, 0.0, 1.0, q_int]) / (dev_frac * wd) ** 2
     R = np.array([[1.0 / (u_frac * model.op.tob) ** 2]])
     K, _, eig = control.dlqr(Ad, Bd, Q, R)
-    return LQRDesign(model=model, Ac=Ac, Bc=Bc, Gc=Gc, A=Ad, B=Bd, G=Gd, K=np.asarray(K),
+    # the episode uses A, B, G, K: LAPACK results (expm, the Riccati solve), made
+    # independent of the BLAS kernel (drill_env.fixedla.round_design)
+    Ad, Bd, Gd = round_design(Ad), round_design(Bd), round_design(Gd)
+    K = round_design(np.asarray(K, dtype=np.float64))
+    return LQRDesign(model=model, Ac=Ac, Bc=Bc, Gc=Gc, A=Ad, B=Bd, G=Gd, K=K,
                      Q=Q, R=R, eig_cl=np.asarray(eig), Ts=Ts,
                      T_op=kn * model.op.I_m, Kt=float(p.K))
 
@@ -243,7 +248,7 @@ class LQRController(Controller):
         torque ``T_op - K x`` through the torque drive, ``V_CD`` clipped to the box
         (conditional integration of ``xi``), ``V_c`` nominal, absorber held."""
         d = self.design
-        self.last_T = d.T_op - float((d.K @ x)[0])
+        self.last_T = d.T_op - dot(d.K[0], np.asarray(x, dtype=np.float64))
         v = self.drive.voltage(self.last_T, m)
         v_cd = float(np.clip(v, self._lo["v_cd"], self._hi["v_cd"]))
         v_c = float(np.clip(d.model.u_eq[1], self._lo["v_c"], self._hi["v_c"]))
@@ -307,8 +312,9 @@ class LQGController(LQRController):
         RN = np.diag(std ** 2)
         L, P, E = control.dlqe(Aa, np.eye(4), Ca, W, RN)
         P = np.asarray(P)
-        M = np.linalg.solve(Ca @ P @ Ca.T + RN, Ca @ P).T
-        self.kf = dict(A=Aa, B=Ba, C=Ca, M=M, L=np.asarray(L), P=P, W=W, RN=RN,
+        M = round_design(np.linalg.solve(Ca @ P @ Ca.T + RN, Ca @ P).T)  # LAPACK: rounded
+        self.kf = dict(A=Aa, B=Ba, C=Ca, M=np.ascontiguousarray(M), L=np.asarray(L), P=P,
+                       W=W, RN=RN,
                        eig_est=np.asarray(E), signals=self.kf_signals, std=std,
                        y0=np.array([op.w, op.surface_torque]))
         self._kf[self._key] = self.kf
@@ -316,14 +322,18 @@ class LQGController(LQRController):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self._xpred = np.zeros(4)
+        self._ytmp, self._xtmp = np.empty(2), np.empty(4)
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        # the filter's products by fixed-order loops (drill_env.fixedla), not BLAS
         m = self.measure(info)
         kf = self.kf
         ym = np.array([m[s] for s in kf["signals"]]) - kf["y0"]
-        xh = self._xpred + kf["M"] @ (ym - kf["C"] @ self._xpred)
+        innov = ym - matvec(kf["C"], self._xpred, self._ytmp)
+        xh = self._xpred + matvec(kf["M"], innov, self._xtmp)
         a = self.command(np.array([xh[0], xh[1], xh[2], self.xi]), m)
-        self._xpred = kf["A"] @ xh + kf["B"][:, 0] * (self.last_T - self.design.T_op)
+        self._xpred = (matvec(kf["A"], xh, self._xtmp)
+                       + kf["B"][:, 0] * (self.last_T - self.design.T_op))
         self.estimate = xh
         return a
 

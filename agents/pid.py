@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from drill_env.fixedla import round_design
 from drill_env.linear import OUTPUT_NAMES, linearize
 
 from .base import Controller
@@ -30,10 +31,12 @@ def pi_for_margin(P: complex, w_c: float, pm_deg: float) -> tuple[float, float]:
     ``arg(C P) = -180 deg + pm`` at ``s = j w_c``.
 
     Raises ``ValueError`` when the PI cannot give that margin there (a PI adds a
-    phase in ``(-90, 0)`` deg only).
+    phase in ``(-90, 0)`` deg only).  The gains are rounded by
+    :func:`drill_env.fixedla.round_design`: ``P`` comes from LAPACK solves (the linear
+    model's transfer function), whose last bits depend on the BLAS kernel.
     """
     c = np.exp(1j * math.radians(pm_deg - 180.0)) / complex(P)
-    kp, ki = float(c.real), float(-c.imag * w_c)
+    kp, ki = round_design(float(c.real)), round_design(float(-c.imag * w_c))
     if not (kp > 0 and ki > 0):
         raise ValueError(f"no PI gives a {pm_deg} deg margin at {w_c:.3g} rad/s on a plant "
                          f"with phase {math.degrees(np.angle(P)):.1f} deg")

@@ -40,8 +40,12 @@ def torsional_frequency(scenario) -> float:
     """The stick-slip (first torsional) frequency [Hz]: the imaginary part of the
     torsional root of the linearised delay model (``-0.008 + 2.593i`` 1/s at the
     default scenario: 0.413 Hz), found as the root nearest ``sqrt(K/J)`` (0.419 Hz)
-    among the Pade model's eigenvalues; ``sqrt(K/J)/(2 pi)`` if that fails."""
+    among the Pade model's eigenvalues; ``sqrt(K/J)/(2 pi)`` if that fails.  Rounded by
+    :func:`drill_env.fixedla.round_design` (LAPACK's eigenvalues differ in the last
+    bits between BLAS kernels)."""
     import numpy as np
+
+    from drill_env.fixedla import round_design
 
     p = scenario.params
     w0 = math.sqrt(p.K / p.J)
@@ -51,7 +55,7 @@ def torsional_frequency(scenario) -> float:
         ev = ev[ev.imag > 0]
         k = int(np.argmin(np.abs(ev.imag - w0)))
         if abs(ev[k].imag - w0) < 0.2 * w0:
-            return float(ev[k].imag / (2 * math.pi))
+            return round_design(float(ev[k].imag / (2 * math.pi)))
     except (ValueError, np.linalg.LinAlgError):
         pass
     return w0 / (2 * math.pi)

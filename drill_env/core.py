@@ -39,6 +39,7 @@ import numpy as np
 
 from . import dynamics as dyn
 from .dynamics import apply_inputs
+from .fixedla import exp10_each, log10_each
 from .params import RigParams
 from .profile import DEFAULT_CELLS
 from .simulator import (DEFAULT_DT, DEFAULT_TOL, RPM, Scenario, SimState, equilibrium_state,
@@ -391,8 +392,10 @@ class ActionMap:
         r = U[:, 0] / self.v_cd_nom[rows] - 1.0
         z[:, 0] = np.where(r < 0.0, r, 2.0 * r)
         z[:, 1] = U[:, 1] / self.v_c_nom[rows] - 1.0
-        z[:, 2] = 1.0 + 2.0 * np.log10(U[:, 2] / self.k_max[rows]) / self.k_dec[rows]
-        z[:, 3] = 1.0 + 2.0 * np.log10(U[:, 3] / self.c_max[rows]) / self.c_dec[rows]
+        # the logarithms and powers by the C library, element by element (fixedla):
+        # numpy's SIMD loops are dispatched per CPU and differ in the last bit
+        z[:, 2] = 1.0 + 2.0 * log10_each(U[:, 2] / self.k_max[rows]) / self.k_dec[rows]
+        z[:, 3] = 1.0 + 2.0 * log10_each(U[:, 3] / self.c_max[rows]) / self.c_dec[rows]
         return z
 
     def _from_z(self, z: np.ndarray) -> np.ndarray:
@@ -400,8 +403,8 @@ class ActionMap:
         z0 = z[:, 0]
         U[:, 0] = self.v_cd_nom * (1.0 + np.where(z0 < 0.0, z0, 0.5 * z0))
         U[:, 1] = self.v_c_nom * (1.0 + z[:, 1])
-        U[:, 2] = self.k_max * np.power(10.0, 0.5 * self.k_dec * (z[:, 2] - 1.0))
-        U[:, 3] = self.c_max * np.power(10.0, 0.5 * self.c_dec * (z[:, 3] - 1.0))
+        U[:, 2] = self.k_max * exp10_each(0.5 * self.k_dec * (z[:, 2] - 1.0))
+        U[:, 3] = self.c_max * exp10_each(0.5 * self.c_dec * (z[:, 3] - 1.0))
         return U
 
     def to_action(self, rows=None, **physical) -> np.ndarray:
@@ -526,9 +529,10 @@ class Observer:
         """The ``(N, dim)`` float32 observations of all rows."""
         O = batch.OBS
         out = np.empty((self.n, self.dim), dtype=np.float32)
-        # the logarithms in numpy (batch-size independent), the rest in one kernel
+        # the logarithms by the C library per element (batch-size and CPU independent,
+        # drill_env.fixedla), the rest in one kernel
         _obs_kernel(O, batch.WD, batch.VD, t_episode, self.v_op, self._cols,
-                    np.log10(O[:, dyn.O_KMR]), np.log10(O[:, dyn.O_CMR]), self.center,
+                    log10_each(O[:, dyn.O_KMR]), log10_each(O[:, dyn.O_CMR]), self.center,
                     self.scale, self.index, self.clip, out)
         return out
 

@@ -21,10 +21,11 @@ a hand-written kernel would).  Everything else is the main rig's machinery:
 
 What differs is only the linear algebra: the stage matrix ``I - gamma h J`` is a dense
 ``n x n`` matrix, factored once per step by LU with **partial pivoting**
-(:func:`lu_factor`, :func:`lu_solve`); a pivot below ``1e-300`` is reported as
-``PIVOT``.  The right-hand side is treated as autonomous within a step (no ``df/dt``
-term: inputs are held over a step; a model with an explicit time dependence must keep
-it slow against the step).
+(:func:`lu_factor`, :func:`lu_solve`, from :mod:`drill_env.fixedla`: explicit loops in
+a fixed order, no BLAS/LAPACK, so the same bits on every machine); a pivot below
+``1e-300`` is reported as ``PIVOT``.  The right-hand side is treated as autonomous
+within a step (no ``df/dt`` term: inputs are held over a step; a model with an explicit
+time dependence must keep it slow against the step).
 
 Model functions (the contract, see :mod:`drill_env.models.base`)::
 
@@ -47,6 +48,7 @@ from ..bitrock import F_PHASE, F_TOB, F_WOB, NF
 from ..dynamics import (A_TIME, BOUNDS, GAMMA, NONFINITE, NSTAGE, OK, PIVOT, RW_FAIL,
                         RW_REJECT, SWEEP, TAB_A, TAB_C, TAB_CT, acc_extrema, acc_trapezoid,
                         rw_fail_status, rw_judge, rw_next_step, rw_solution, rw_valid)
+from ..fixedla import lu_factor, lu_solve  # noqa: F401  (re-exported: the stage solves)
 from ..profile import read_surface, sweep
 
 __all__ = ["advance", "lu_factor", "lu_solve", "check_state", "observe_row", "rec_width",
@@ -125,60 +127,6 @@ def _commit(prof, meta, y, yn, i_th, i_x, period, t, hh, target, eps_t, n):
         t = target
     return True, t
 
-
-
-@nb.njit(cache=True)
-def lu_factor(a, piv):
-    """LU factorisation with partial (row) pivoting of the square ``a``, in place
-    (``L`` unit lower below the diagonal, ``U`` on and above); ``piv[k]`` is the row
-    swapped with row ``k``.  Returns False on a pivot below ``1e-300`` (singular)."""
-    n = a.shape[0]
-    for k in range(n):
-        p = k
-        big = abs(a[k, k])
-        for i in range(k + 1, n):
-            v = abs(a[i, k])
-            if v > big:
-                big = v
-                p = i
-        piv[k] = p
-        if not big > 1e-300:
-            return False
-        if p != k:
-            for j in range(n):
-                tmp = a[k, j]
-                a[k, j] = a[p, j]
-                a[p, j] = tmp
-        inv = 1.0 / a[k, k]
-        for i in range(k + 1, n):
-            lik = a[i, k] * inv
-            a[i, k] = lik
-            if lik != 0.0:
-                for j in range(k + 1, n):
-                    a[i, j] -= lik * a[k, j]
-    return True
-
-
-@nb.njit(cache=True)
-def lu_solve(a, piv, b):
-    """Solve ``A x = b`` in place in ``b`` with the factors of :func:`lu_factor`."""
-    n = a.shape[0]
-    for k in range(n):
-        p = piv[k]
-        if p != k:
-            tmp = b[k]
-            b[k] = b[p]
-            b[p] = tmp
-    for i in range(1, n):
-        s = b[i]
-        for j in range(i):
-            s -= a[i, j] * b[j]
-        b[i] = s
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for j in range(i + 1, n):
-            s -= a[i, j] * b[j]
-        b[i] = s / a[i, i]
 
 
 @nb.njit(cache=True)

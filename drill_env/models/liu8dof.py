@@ -250,6 +250,7 @@ import numpy as np
 from ..bitrock import (F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB,
                        F_WOB, NF, bit_forces)
 from ..dynamics import STICK_THRESHOLD
+from ..fixedla import solve as _fixed_solve
 from ..params import NP, P_N, Bit, Friction, RigParams, Rock, check_fields
 from ..profile import DEFAULT_CELLS
 from .base import Model, ModelState, helix_profile
@@ -1035,7 +1036,9 @@ class Liu8DOFModel(Model):
     def _stationary_solution(self):
         """The stationary motion of the balanced string (eccentricities 0): Newton on the
         accelerations over the lateral positions, the pipe stretch and twists and the
-        hook load, for the WOB set-point.  Returns ``(y, u, d)`` (``phi2 = 0``)."""
+        hook load, for the WOB set-point (the Newton steps solved by
+        :func:`drill_env.fixedla.solve`: the same bits on every machine).  Returns
+        ``(y, u, d)`` (``phi2 = 0``)."""
         if self._stationary_cache is not None:
             return self._stationary_cache
         P = self.params
@@ -1081,7 +1084,9 @@ class Liu8DOFModel(Model):
                 qp[j] += h
                 qm[j] -= h
                 J[:, j] = (resid(qp) - resid(qm)) / (2.0 * h)
-            step = np.linalg.lstsq(J, -r0, rcond=None)[0]
+            # fixed-order LU, not LAPACK's lstsq: the stationary motion is the start of
+            # every episode, and LAPACK's last bits depend on the BLAS kernel
+            step = _fixed_solve(J, -r0)
             lim = np.max(np.abs(step[:4])) / (0.02 * max(c2, 1e-3))
             q = q + step / max(1.0, lim)
             if np.all(np.abs(step) < 1e-12 * (scale * 1e3)):
