@@ -16,6 +16,8 @@ from agents.softtorque import (SoftTorque, ZTorque, pipe_impedance, sampled_loop
 from drill_env.linear import linearize
 from drill_env.simulator import Scenario
 
+from chaos_util import clearly_below, kicked_metrics, mean_se
+
 CONTROL_DT = 0.05
 SMALL_GRID = {"k_pcts": (1.0, 100.0), "c_pcts": (25.0, 100.0)}
 CLASSES = (OpenLoop, FixedAbsorber, PIDController, SoftTorque, ZTorque)
@@ -231,22 +233,27 @@ def test_linear_design_checks():
     assert len(low) == 2 and max(e.real for e in low) < -0.5  # -0.57 + 1.05i, -1.16 + 5.05i
 
 
+@pytest.mark.chaos
 def test_closed_loop_reduces_stick_slip():
     """Over 25 s at the critical point: Z-Torque removes sticking and lowers the SI,
     PID lowers the stick fraction; SoftTorque (SoftSpeed on the speed loop) removes
-    sticking and lowers the SI too."""
-    env = make(episode_s=25.0)
-    res = {c.name: run_episode(env, build(c, env), seed=0).metrics
+    sticking and lowers the SI too.  Means over :data:`chaos_util.K_STARTS` perturbed
+    starts (a single stick-slip episode's figures move with the last bit of its
+    start), two standard errors apart."""
+    res = {c.name: kicked_metrics(lambda: make(episode_s=25.0), lambda env, c=c: build(c, env))
            for c in (OpenLoop, PIDController, SoftTorque, ZTorque)}
-    ol = res["open_loop"]
-    assert ol["stick_fraction"] > 0.03 and ol["si_bha"] > 0.7
-    assert res["z_torque"]["stick_fraction"] < 0.2 * ol["stick_fraction"]
-    assert res["z_torque"]["si_bha"] < ol["si_bha"]
-    assert res["pid"]["stick_fraction"] < ol["stick_fraction"]
-    assert res["soft_torque"]["stick_fraction"] < 0.2 * ol["stick_fraction"]
-    assert res["soft_torque"]["si_bha"] < 0.95 * ol["si_bha"]
+    st = {name: mean_se(rows, "stick_fraction") for name, rows in res.items()}
+    si = {name: mean_se(rows, "si_bha") for name, rows in res.items()}
+    ol_st, ol_si = st["open_loop"], si["open_loop"]
+    assert ol_st[0] - 2 * ol_st[1] > 0.03 and ol_si[0] - 2 * ol_si[1] > 0.7, (st, si)
+    assert clearly_below(st["z_torque"], ol_st, 0.2), st
+    assert clearly_below(si["z_torque"], ol_si), si
+    assert clearly_below(st["pid"], ol_st), st
+    assert clearly_below(st["soft_torque"], ol_st, 0.2), st
+    assert clearly_below(si["soft_torque"], ol_si, 0.95), si
 
 
+@pytest.mark.chaos
 def test_composite_takes_each_part_s_channels_and_beats_both():
     """SoftTorque + an absorber tuned with it in the loop: the table/drawworks
     actions are SoftTorque's, the absorber actions the absorber part's, and over
@@ -272,8 +279,14 @@ def test_composite_takes_each_part_s_channels_and_beats_both():
     a_c, a_s, a_a = (res[k][1][0] for k in ("composite", "soft", "absorber"))
     np.testing.assert_array_equal(a_c[:2], a_s[:2])
     np.testing.assert_array_equal(a_c[2:], a_a[2:])
-    si = {k: v[0]["si_bha"] for k, v in res.items()}
-    assert si["composite"] < 0.6 * min(si["soft"], si["absorber"]), si
+    # smoother than either part: means over perturbed starts (chaos_util), not the one
+    # chaotic episode above
+    si = {name: mean_se(kicked_metrics(lambda: env, lambda e, c=ctrl: c), "si_bha")
+          for name, ctrl in (("composite", comp), ("soft", SoftTorque.from_env(env)),
+                             ("absorber", FixedAbsorber.from_env(env, k_pct=0.3,
+                                                                 c_pct=25.0)))}
+    assert clearly_below(si["composite"], si["soft"], 0.6), si
+    assert clearly_below(si["composite"], si["absorber"], 0.6), si
     assert registry.get("soft_torque_absorber").target == "agents.composite:Composite"
     with pytest.raises(ValueError, match="action_set"):
         Composite.from_env(gym.make("DrillString-v0", action_set="absorber"))

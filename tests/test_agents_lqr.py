@@ -11,6 +11,7 @@ import drill_env  # noqa: F401  (registers the ids)
 from agents.base import Controller
 from agents.lqr import LQGController, LQRController, closed_loop_eigenvalues
 from agents.runner import run_episode
+from chaos_util import clearly_below, kicked_metrics, mean_se
 
 T_EP = 10.0
 STEPS = int(round(T_EP / 0.05))
@@ -157,21 +158,26 @@ def test_holds_stable_operating_point(cls, obs):
     assert abs(m["rop_mm_s"] - 7.06) < 0.1
 
 
+@pytest.mark.chaos
 def test_beat_open_loop_on_critical_scenario():
-    """25 s from the critical steady start (fully developed stick-slip): both
-    give a lower SI_bha than open loop, no stick, bit on bottom."""
+    """25 s from the critical steady start (fully developed stick-slip): both give a
+    lower SI_bha than open loop, no stick, bit on bottom -- over
+    :data:`chaos_util.K_STARTS` perturbed starts (means two standard errors apart; a
+    single stick-slip episode's SI moves with the last bit of its start)."""
     T = 25.0
     res = {}
     for name, cls, obs in (("open", None, "full"), ("lqr", LQRController, "full"),
                            ("lqg", LQGController, "surface")):
-        env = make(obs, episode_s=T)
-        ctrl = OpenLoop(env) if cls is None else cls.from_env(env, obs_mode=obs)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            res[name] = run_episode(env, ctrl, seed=0).metrics
-    ol = res["open"]
-    assert ol["stick_fraction"] > 0.0  # open loop sticks
+            res[name] = kicked_metrics(
+                lambda obs=obs: make(obs, episode_s=T),
+                lambda env, cls=cls, obs=obs: (OpenLoop(env) if cls is None
+                                               else cls.from_env(env, obs_mode=obs)))
+    assert all(m["stick_fraction"] > 0.0 for m in res["open"])  # open loop sticks
+    ol = mean_se(res["open"], "si_bha")
     for name in ("lqr", "lqg"):
-        m = res[name]
-        assert m["si_bha"] < 0.97 * ol["si_bha"], (name, m["si_bha"], ol["si_bha"])
-        assert m["stick_fraction"] == 0.0 and m["off_bottom_fraction"] == 0.0, (name, m)
+        si = mean_se(res[name], "si_bha")
+        assert clearly_below(si, ol, 0.97), (name, si, ol)
+        for m in res[name]:
+            assert m["stick_fraction"] == 0.0 and m["off_bottom_fraction"] == 0.0, (name, m)

@@ -353,6 +353,7 @@ def test_reward_integrates_exactly():
     assert r.si(a1)[0] == pytest.approx(math.sqrt((0.3 * 0.02 + 0.7 * 0.05) / 0.1))
 
 
+@pytest.mark.chaos
 def test_rigid_absorber_shows_stick_slip():
     env = gym.make("DrillString-v0")
     env.reset(seed=0)

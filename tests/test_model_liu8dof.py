@@ -336,6 +336,7 @@ def _stick_fraction(rpm, duration=60.0):
     return float(np.mean(rec.w2[k] < 0.01 * wd)), rec.w2[k] / wd
 
 
+@pytest.mark.chaos
 def test_stick_slip_at_low_drive_speed_and_not_at_high():
     low, w_low = _stick_fraction(40)
     high, w_high = _stick_fraction(220)

@@ -36,6 +36,7 @@ def test_steady_drilling_reaches_the_analytic_operating_point():
     assert s["rop_mm_s"] == pytest.approx(op.v * 1e3, rel=0.01)
 
 
+@pytest.mark.chaos
 def test_rigid_absorber_gives_stick_slip_at_the_torsional_mode():
     sc, rec, s = paper_run(100, 100)
     assert s["stick_fraction"] > 0.02
@@ -56,6 +57,7 @@ def test_soft_damped_absorber_gives_smooth_drilling():
     assert s["off_bottom_fraction"] == 0.0
 
 
+@pytest.mark.chaos
 def test_paper_optimum_reduces_torsional_and_bha_axial_rms():
     """100 %/100 % -> 0.4 %/50 %: the paper reports 96 % (torsional) and 92 % (axial)."""
     _, _, rigid = paper_run(100, 100)
@@ -72,6 +74,7 @@ def test_too_soft_absorber_bit_violent_bha_calm():
     assert s["rms_v_bit"] > 1.0 and s["rms_v_bha"] < 0.2
 
 
+@pytest.mark.chaos
 def test_halving_the_step_converges():
     """Halving every step (max step / 2, tolerance / 8: the error estimate is
     O(h^3)) changes si_bit and the stick-slip period of 100 %/100 % by < 1 %."""

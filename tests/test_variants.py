@@ -1,6 +1,7 @@
 """Controllers on the literature's variant models, and the benchmark's variant table."""
 
 import csv
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -10,19 +11,48 @@ import drill_env  # noqa: F401  (registers the ids)
 from agents.variants import CONTROLLERS, VARIANT_IDS, TopDriveImpedance, run_variant
 
 
+#: seeded developed starts per controller (each a different phase of the stick-slip
+#: cycle, ``ModelEnv``'s ``U(0, 2 pi)`` extra settling): one chaotic episode's figures
+#: depend on the machine's last bits, their mean over starts does not
+K_SEEDS = 5
+
+
+def _seeded(env_id, controller):
+    rows = [run_variant(env_id, controller, seed=s) for s in range(K_SEEDS)]
+    assert not any(r["terminated"] for r in rows), rows
+    out = {}
+    for key in ("si_bha", "stick_fraction"):
+        v = np.array([r[key] for r in rows])
+        out[key] = (float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v))))  # mean, s.e.
+    return out
+
+
+def _below(a, b, factor=1.0):
+    """``a`` (mean, s.e.) clearly below ``factor`` times ``b``: two standard errors
+    apart."""
+    return a[0] + 2.0 * a[1] < factor * (b[0] - 2.0 * b[1])
+
+
+@pytest.mark.chaos
 @pytest.mark.parametrize("env_id", VARIANT_IDS)
 def test_top_drive_impedance_beats_open_loop(env_id):
     """The top speed yielding to the string torque lowers the SI of every variant
-    from its developed stick-slip, and on the torsional stick-slip models it removes
-    most of the sticking (RGD 0.404 -> 0.051; Liu 1.68 / 32 % stick -> 1.44 / 2 %;
-    Besselink's axial instability is out of its reach: 1.50 -> 1.37)."""
-    ol = run_variant(env_id, "open_loop")
-    imp = run_variant(env_id, "top_drive_impedance")
-    assert not ol["terminated"] and not imp["terminated"]
-    assert imp["si_bha"] < 0.95 * ol["si_bha"], (ol, imp)
-    assert imp["stick_fraction"] <= max(0.1 * ol["stick_fraction"], 0.03), (ol, imp)
+    from its developed stick-slip, and on the torsional stick-slip model (Liu) it
+    removes most of the sticking.  Over ``K_SEEDS`` developed starts (seeds 0-4,
+    measured: RGD 0.404 -> 0.050; Liu 1.76 / 31 % stick -> 1.45 / 2.5 % (0-4.8 % per
+    start); Besselink's axial instability is out of its reach: 1.51 -> 1.41), means
+    two standard errors apart: a single episode's stick fraction moves by a few
+    percent with the last bit of its start (3.8 % vs 2.4 % between OpenBLAS kernels
+    before the variants' stationary solve was made BLAS-free)."""
+    ol = _seeded(env_id, "open_loop")
+    imp = _seeded(env_id, "top_drive_impedance")
+    assert _below(imp["si_bha"], ol["si_bha"]), (ol, imp)
+    s_imp, s_ol = imp["stick_fraction"], ol["stick_fraction"]
+    assert s_imp[0] + 2.0 * s_imp[1] <= max(0.25 * s_ol[0], 0.03), (ol, imp)
     if env_id == "DrillString-RGD-v0":
-        assert imp["si_bha"] < 0.2 * ol["si_bha"]
+        assert _below(imp["si_bha"], ol["si_bha"], 0.25), (ol, imp)
+    if env_id == "DrillString-Liu8DOF-v0":
+        assert _below(s_imp, s_ol, 0.25), (ol, imp)
 
 
 def test_impedance_action_and_validation():

@@ -1,0 +1,262 @@
+"""Worker of ``tests/test_reproducible.py``: short chaotic episodes of every registered
+``DrillString*`` env id and every classical controller, hashed.
+
+Run as a script in a subprocess (the test sets ``OPENBLAS_CORETYPE``,
+``NUMBA_CPU_NAME``, a fresh ``NUMBA_CACHE_DIR`` and ``DRILL_ENV_CACHE`` per machine
+variant) and prints one JSON object on its last line of stdout::
+
+    python tests/repro_worker.py hashes [--steps N] [--no-pin]
+    python tests/repro_worker.py ulp [--steps N]
+
+``hashes``: ``{"tableau": sha of drill_env.dynamics' Rosenbrock tableau as imported,
+"tableau_pinned": bool, "runs": {run: sha}, "seconds": float}``, one SHA-256 per run
+over every step's observation (float32 bytes), reward, ``terminated``/``truncated``
+and every numeric entry of ``info`` (``signals`` included, float64 bytes, sorted
+keys).  Runs: ``env:<id>`` (a seeded small random action sequence; the variant ids
+from their developed stick-slip start), ``ctrl:<name>`` (each classical controller of
+:mod:`agents.registry`, ``quick`` tuning, on its benchmark env at the critical
+scenario, whose start is the developed stick-slip), ``variant:<id>:<controller>``
+(:mod:`agents.variants`).
+
+The tableau: ``drill_env.dynamics`` computes its ROS34PW2 coefficients at import with
+``np.linalg.inv`` and ``@`` (LAPACK/BLAS), so they differ in the last bit between
+OpenBLAS kernels (Prescott vs Haswell).  Unless ``--no-pin``, the worker overwrites them
+in place, before any kernel compiles, with :func:`drill_env.fixedla.rosenbrock_tableau`
+(the same formulas in a fixed order), so that the trajectories test everything else;
+``tableau`` reports the imported coefficients for the separate tableau test.
+
+``ulp``: for ``DrillString-v0`` and ``DrillString-Liu8DOF-v0``, the hash of an episode
+and of the same episode with the bit speed of the start state moved by one ulp, and
+the largest relative deviation of the final observation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+EPISODE_S = 6.0  #: main-rig episodes [s] (120 control steps; two stick-slip periods)
+VARIANT_STEPS = 100  #: control steps of the variant episodes
+
+
+def _tableau_arrays(dyn):
+    return [dyn.TAB_A, dyn.TAB_C, dyn.TAB_M, dyn.TAB_E, dyn.TAB_CT, dyn.TAB_GT]
+
+
+def tableau_hash() -> str:
+    from drill_env import dynamics as dyn
+
+    h = hashlib.sha256()
+    for a in _tableau_arrays(dyn):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    h.update(np.float64(dyn.GAMMA).tobytes())
+    return h.hexdigest()
+
+
+def pin_tableau() -> bool:
+    """Overwrite dynamics' tableau in place with the fixed-order one; True if it changed."""
+    from drill_env import dynamics as dyn
+    from drill_env.fixedla import rosenbrock_tableau
+
+    g = dyn._G
+    new = rosenbrock_tableau(
+        [[0.0, 0.0, 0.0, 0.0],
+         [8.7173304301691801e-01, 0.0, 0.0, 0.0],
+         [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0],
+         [0.0, 0.0, 1.0, 0.0]],
+        [[g, 0.0, 0.0, 0.0],
+         [-8.7173304301691801e-01, g, 0.0, 0.0],
+         [-9.0338057013044082e-01, 5.4180672388095326e-02, g, 0.0],
+         [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, g]],
+        [2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, g],
+        [3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01])
+    changed = False
+    for old, val in zip(_tableau_arrays(dyn), new[:6]):
+        val = np.asarray(val, dtype=np.float64).reshape(old.shape)
+        changed |= not np.array_equal(old, val)
+        old[...] = val
+    if float(new[6]) != float(dyn.GAMMA):
+        raise RuntimeError("GAMMA differs: cannot pin it in place")
+    return bool(changed)
+
+
+class Hasher:
+    """SHA-256 over the steps of one episode (see the module docstring)."""
+
+    def __init__(self):
+        self.h = hashlib.sha256()
+        self.last_obs = None
+
+    def _numbers(self, d, prefix=""):
+        out = []
+        for k in sorted(d):
+            v = d[k]
+            if isinstance(v, dict):
+                out += self._numbers(v, f"{prefix}{k}.")
+            elif isinstance(v, (bool, np.bool_, int, np.integer, float, np.floating)):
+                out.append((f"{prefix}{k}", float(v)))
+        return out
+
+    def add(self, obs, reward=0.0, term=False, trunc=False, info=None):
+        obs = np.asarray(obs)
+        self.last_obs = obs.astype(np.float64)
+        self.h.update(np.ascontiguousarray(obs).tobytes())
+        self.h.update(np.array([reward, float(term), float(trunc)]).tobytes())
+        for k, v in self._numbers(info or {}):
+            self.h.update(k.encode())
+            self.h.update(np.float64(v).tobytes())
+
+    def hexdigest(self) -> str:
+        return self.h.hexdigest()
+
+
+def _episode(env, policy, steps, seed=0, kick=False, options=None):
+    """Run ``steps`` steps (or until the episode ends); returns the :class:`Hasher`."""
+    obs, info = env.reset(seed=seed, options=options)
+    if kick:
+        _kick(env)
+    hs = Hasher()
+    hs.add(obs, info=info)
+    for _ in range(steps):
+        obs, r, term, trunc, info = env.step(policy(obs, info))
+        hs.add(obs, r, term, trunc, info)
+        if term or trunc:
+            break
+    return hs
+
+
+def _kick(env):
+    """Move the bit speed of the current state by one ulp (upwards)."""
+    u = env.unwrapped
+    if hasattr(u, "core"):
+        from drill_env import dynamics as dyn
+
+        Y = u.core.batch.Y
+        Y[0, dyn.W] = np.nextafter(Y[0, dyn.W], np.inf)
+    else:
+        st = u.sim._require()
+        st.y[u.model.i_w] = np.nextafter(st.y[u.model.i_w], np.inf)
+
+
+def _random_policy(env, seed=0, scale=0.2):
+    rng = np.random.default_rng(seed)
+    shape = env.action_space.shape
+
+    def policy(obs, info):
+        return np.clip(scale * rng.standard_normal(shape), -1, 1).astype(np.float32)
+    return policy
+
+
+def env_ids() -> list:
+    import gymnasium as gym
+
+    import drill_env  # noqa: F401  (registers the ids)
+
+    return sorted(k for k in gym.registry if k.startswith("DrillString"))
+
+
+def _is_variant(env_id) -> bool:
+    from drill_env.models import ENV_IDS
+
+    return env_id in ENV_IDS
+
+
+def run_env(env_id, kick=False):
+    import gymnasium as gym
+
+    if _is_variant(env_id):
+        env = gym.make(env_id, start="developed")
+        steps = VARIANT_STEPS
+    else:
+        env = gym.make(env_id, episode_s=EPISODE_S,
+                       max_episode_steps=int(round(EPISODE_S / 0.05)))
+        steps = int(round(EPISODE_S / 0.05))
+    hs = _episode(env, _random_policy(env), steps, kick=kick)
+    env.close()
+    return hs
+
+
+def classical_names() -> list:
+    from agents import registry
+
+    return [n for n in registry.names(kind="classical")]
+
+
+def run_controller(name):
+    from agents import registry
+
+    env = registry.make_env(name, episode_s=EPISODE_S)
+    ctrl = registry.make(name, env, quick=True)
+    env.reset(seed=0)
+    ctrl.reset(seed=0)
+    hs = _episode(env, ctrl.act, int(round(EPISODE_S / env.unwrapped.control_dt)))
+    env.close()
+    return hs
+
+
+def run_variant_controller(env_id, cname):
+    import gymnasium as gym
+
+    from agents.variants import CONTROLLERS
+
+    env = gym.make(env_id, start="developed")
+    ctrl = CONTROLLERS[cname].from_env(env)
+    ctrl.reset(0)
+    hs = _episode(env, ctrl.act, VARIANT_STEPS)
+    env.close()
+    return hs
+
+
+def hashes(pin=True) -> dict:
+    t0 = time.perf_counter()
+    tab = tableau_hash()
+    pinned = pin_tableau() if pin else False
+    from agents.variants import CONTROLLERS, VARIANT_IDS
+
+    runs = {}
+    for env_id in env_ids():
+        runs[f"env:{env_id}"] = run_env(env_id).hexdigest()
+    for name in classical_names():
+        runs[f"ctrl:{name}"] = run_controller(name).hexdigest()
+    for env_id in VARIANT_IDS:
+        for cname in CONTROLLERS:
+            runs[f"variant:{env_id}:{cname}"] = run_variant_controller(env_id, cname).hexdigest()
+    return {"tableau": tab, "tableau_pinned": pinned, "runs": runs,
+            "seconds": time.perf_counter() - t0}
+
+
+def ulp() -> dict:
+    pin_tableau()
+    out = {}
+    for env_id in ("DrillString-v0", "DrillString-Liu8DOF-v0"):
+        a = run_env(env_id)
+        b = run_env(env_id, kick=True)
+        dev = float(np.max(np.abs(a.last_obs - b.last_obs) / np.maximum(np.abs(a.last_obs), 1e-3)))
+        out[env_id] = {"base": a.hexdigest(), "kicked": b.hexdigest(), "dev": dev}
+    return out
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    mode = argv.pop(0) if argv else "hashes"
+    global EPISODE_S, VARIANT_STEPS
+    if "--steps" in argv:
+        n = int(argv[argv.index("--steps") + 1])
+        EPISODE_S, VARIANT_STEPS = n * 0.05, n
+    if mode == "hashes":
+        res = hashes(pin="--no-pin" not in argv)
+    elif mode == "ulp":
+        res = ulp()
+    else:
+        raise SystemExit(f"unknown mode {mode!r}")
+    print(json.dumps(res, sort_keys=True, default=lambda v: None if not math.isfinite(v) else v))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
