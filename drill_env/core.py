@@ -809,7 +809,10 @@ class DrillCore:
         """Start an episode in each row of ``rows`` (indices) with ``episodes``.
 
         ``start="steady"``: the cached state after the paper's 60 s start
-        (:func:`~drill_env.simulator.steady_start`); ``"equilibrium"``: the analytic
+        (:func:`~drill_env.simulator.steady_start`), computed at the simulator's
+        default step settings (converged on the validation set, see
+        ``scripts/convergence.py``) whatever the env's own ``dt``/``tol``, so a
+        start's error does not depend on them; ``"equilibrium"``: the analytic
         steady-drilling state, settled ``settle_s`` [s] under the nominal inputs
         (all such rows in one kernel call).  Then the clock is set to 0.
         """
@@ -818,7 +821,7 @@ class DrillCore:
         for i, ep in zip(rows, episodes):
             sc = ep.scenario
             if ep.start == "steady":
-                state = steady_start(sc, dt=b.dt, tol=b.tol, n_cells=b.n_cells)
+                state = steady_start(sc, n_cells=b.n_cells)
             else:
                 state = equilibrium_state(sc, b.n_cells)
                 settle[i] = ep.settle_s

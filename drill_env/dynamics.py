@@ -535,6 +535,9 @@ def _check(y):
 # advance() below: inlining those too cost the main model 3-6 % (measured); the kernel
 # has its n-state versions (drill_env.models.kernel).
 RW_ACCEPT, RW_REJECT, RW_FAIL = 0, 1, 2  # verdicts of rw_judge
+#: smallest step [s] of the variants' kernel (drill_env.models.kernel; this model's is
+#: H_FLOOR_RIG): below it a step is accepted whatever the estimate
+H_FLOOR = 1e-6
 
 
 @nb.njit(cache=True, inline="always")
@@ -556,7 +559,7 @@ def rw_solution(y, us, yn, tol, scale, rel, n):
 
 
 @nb.njit(cache=True, inline="always")
-def rw_judge(finite, err, h, hh, hstate):
+def rw_judge(finite, err, h, hh, hstate, floor=H_FLOOR):
     """Verdict on a tried step: ``(RW_ACCEPT, h)``; ``(RW_REJECT, h_new)`` with the shrunk
     step (``hstate[2]`` counts it); ``(RW_FAIL, h)`` when a non-finite step cannot shrink.
 
@@ -565,7 +568,7 @@ def rw_judge(finite, err, h, hh, hstate):
     however large its estimate (forced, counted in ``hstate[3]``)."""
     if finite and not err > 1.0:
         return RW_ACCEPT, h
-    at_floor = min(h, hh) <= H_FLOOR * (1.0 + 1e-9)
+    at_floor = min(h, hh) <= floor * (1.0 + 1e-9)
     if finite and at_floor:
         hstate[3] += 1.0
         return RW_ACCEPT, h
@@ -573,7 +576,7 @@ def rw_judge(finite, err, h, hh, hstate):
         return RW_FAIL, h
     fac = 0.25 if not finite else max(0.2, 0.9 * err ** -ERR_EXP)
     hstate[2] += 1.0
-    return RW_REJECT, max(hh * fac, H_FLOOR)
+    return RW_REJECT, max(hh * fac, floor)
 
 
 @nb.njit(cache=True, inline="always")
@@ -593,7 +596,7 @@ def rw_fail_status(status, err):
 
 
 @nb.njit(cache=True, inline="always")
-def rw_next_step(hh, h, err, rejected, clipped, h_max, hstate):
+def rw_next_step(hh, h, err, rejected, clipped, h_max, hstate, floor=H_FLOOR):
     """The controller's next step after an accepted step ``hh`` (``hstate[1]`` counts it):
     growth by ``0.9 err^(-1/3)`` up to :data:`FAC_MAX`, none right after a rejection, no
     shrinking for a step shortened to land on a sample time, never above ``h_max``."""
@@ -601,7 +604,7 @@ def rw_next_step(hh, h, err, rejected, clipped, h_max, hstate):
     fac = FAC_MAX if err < 1e-10 else min(FAC_MAX, 0.9 * err ** -ERR_EXP)
     if rejected:
         fac = min(fac, 1.0)
-    hnew = max(hh * fac, H_FLOOR)
+    hnew = max(hh * fac, floor)
     if clipped and hnew < h:
         hnew = h
     return min(hnew, h_max)
@@ -702,9 +705,30 @@ ERR_SCALE = np.array([100.0, 1e-2, 1e-1, 1e-3, 7e-3, 1e-3, 7e-3, 1e-3, 7e-3,
                       1.0, 12.0, 1.0, 12.0, 100.0])
 # components whose scale also grows with |y| (currents and speeds, not positions/angles)
 ERR_REL = np.array([1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0])
-DEFAULT_TOL = 1e-4
-H_FLOOR = 1e-6  # smallest step [s]: below it a step is accepted whatever the estimate
-NHST = 4  # controller state: next step, accepted, rejected, forced (accepted at H_FLOOR)
+DEFAULT_TOL = 1e-5
+#: smallest step [s] of this model's kernel.  Where the bit crosses the wear-flat band
+#: of the smoothed law (``f(v_bit)``, 20^4 s/m: the force changes by the full contact
+#: force within ~0.1 us) the step must shrink to the crossing; a floor of 1e-6 s
+#: accepted such steps unresolved (thousands per 150 s, each off by ~1e-5 m/s in
+#: ``v_bit``); at 1e-10 s none is forced on the validation set (scripts/convergence.py)
+H_FLOOR_RIG = 1e-10
+#: resolution frequency [Hz]: every mode of the bit on the absorber and the rock below
+#: it is resolved with at least ``2 pi / RES_THETA`` steps per period (the step bound
+#: ``h <= RES_THETA / omega``, ``omega^2 = (K_mr + n dWOB/dd) / m_bit`` from the
+#: Jacobian at the step's start): 70-210 Hz for K_mr <= 1 %, the 80-105 Hz bounce and
+#: chatter of a soft absorber included, 400-430 Hz at 10 %.  The 1.3 kHz mode of the
+#: 100 % absorber is left to the error control and damped by the L-stable method (its
+#: metrics converge but for the stick fraction at C_mr <= 10 %: scripts/convergence.py).
+RES_HZ = 500.0
+#: steps per radian of the resolved modes' period: at 0.2 the method's numerical
+#: damping ratio is 2e-4 and its frequency error 2e-5 (the 0.4 %/50 % chatter grows
+#: at a damping ratio of -2.7e-3)
+RES_THETA = 0.2
+RES_W2 = (2.0 * math.pi * RES_HZ) ** 2
+# controller state: next step, accepted, rejected, forced (accepted at the floor), steps
+# shortened by the resolution bound
+NHST = 5
+H_RESCAP = 4
 
 
 @nb.njit(cache=True)
@@ -727,12 +751,12 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     accepted step that reaches ``t_pause`` (the step is not shortened to it), so a
     long integration in chunks takes the same steps as one call.  ``hstate[0]`` carries the controller's
     step between calls (0: start at ``h_max``); ``hstate[1]`` counts accepted,
-    ``hstate[2]`` rejected and ``hstate[3]`` forced steps: where the linearly
-    implicit step meets a kink it cannot resolve (the bit's friction switching
-    within nanoseconds while it rattles on a stiff, lightly damped absorber), the
-    estimate stops shrinking with ``h``; a step of ``H_FLOOR`` is then accepted
-    anyway (the method is L-stable, so this costs local accuracy, not
-    stability).  ``y``, ``prof``/``meta`` and ``acc`` are updated
+    ``hstate[2]`` rejected and ``hstate[3]`` forced steps (a step of ``H_FLOOR_RIG``
+    accepted although its estimate is above tolerance; none on the validation set),
+    ``hstate[4]`` the steps the resolution bound shortened: a step never exceeds
+    ``RES_THETA / omega`` for the bit's mode on the absorber and the rock when that
+    mode is below ``RES_HZ``, as the embedded estimate of an L-stable method does not
+    see the self-excited chatter it damps.  ``y``, ``prof``/``meta`` and ``acc`` are updated
     in place.  Returns ``(status, t, rows_written)``; on a non-zero status ``y``
     holds the last good state.
     """
@@ -743,6 +767,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     y2 = np.empty(NX)
     yn = np.empty(NX)
     m = np.zeros((NX, NX))
+    jraw = np.zeros((NX, NX))
     frc = np.empty(NF)
     frc2 = np.empty(NF)
     u1 = np.empty(NUH)
@@ -778,15 +803,32 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     h_acc = 0.0
     eps_t = 1e-12 * max(1.0, abs(t_end))
     while t_end - t > eps_t:
+        u1[1] = drawworks_voltage(drive, t)
+        if rejected:
+            # a retry from the same state: f, the bit forces and the Jacobian are the
+            # ones already computed (kept in jraw), only the step changes
+            for i in range(NX):
+                for j in range(max(0, i - KL), min(NX, i + KU + 1)):
+                    m[i, j] = jraw[i, j]
+        else:
+            S, Sp = read_surface(prof, y[TH], period)
+            rhs_core(y, u1, S, Sp, p, f1, m, frc, True)
+            for i in range(NX):
+                for j in range(max(0, i - KL), min(NX, i + KU + 1)):
+                    jraw[i, j] = m[i, j]
+        # resolution bound: the bit's mode on the absorber and the rock (RES_HZ)
+        w2 = -m[V_BIT, X_BIT]
+        if w2 > 0.0 and w2 < RES_W2:
+            hcap = RES_THETA / math.sqrt(w2)
+            if h > hcap:
+                h = hcap
+                hstate[H_RESCAP] += 1.0
         target = t_end
         hh = min(h, target - t)
         clipped = hh < h
         if target - t - hh < eps_t:
             hh = target - t
-        u1[1] = drawworks_voltage(drive, t)
         u2[1] = drawworks_voltage(drive, t + hh)
-        S, Sp = read_surface(prof, y[TH], period)
-        rhs_core(y, u1, S, Sp, p, f1, m, frc, True)
         if not have_prev:
             _integrand(y, frc, wd, vd, g1)
             if h_acc > 0.0:
@@ -826,7 +868,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
             tri_solve(m, gh, lo, dg, up, us[st], z)
         err = rw_solution(y, us, yn, tol, ERR_SCALE, ERR_REL, NX)
         ok = rw_valid(_check(yn), err, yn[TH], y[TH], period)
-        verdict, h = rw_judge(ok, err, h, hh, hstate)
+        verdict, h = rw_judge(ok, err, h, hh, hstate, H_FLOOR_RIG)
         if verdict == RW_REJECT:
             rejected = True
             continue
@@ -863,7 +905,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
         t = t_new
         h_acc = hh
         have_prev = False
-        h = rw_next_step(hh, h, err, rejected, clipped, h_max, hstate)
+        h = rw_next_step(hh, h, err, rejected, clipped, h_max, hstate, H_FLOOR_RIG)
         rejected = False
         if t >= t_pause:
             break

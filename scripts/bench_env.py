@@ -30,9 +30,40 @@ from drill_env.simulator import DEFAULT_DT
 ENV_ID = "DrillString-v0"
 
 
-def _kernel_steps(env) -> float:
+def _hst(env) -> np.ndarray:
+    """The integrator's counters summed over the rows: accepted, rejected, forced,
+    resolution-capped steps (see :func:`drill_env.dynamics.advance`)."""
     b = env.unwrapped.core.batch if hasattr(env, "unwrapped") else env.core.batch
-    return float(b.HST[:, 1].sum() + b.HST[:, 2].sum())
+    out = np.zeros(4)
+    k = min(b.HST.shape[1] - 1, 4)
+    out[:k] = b.HST[:, 1:1 + k].sum(axis=0)
+    return out
+
+
+def _kernel_steps(env) -> float:
+    c = _hst(env)
+    return float(c[0] + c[1])
+
+
+def step_causes(make, actions, n_steps: int = 400) -> dict:
+    """Integrator steps per control step split by cause, over ``n_steps`` env steps:
+    ``chatter`` -- accepted steps the resolution bound shortened (the bit's mode on a
+    soft absorber); ``switch`` -- rejected and forced steps (the step controller
+    meeting a switch of the bit law: a friction band, touchdown, lift-off);
+    ``smooth`` -- the other accepted steps."""
+    env = make()
+    env.reset(seed=1)
+    tot = np.zeros(4)
+    c0 = _hst(env)
+    for i in range(n_steps):
+        _, _, te, tr, _ = env.step(actions[i % len(actions)])
+        if te or tr:
+            tot += _hst(env) - c0
+            env.reset()
+            c0 = _hst(env)
+    tot += _hst(env) - c0
+    acc, rej, forced, cap = tot / n_steps
+    return {"smooth": acc - cap, "chatter": cap, "switch": rej + forced, "forced": forced}
 
 
 def bench_single(make, actions, seconds: float):
@@ -116,9 +147,12 @@ def kernel_cost_us() -> float:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=3.0, help="timed seconds per measurement")
+    ap.add_argument("--seconds", type=float, default=3.0,
+                    help="timed seconds per measurement (default 3, in (0, 600])")
     args = ap.parse_args(argv)
     s = args.seconds
+    if not 0.0 < s <= 600.0:  # also refuses nan
+        ap.error(f"--seconds must be in (0, 600], got {s}")
     rng = np.random.default_rng(0)
     m = 400
     rand1 = rng.uniform(-1, 1, (m, 4)).astype(np.float32)
@@ -156,6 +190,9 @@ def main(argv=None):
                         **smooth_opts)
     vh, kvh = bench_vector(envs, np.tile(a_smooth, (60, 64, 1)), s)
     rows.append(("DrillStringVectorEnv N=64, held smooth action", vh, kvh))
+    causes = {"random actions": step_causes(lambda: gym.make(ENV_ID), rand1),
+              "held smooth action": step_causes(lambda: gym.make(ENV_ID, **smooth_opts),
+                                                held1)}
     pend = bench_pendulum(s)
     rows.append(("Pendulum-v1, 1 env (gym.make), random actions", pend, float("nan")))
     us = kernel_cost_us()
@@ -174,7 +211,13 @@ def main(argv=None):
     print(f"smooth held action, single env:            {sps_h:8,.0f} steps/s  "
           f"({1e6 / sps_h:.0f} us/step)")
     print(f"physics kernel: {us:.2f} us per integrator step (stick-slip case); a control step "
-          f"takes >= {0.05 / DEFAULT_DT:.0f} integrator steps (h_max = {DEFAULT_DT * 1e3:g} ms)\n")
+          f"takes >= {0.05 / DEFAULT_DT:.0f} integrator steps (h_max = {DEFAULT_DT * 1e3:g} ms)")
+    print("integrator steps per control step by cause (1 env, 400 steps):")
+    for name, c in causes.items():
+        print(f"  {name:<20} smooth {c['smooth']:7.1f}  chatter (resolution bound) "
+              f"{c['chatter']:7.1f}  switch (rejected + forced) {c['switch']:7.1f}  "
+              f"of which forced {c['forced']:.2f}")
+    print()
     return rows
 
 

@@ -11,13 +11,16 @@ the window ``[60, 150] s``:
 * ``stick`` -- fraction of time with ``w < 1 % w_d``,
 * ``peak`` -- largest bit speed over ``w_d`` (the extremes of the steps).
 
-The **tight limit** of a metric is its value at the tightest rung.  A point is
-*converged* when the two tightest rungs agree within a third of the metric's
-tolerance (SI 1 %, stick 5 % of the value or 0.2 % of the time, peak 2 %); then every
-rung's error is its distance to the tight limit.  Otherwise the point is reported as
-*not converged on the ladder* (chaotic or bistable: its limit does not exist or needs
-a tighter ladder) with the spread ``[min, max]`` of the tight rungs (the last three),
-and a rung passes when it lies inside that spread widened by the tolerance.
+The **tight limit** of a metric is its value at the tightest rung.  Beside the ladder,
+the second-tightest rung runs again from perturbed starts (the rock ``PERTURB_NM``
+nanometres below the hanging bit), which shows whether the metric depends on its start
+at all.  A point is *converged* when the two tightest rungs and the perturbed starts
+agree within a third of the metric's tolerance (SI 1 %, stick 5 % of the value or
+0.2 % of the time, peak 2 %); then every rung's error is its distance to the tight
+limit.  Otherwise the point is *chaotic* (a nanometre at the start moves it) or needs
+a tighter ladder, and it is reported with the spread ``[min, max]`` of the tight rungs
+(the last three) and the perturbed starts; a rung passes when it lies inside that
+spread widened by the tolerance.
 
 Beside our integrator, scipy's Radau and BDF (``drill_env.reference``: the same
 right-hand side, an independent integrator and delay) run a short window
@@ -44,8 +47,9 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from drill_env import docblocks
 from drill_env import dynamics as dyn
-from drill_env.simulator import RPM, Scenario, Simulator, SimulationDiverged
+from drill_env.simulator import DEFAULT_DT, DEFAULT_TOL, Scenario, Simulator, SimulationDiverged
 
 #: the validation set: name -> (wd [rpm], vd [mm/s], K_mr [%], C_mr [%])
 GRID_K = (100.0, 10.0, 1.0, 0.4, 0.1, 0.01)
@@ -57,8 +61,11 @@ POINTS.update({"90/5 rigid": (90.0, 5.0, 100.0, 100.0),
                "60/4 K0.4": (60.0, 4.0, 0.4, 100.0)})
 QUICK_POINTS = ("100/100", "0.4/100", "0.4/50", "90/5 rigid")
 #: (dt [s], tol), loosest first; the first rung is the simulator's default
-LADDER = ((2e-3, 1e-4), (1e-3, 1e-5), (5e-4, 1e-6), (2.5e-4, 1e-7), (1.25e-4, 1e-8))
+LADDER = ((DEFAULT_DT, DEFAULT_TOL), (1e-3, DEFAULT_TOL / 10), (5e-4, DEFAULT_TOL / 100),
+          (2.5e-4, DEFAULT_TOL / 1000))
 QUICK_LADDER = LADDER[:3]
+#: perturbed starts at the second-tightest rung: the rock this far below the bit [nm]
+PERTURB_NM = (1.0, 2.0, 3.0)
 WINDOWS = {"start-up": (0.0, 20.0), "window": (60.0, 150.0)}
 METRICS = ("si_bit", "si_bha", "stick", "peak")
 #: relative tolerance of each metric; stick also passes within STICK_ABS of the time
@@ -77,13 +84,15 @@ def acc_metrics(acc: dict, wd: float, alpha: float = 0.5) -> dict:
             "peak": acc["w_max"] / wd}
 
 
-def run_point(name: str, dt: float, tol: float) -> dict:
-    """One point at one rung: metrics of both windows, steps, wall time."""
+def run_point(name: str, dt: float, tol: float, gap_nm: float = 0.0) -> dict:
+    """One point at one rung: metrics of both windows, steps, wall time; ``gap_nm``
+    starts the bit that many nanometres above the rock (a perturbation of the start)."""
     wd, vd, k, c = POINTS[name]
-    sc = Scenario.paper(wd_rpm=wd, vd_mm_s=vd, kmr_pct=k, cmr_pct=c)
+    sc = Scenario.paper(wd_rpm=wd, vd_mm_s=vd, kmr_pct=k, cmr_pct=c).replace(
+        rock_gap=gap_nm * 1e-9)
     sim = Simulator(sc, dt=dt, tol=tol)
     sim.reset_hanging()
-    out = {"point": name, "dt": dt, "tol": tol}
+    out = {"point": name, "dt": dt, "tol": tol, "gap_nm": gap_nm}
     t0 = time.perf_counter()
     try:
         rec_s = sim.run(WINDOWS["start-up"][1], sample_dt=None)
@@ -107,10 +116,12 @@ def _close(a: float, b: float, metric: str, frac: float = 1.0) -> bool:
     return abs(a - b) <= tol * max(abs(b), 1e-12)
 
 
-def judge(runs: list[dict]) -> dict:
-    """Per window and metric of one point (``runs`` loosest rung first): the tight
-    limit or spread and, per rung, the relative error and whether it passes."""
+def judge(runs: list[dict], perturbed: list[dict] = ()) -> dict:
+    """Per window and metric of one point (``runs`` loosest rung first, ``perturbed``
+    the perturbed starts): the tight limit or spread and, per rung, the relative error
+    and whether it passes."""
     ok_runs = [r for r in runs if "error" not in r]
+    pert = [r for r in perturbed if "error" not in r]
     verdict = {}
     if len(ok_runs) < 2:
         return {"error": "fewer than two rungs ran"}
@@ -118,8 +129,9 @@ def judge(runs: list[dict]) -> dict:
         verdict[wname] = {}
         for mname in METRICS:
             vals = [r[wname][mname] for r in ok_runs]
-            tight = vals[-3:] if len(vals) >= 3 else vals[-2:]
-            converged = _close(vals[-2], vals[-1], mname, 1.0 / 3.0)
+            pvals = [r[wname][mname] for r in pert]
+            tight = (vals[-3:] if len(vals) >= 3 else vals[-2:]) + pvals
+            converged = all(_close(v, vals[-1], mname, 1.0 / 3.0) for v in [vals[-2]] + pvals)
             lo, hi = min(tight), max(tight)
             rungs = []
             for r, v in zip(ok_runs, vals):
@@ -209,6 +221,40 @@ def markdown(results: dict, ladder, ref_rows) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: the README block's rows: the issue's hard points and the paper's two settings
+README_POINTS = ("100/100", "0.4/50", "0.4/100", "0.1/100", "90/5 rigid", "60/4 K0.4")
+BLOCK = "convergence"
+
+
+def _cell(e: dict, digits: int = 4) -> str:
+    """A metric at the default rung with its error to the tight limit, or the spread."""
+    r = e["rungs"][0]
+    v = f"{r['value']:.{digits}g}"
+    if e["converged"]:
+        return f"{v} ({100 * r['rel_err']:.1f} %){'' if r['pass'] else ' ✗'}"
+    lo, hi = e["spread"]
+    return f"{v} in [{lo:.{digits}g}, {hi:.{digits}g}]{'' if r['pass'] else ' ✗'}"
+
+
+def readme_block(results: dict, ladder, counts: str) -> str:
+    """The README's summary: the default rung at the hard points (error to the tight
+    limit in %, or the tight rungs' spread where the ladder does not converge)."""
+    lines = ["", "<!-- generated by scripts/convergence.py --update-readme; do not edit -->",
+             f"Default `dt {ladder[0][0]:g}, tol {ladder[0][1]:g}` against the ladder "
+             + ", ".join(f"({dt:g}, {tol:g})" for dt, tol in ladder[1:])
+             + f". {counts}", "",
+             "| point | window | SI_bit | SI_BHA | stick | peak w / w_d |",
+             "|---|---|---|---|---|---|"]
+    for name in README_POINTS:
+        v = results.get(name)
+        if v is None or "error" in v:
+            continue
+        for wname in WINDOWS:
+            lines.append(f"| {name} | {wname} | " + " | ".join(
+                _cell(v[wname][m]) for m in METRICS) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def plot(results: dict, runs: dict, ladder, path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -257,6 +303,8 @@ def main(argv=None) -> int:
                     help="processes (default: the core count)")
     ap.add_argument("--ref-window", type=float, default=2.0,
                     help="seconds of the scipy Radau/BDF comparison (default 2; 0: none)")
+    ap.add_argument("--update-readme", type=Path, default=None, metavar="README",
+                    help="replace the convergence block of this README (full set only)")
     a = ap.parse_args(argv)
     names = list(a.points or (QUICK_POINTS if a.quick else POINTS))
     unknown = [n for n in names if n not in POINTS]
@@ -266,6 +314,13 @@ def main(argv=None) -> int:
         ap.error("--workers must be >= 1")
     if not (0.0 <= a.ref_window <= 60.0):
         ap.error("--ref-window must be in [0, 60] s")
+    if a.update_readme is not None:
+        if a.quick or a.points:
+            ap.error("--update-readme needs the whole validation set (no --quick/--points)")
+        try:
+            docblocks.read_block(a.update_readme.read_text(), BLOCK)
+        except (OSError, ValueError) as exc:
+            ap.error(f"--update-readme {a.update_readme}: {exc}")
     try:
         a.out.mkdir(parents=True, exist_ok=True)
         probe = a.out / ".write-test"
@@ -274,19 +329,23 @@ def main(argv=None) -> int:
     except OSError as exc:
         ap.error(f"--out {a.out}: {exc}")
     ladder = QUICK_LADDER if a.quick else LADDER
-    jobs = [(n, dt, tol) for n in names for dt, tol in ladder]
+    jobs = [(n, dt, tol, 0.0) for n in names for dt, tol in ladder]
+    jobs += [(n, *ladder[-2], g) for n in names for g in PERTURB_NM]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(a.workers) as ex:
         out = list(ex.map(run_point, *zip(*jobs)))
-    runs = {n: [r for r in out if r["point"] == n] for n in names}
-    results = {n: judge(runs[n]) for n in names}
+    runs = {n: [r for r in out if r["point"] == n and r["gap_nm"] == 0.0] for n in names}
+    perturbed = {n: [r for r in out if r["point"] == n and r["gap_nm"] != 0.0]
+                 for n in names}
+    results = {n: judge(runs[n], perturbed[n]) for n in names}
     ref_rows = []
     if a.ref_window > 0:
         ref_names = [n for n in ("100/100", "0.4/50") if n in names]
         ref_rows = reference_runs(ref_names, a.ref_window, *ladder[-1])
     wall = time.perf_counter() - t0
     (a.out / "convergence.json").write_text(json.dumps(
-        {"ladder": ladder, "runs": runs, "verdicts": results, "reference": ref_rows,
+        {"ladder": ladder, "runs": runs, "perturbed": perturbed, "verdicts": results,
+         "perturb_nm": PERTURB_NM, "reference": ref_rows,
          "wall_s": wall, "default": [dyn.DEFAULT_TOL]}, indent=1, default=float))
     md = markdown(results, ladder, ref_rows)
     (a.out / "convergence.md").write_text(md)
@@ -296,10 +355,15 @@ def main(argv=None) -> int:
     n_conv = sum(1 for v in results.values() if "error" not in v
                  for w in WINDOWS for m in METRICS if v[w][m]["converged"])
     n_all = sum(1 for v in results.values() if "error" not in v) * len(WINDOWS) * len(METRICS)
+    counts = (f"{n_conv} of {n_all} (point, window, metric) converge on the ladder; the "
+              f"default passes {n_all - n_fail} of {n_all} (SI within 1 %, stick 5 %, peak "
+              f"2 % of the tight limit, or inside the spread of the tight rungs)")
     print(md)
-    print(f"{len(names)} points x {len(ladder)} rungs in {wall:.0f} s; "
-          f"{n_conv}/{n_all} (point, window, metric) converged on the ladder; "
-          f"the default rung fails {n_fail} of {n_all}; tables in {a.out}")
+    print(f"{len(names)} points x {len(ladder)} rungs in {wall:.0f} s; {counts}; "
+          f"tables in {a.out}")
+    if a.update_readme is not None:
+        docblocks.update_file(a.update_readme, BLOCK, readme_block(results, ladder, counts))
+        print(f"updated the {BLOCK} block of {a.update_readme}")
     return 0
 
 
