@@ -548,7 +548,9 @@ class Simulator:
         try:
             while st.t < t_stop - 1e-12 * max(1.0, t_stop):
                 t_pause = min(st.t + PAUSE_S, t_stop)
-                nrec = int(math.floor((t_pause - st.t) / sdt + 1e-9)) + 2 if sdt > 0 else 1
+                # the samples up to the pause and in the step that passes it (<= dt)
+                nrec = (int(math.floor((min(t_pause + self.dt, t_stop) - st.t) / sdt + 1e-9)) + 2
+                        if sdt > 0 else 1)
                 rec = np.empty((nrec, width))
                 t_before = st.t
                 status, t, nrow = dyn.advance(

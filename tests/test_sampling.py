@@ -79,3 +79,13 @@ def test_interpolated_samples_follow_the_steps():
         vs.append(ref.state.y[6])
     assert np.max(np.abs(rec.w - ws)) < 2e-3 * sc.wd
     assert np.max(np.abs(rec.v_a - vs)) < 2e-2 * sc.vd
+
+
+def test_fine_sampling_with_a_long_step_keeps_every_sample():
+    """The step that passes a pause may hold many samples (sample_dt << dt)."""
+    sc = Scenario.paper(kmr_pct=100.0, cmr_pct=100.0)
+    sim = Simulator(sc, dt=0.01)
+    sim.reset_hanging()
+    rec = sim.run(3.0, sample_dt=1e-4)
+    assert len(rec) == 30000
+    assert np.allclose(np.diff(rec.t), 1e-4)
