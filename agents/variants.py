@@ -15,13 +15,14 @@ apply.  Two controllers make sense on all of them:
   ``J``: 1 in the dimensionless RGD/Besselink scaling, ``sqrt(k_t / J_2)`` = 2.59
   rad/s per rad for the Liu model.  The other inputs are held.
 
-Measured (``start="developed"``, seed 0, the registered episode): RGD SI 0.404 open
-loop vs 0.051 (0.16 at g = 0.1, 0.035 at g = 3); Liu 1.74 (stick 33 %) vs 1.44 (stick
-4.8 %) at g = 2.5 -- over seeds 0-4 1.76 (31 %) vs 1.45 (0-4.8 %, mean 2.5 %): one
-stick-slip episode's stick fraction is a chaotic figure, compare means; with the pipe's
-upper half, ``sqrt(k_t / J_1)`` = 6.36, the loop stalls the bit (stick 98 %: a lower SI,
-0.99, of a rig that does not drill -- read the stick fraction beside the SI); Besselink
-1.50 vs 1.37 -- its instability is axial (the delay-driven axial stick-slip), which the
+Measured (``start="developed"``, seed 0, the registered episode): RGD SI 0.404 open loop
+vs 0.051 (0.16 at g = 0.1, 0.035 at g = 3); Liu 1.74 (stick 33 %) vs 1.44 (stick 4.8 %)
+at g = 2.5 -- a chaotic figure, and a bimodal outcome: over seeds 0-9 7 of 10 starts
+drill with 0-5 % stick, 3 stall into 13-17 % (37-38 % on another BLAS kernel's last
+bits), SI 1.37-1.48 against 1.73-1.80 open loop; with the pipe's upper half,
+``sqrt(k_t / J_1)`` = 6.36, the loop stalls the bit (stick 98 %: a lower SI, 0.99, of a
+rig that does not drill -- read the stick fraction beside the SI); Besselink 1.50 vs
+1.37 -- its instability is axial (the delay-driven axial stick-slip), which the
 top-speed loop cannot reach.
 
 >>> import gymnasium as gym, drill_env
