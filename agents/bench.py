@@ -1,6 +1,22 @@
 """The benchmark's scenarios, episode runs and result tables, shared by
 ``scripts/benchmark.py``, ``scripts/train.py`` (held-out evaluation) and
-``scripts/evaluate.py``: every controller and policy is scored by the same code."""
+``scripts/evaluate.py``: every controller and policy is scored by the same code.
+
+**Statistical protocol** (the benchmark's): a stick-slip episode is chaotic, so one
+episode per (controller, scenario) is not a reproducible number.  Each cell is the mean
+over ``K`` seeded *starts* (:data:`DEFAULT_STARTS`): start ``k`` begins from the
+scenario's cached steady state advanced under the nominal inputs for a further
+:func:`start_extra_s` ``(k)`` seconds, an integer number of milliseconds drawn
+uniformly from ``[0, START_EXTRA_S]`` (5 s, two stick-slip periods of the slowest suite
+scenario) by ``numpy.random.default_rng([START_SEED, k])`` -- a seeded random phase
+along the developed stick-slip cycle (:func:`perturbed_start`).  The perturbation does
+not depend on the controller, so start ``k`` of a scenario is the same state for every
+controller (paired comparisons).  Intervals are 95 % percentile bootstraps
+(:func:`bootstrap_ci`, ``scipy.stats.bootstrap``, :data:`N_RESAMPLES` resamples, a
+fixed seed :data:`BOOTSTRAP_SEED`) stratified by scenario: the starts are resampled
+within each scenario, the scenarios are fixed, so an interval covers the
+start-to-start (chaotic) variation, not the choice of scenarios.
+"""
 
 from __future__ import annotations
 
@@ -52,13 +68,27 @@ ENVS: dict[str, tuple | None] = {
     "DrillString-Rig4DOF-v0": ("open_loop", "pid", "soft_torque", "z_torque", "lqr", "lqg"),
 }
 
+#: starts per (controller, scenario) cell (``scripts/benchmark.py --starts``)
+DEFAULT_STARTS = 5
+#: the seeded extra settle of a start is drawn uniformly from [0, START_EXTRA_S] [s]
+START_EXTRA_S = 5.0
+#: entropy of the start draws: start k uses ``numpy.random.default_rng([START_SEED, k])``
+START_SEED = 20260501
+#: bootstrap resamples and the seed of every interval (the tables are reproducible)
+N_RESAMPLES = 9999
+BOOTSTRAP_SEED = 12345
+CONFIDENCE = 0.95
+
 METRICS = ("si_bha", "si_bit", "ssi", "stick_fraction", "off_bottom_fraction", "rop_mm_s",
            "energy_per_m_mj", "mse_mpa", "return")
-COLUMNS = ("controller", "kind", "scenario", "held_out", *METRICS, "obs", "seed", "n_seeds",
-           "wall_s", "terminated", "status", "error", *SCENARIO_KEYS)
+#: per-cell interval columns of ``leaderboard.csv`` (SI bha over the starts)
+CI_COLUMNS = ("si_bha_lo", "si_bha_hi", "si_bha_iqm", "si_bha_iqm_lo", "si_bha_iqm_hi")
+COLUMNS = ("controller", "kind", "scenario", "held_out", *METRICS, *CI_COLUMNS, "obs",
+           "seed", "n_seeds", "start_extra_s", "wall_s", "terminated", "status", "error",
+           *SCENARIO_KEYS)
 RUN_COLUMNS = ("controller", "kind", "scenario", "held_out", *METRICS, "obs", "seed",
-               "steps", "wall_s", "terminated", "termination", "status", "error",
-               *SCENARIO_KEYS)
+               "start_extra_s", "steps", "wall_s", "terminated", "termination", "status",
+               "error", *SCENARIO_KEYS)
 _SHORT = {"wd_rpm": "wd", "vd_mm_s": "vd", "kmr_pct": "kmr", "cmr_pct": "cmr",
           "eps_mpa": "eps", "sigma_mpa": "sigma", "kc_mn_m": "kc", "ln_mm": "ln",
           "lp_m": "lp"}
@@ -152,47 +182,150 @@ def _scenario_values(env) -> dict:
     return out
 
 
+def worker_init():
+    """A benchmark worker process's initialiser (importable, so that a pool spawned from
+    a script loaded under another name can use it)."""
+    import warnings
+
+    warnings.filterwarnings("ignore", category=UserWarning, module="gymnasium")
+
+
+def start_extra_s(start: int, extra_max_s: float = START_EXTRA_S) -> float:
+    """The seeded extra settle [s] of start ``start`` (deterministic): an integer number
+    of milliseconds drawn uniformly from ``[0, round(1000 extra_max_s)]`` by
+    ``numpy.random.default_rng([START_SEED, start])``; 0 when ``extra_max_s`` is 0."""
+    n = int(round(1000.0 * float(extra_max_s)))
+    if n <= 0:
+        return 0.0
+    return int(np.random.default_rng([START_SEED, int(start)]).integers(0, n + 1)) / 1000.0
+
+
+def perturbed_start(extra_s: float):
+    """The start of a perturbed episode, for :func:`agents.runner.run_episode`'s
+    ``start``: the env's own start state (the scenario's cached steady start) advanced
+    ``extra_s`` seconds under the scenario's nominal inputs (those the steady start
+    holds) at the simulator's default step settings (those the steady starts are
+    computed at), the clock reset to 0; ``extra_s = 0`` is the env's start itself."""
+    def make(scenario, state):
+        if extra_s <= 0.0:
+            return state
+        from drill_env.simulator import Simulator
+
+        sim = Simulator(scenario, n_cells=state.profile.shape[0])
+        sim.reset(state)
+        sim.advance(float(extra_s), scenario.nominal_inputs)
+        new = sim.state
+        new.t = 0.0
+        return new
+
+    return make
+
+
 def run_one(task: dict) -> dict:
     """One (controller, scenario, seed) episode; returns the run row (and traces).
 
     ``task``: ``entry`` (:class:`agents.registry.Entry`), ``scenario``, ``options``,
     ``held_out``, ``seed``, ``episode_s``, ``quick``, ``record``, ``keep_going`` and
-    optionally ``env_id`` (a key of :data:`ENVS`; default ``DrillString-v0``).
+    optionally ``env_id`` (a key of :data:`ENVS`; default ``DrillString-v0``) and
+    ``start_extra_s`` (the benchmark protocol's seeded start, :func:`perturbed_start`;
+    absent or 0: the plain steady start).  The controller is built (``from_env``, with
+    any tuning) on the env's plain reset, so its design does not depend on the start.
     """
+    extra = float(task.get("start_extra_s") or 0.0)
+    t = dict(task, seeds=[int(task["seed"])], start_extras=[extra],
+             record_seed=int(task["seed"]) if task.get("record") else None)
+    return run_cell(t)[0]
+
+
+def run_cell(task: dict) -> list[dict]:
+    """All starts of one (controller, scenario) cell, one result per start (as
+    :func:`run_one`'s), in order.  ``task`` as :func:`run_one`'s with ``seeds`` (the
+    starts) and ``start_extras`` (their :func:`start_extra_s`) instead of ``seed`` and
+    ``start_extra_s``, and ``record_seed`` (the start whose traces are kept, or None).
+    The env and the controller are built once (the controller's design, e.g. a grid
+    tuning, is made on the env's plain reset and does not depend on the start); each
+    start is then an episode of its own (``env.reset`` from the start's state and
+    ``controller.reset``), the same numbers as a fresh env and controller per start.
+    ``wall_s`` is the episode's time; the first start's also counts the building."""
     e: registry.Entry = task["entry"]
-    row = {"controller": e.name, "kind": e.kind, "scenario": task["scenario"],
-           "held_out": bool(task["held_out"]), "obs": e.obs, "seed": int(task["seed"]),
-           "status": "ok", "error": "", "termination": "", "terminated": False}
-    row.update({k: task["options"].get(k, math.nan) for k in SCENARIO_KEYS})
+    seeds = [int(s) for s in task["seeds"]]
+    extras = [float(x or 0.0) for x in task["start_extras"]]
     from agents.runner import run_episode
 
+    def fail(seed, exc):
+        if not task["keep_going"]:
+            raise RuntimeError(f"{e.name} on scenario {task['scenario']!r} (seed "
+                               f"{seed}) failed:\n{traceback.format_exc()}") from exc
+
     t0 = time.perf_counter()
-    traces, setpoints = {}, {}
+    env = ctrl = None
+    built = None
     try:
         env = registry.make_env(e, episode_s=task["episode_s"],
                                 env_id=task.get("env_id", "DrillString-v0"), **task["options"])
-        env.reset(seed=task["seed"])  # the controller's from_env sees the scenario
+        env.reset(seed=seeds[0])  # the controller's from_env sees the scenario
         ctrl = registry.make(e, env, quick=task["quick"])
-        res = run_episode(env, ctrl, seed=task["seed"], record=task["record"])
-        row.update({k: float(res.metrics.get(k, math.nan)) for k in METRICS})
-        row["steps"] = int(res.steps)
-        row["terminated"] = bool(res.metrics.get("terminated", False))
-        row["termination"] = res.termination or ""
-        if row["terminated"]:
-            row["status"] = "terminated"
-        row.update(_scenario_values(env))
-        sc = env.unwrapped.scenario
-        setpoints = {"wd": float(sc.wd), "vd": float(sc.vd)}
-        traces = res.traces
-        env.close()
     except Exception as exc:
-        if not task["keep_going"]:
-            raise RuntimeError(f"{e.name} on scenario {task['scenario']!r} (seed "
-                               f"{task['seed']}) failed:\n{traceback.format_exc()}") from exc
-        row.update({k: math.nan for k in METRICS})
-        row.update(status="error", error=f"{type(exc).__name__}: {exc}", steps=0)
-    row["wall_s"] = time.perf_counter() - t0
-    return {"row": row, "traces": traces, "setpoints": setpoints}
+        fail(seeds[0], exc)
+        built = exc
+    out = []
+    for seed, extra in zip(seeds, extras):
+        row = {"controller": e.name, "kind": e.kind, "scenario": task["scenario"],
+               "held_out": bool(task["held_out"]), "obs": e.obs, "seed": seed,
+               "start_extra_s": extra,
+               "status": "ok", "error": "", "termination": "", "terminated": False}
+        row.update({k: task["options"].get(k, math.nan) for k in SCENARIO_KEYS})
+        traces, setpoints = {}, {}
+        try:
+            if built is not None:
+                raise built
+            res = run_episode(env, ctrl, seed=seed, record=seed == task.get("record_seed"),
+                              start=perturbed_start(extra) if extra > 0.0 else None)
+            row.update({k: float(res.metrics.get(k, math.nan)) for k in METRICS})
+            row["steps"] = int(res.steps)
+            row["terminated"] = bool(res.metrics.get("terminated", False))
+            row["termination"] = res.termination or ""
+            if row["terminated"]:
+                row["status"] = "terminated"
+            row.update(_scenario_values(env))
+            sc = env.unwrapped.scenario
+            setpoints = {"wd": float(sc.wd), "vd": float(sc.vd)}
+            traces = res.traces
+        except Exception as exc:
+            if built is None:
+                fail(seed, exc)
+            row.update({k: math.nan for k in METRICS})
+            row.update(status="error", error=f"{type(exc).__name__}: {exc}", steps=0)
+        t1 = time.perf_counter()
+        row["wall_s"] = t1 - t0
+        t0 = t1
+        out.append({"row": row, "traces": traces, "setpoints": setpoints})
+    if env is not None:
+        env.close()
+    files = repo_files()
+    for r in out:
+        r["files"] = files
+    return out
+
+
+_ROOT = Path(__file__).resolve().parent.parent
+
+
+def repo_files() -> list[str]:
+    """The repository's source files (``drill_env/``, ``agents/``, relative paths) this
+    process has imported: what a run's numbers depend on (the benchmark's provenance)."""
+    out = set()
+    for m in list(__import__("sys").modules.values()):
+        f = getattr(m, "__file__", None)
+        if not f:
+            continue
+        try:
+            rel = Path(f).resolve().relative_to(_ROOT)
+        except ValueError:
+            continue
+        if rel.parts[0] in ("drill_env", "agents") and rel.suffix == ".py":
+            out.add(rel.as_posix())
+    return sorted(out)
 
 
 def aggregate(runs: list[dict]) -> list[dict]:
@@ -207,8 +340,13 @@ def aggregate(runs: list[dict]) -> list[dict]:
                                     *SCENARIO_KEYS)}
         for k in METRICS:  # an errored run has NaN metrics, and so has the mean
             agg[k] = float(np.mean([r[k] for r in rows]))
+        si = [r["si_bha"] for r in rows]
+        agg["si_bha_lo"], agg["si_bha_hi"] = bootstrap_ci([si])
+        agg["si_bha_iqm"] = iqm(si)
+        agg["si_bha_iqm_lo"], agg["si_bha_iqm_hi"] = bootstrap_ci([si], "iqm")
         agg["seed"] = ";".join(str(r["seed"]) for r in rows)
         agg["n_seeds"] = len(rows)
+        agg["start_extra_s"] = ";".join(f"{r.get('start_extra_s', 0.0):g}" for r in rows)
         agg["wall_s"] = float(sum(r["wall_s"] for r in rows))
         agg["terminated"] = any(r["terminated"] for r in rows)
         st = [r["status"] for r in rows]
@@ -217,6 +355,159 @@ def aggregate(runs: list[dict]) -> list[dict]:
         agg["error"] = "; ".join(r["error"] for r in rows if r["error"])
         out.append(agg)
     return out
+
+
+# -- statistics ---------------------------------------------------------------------------
+def iqm(values) -> float:
+    """Interquartile mean (rliable's IQM): the mean of the values left after dropping
+    ``floor(n / 4)`` of the lowest and of the highest (``scipy.stats.trim_mean(x,
+    0.25)``); NaN if any value is NaN or there is none."""
+    return float(_iqm(np.asarray(values, dtype=float), axis=-1))
+
+
+def _iqm(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    x = np.sort(np.moveaxis(np.asarray(x, dtype=float), axis, -1), axis=-1)
+    n = x.shape[-1]
+    if n == 0:
+        return np.full(x.shape[:-1], np.nan)
+    g = n // 4
+    return x[..., g:n - g].mean(axis=-1)
+
+
+_STATS = {"mean": lambda x, axis=-1: np.mean(x, axis=axis), "iqm": _iqm}
+
+
+def _strata(strata) -> list[np.ndarray]:
+    return [np.asarray(s, dtype=float).ravel() for s in strata]
+
+
+def point(strata, stat: str = "mean") -> float:
+    """The statistic of stratified data: the mean over the strata (scenarios) of each
+    stratum's ``stat`` (``"mean"`` or ``"iqm"``) over its values (starts)."""
+    xs = _strata(strata)
+    if not xs or any(x.size == 0 for x in xs):
+        return math.nan
+    return float(np.mean([_STATS[stat](x) for x in xs]))
+
+
+def bootstrap_ci(strata, stat: str = "mean") -> tuple[float, float]:
+    """95 % percentile bootstrap interval of :func:`point` (``stat`` over the starts of
+    each stratum, averaged over the strata), resampling the starts within each stratum
+    (``scipy.stats.bootstrap`` with one sample per stratum, :data:`N_RESAMPLES`, seed
+    :data:`BOOTSTRAP_SEED`).  Degenerate cases: all values equal -> ``(v, v)``; a NaN
+    value, an empty stratum or a stratum of one value (``K = 1``: no start-to-start
+    information) -> ``(nan, nan)``."""
+    xs = _strata(strata)
+    if not xs or any(x.size < 2 for x in xs) or any(not np.all(np.isfinite(x)) for x in xs):
+        return math.nan, math.nan
+    allv = np.concatenate(xs)
+    if np.all(allv == allv[0]):
+        v = point(xs, stat)
+        return v, v
+    from scipy import stats
+
+    f = _STATS[stat]
+
+    def statistic(*samples, axis=-1):
+        return np.mean([f(s, axis=axis) for s in samples], axis=0)
+
+    res = stats.bootstrap(tuple(xs), statistic, n_resamples=N_RESAMPLES, vectorized=True,
+                          axis=-1, confidence_level=CONFIDENCE, method="percentile",
+                          rng=np.random.default_rng(BOOTSTRAP_SEED))
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    v = point(xs, stat)  # percentile ends can miss the point by rounding when tight
+    return min(lo, v), max(hi, v)
+
+
+def relative_difference_ci(a_strata, b_strata) -> tuple[float, float, float]:
+    """``mean(b) / mean(a) - 1`` (stratified means as in :func:`point`) and its 95 %
+    bootstrap interval, *paired*: start ``k`` of a scenario is the same start state for
+    every controller (:func:`perturbed_start` does not depend on the controller), so
+    the same start indices are drawn for ``a`` and ``b`` within each scenario.
+    Strata of unequal lengths fall back to independent resampling of ``a`` and ``b``.
+    ``(value, lo, hi)``; NaN where undefined (see :func:`bootstrap_ci`)."""
+    xa, xb = _strata(a_strata), _strata(b_strata)
+    if len(xa) != len(xb) or not xa:
+        return math.nan, math.nan, math.nan
+    ma, mb = point(xa), point(xb)
+    if not (math.isfinite(ma) and math.isfinite(mb)) or ma == 0.0:
+        return math.nan, math.nan, math.nan
+    v = mb / ma - 1.0
+    if any(a.size < 2 or b.size < 2 for a, b in zip(xa, xb)):
+        return v, math.nan, math.nan
+    from scipy import stats
+
+    paired = all(a.size == b.size for a, b in zip(xa, xb))
+    if paired:
+        data = tuple(np.stack([a, b]) for a, b in zip(xa, xb))  # (2, K): columns resampled
+
+        def statistic(*samples, axis=-1):
+            m = np.mean([s.mean(axis=axis) for s in samples], axis=0)  # (2, B)
+            return m[1] / m[0] - 1.0
+    else:
+        n = len(xa)
+        data = tuple(xa) + tuple(xb)
+
+        def statistic(*samples, axis=-1):
+            m_a = np.mean([s.mean(axis=axis) for s in samples[:n]], axis=0)
+            m_b = np.mean([s.mean(axis=axis) for s in samples[n:]], axis=0)
+            return m_b / m_a - 1.0
+    if all(np.all(d == d.ravel()[0]) for d in data):
+        return v, v, v
+    res = stats.bootstrap(data, statistic, n_resamples=N_RESAMPLES, vectorized=True,
+                          axis=-1, confidence_level=CONFIDENCE, method="percentile",
+                          rng=np.random.default_rng(BOOTSTRAP_SEED))
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return v, min(lo, v), max(hi, v)
+
+
+def overlap_ranks(items: list[tuple[float, float, float]]) -> list[tuple[int, bool]]:
+    """Ranks of ``(value, lo, hi)`` items, lower is better: items whose intervals
+    overlap, directly or through a chain of overlapping intervals, form one group and
+    share its rank (competition ranking: 1 + the number of items in better groups);
+    the flag is True for a shared (tied) rank.  A missing interval (NaN) counts as the
+    point; a NaN value ranks last, alone."""
+    n = len(items)
+    iv = []
+    for v, lo, hi in items:
+        if not math.isfinite(v):
+            iv.append(None)
+        else:
+            iv.append((lo if math.isfinite(lo) else v, hi if math.isfinite(hi) else v))
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            if iv[i] is not None and iv[j] is not None and \
+                    iv[i][0] <= iv[j][1] and iv[j][0] <= iv[i][1]:
+                parent[find(i)] = find(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    order = sorted(groups.values(), key=lambda g: min(
+        (items[i][0] for i in g if iv[i] is not None), default=math.inf))
+    out: list[tuple[int, bool]] = [(0, False)] * n
+    rank = 1
+    for g in order:
+        for i in g:
+            out[i] = (rank, len(g) > 1)
+        rank += len(g)
+    return out
+
+
+def fmt_ci(v: float, lo: float, hi: float, spec: str = ".3f") -> str:
+    """``0.326 [0.301, 0.352]``; the point alone when the interval is undefined."""
+    if not (isinstance(v, (int, float)) and math.isfinite(v)):
+        return "–"
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return format(v, spec)
+    return f"{format(v, spec)} [{format(lo, spec)}, {format(hi, spec)}]"
 
 
 def _csv_value(v):

@@ -27,15 +27,25 @@ class EpisodeResult:
 
 
 def run_episode(env, controller, seed: int | None = None, options: dict | None = None,
-                record: bool = False) -> EpisodeResult:
+                record: bool = False, start=None) -> EpisodeResult:
     """Run one episode of ``controller`` in ``env`` (a scalar ``DrillString`` env).
 
     The metrics are the env's episode figures at the end (``si_bha``, ``si_bit``,
     ``ssi``, ``stick_fraction``, ``off_bottom_fraction``, ``rop_mm_s``) plus the
     mechanical specific energy and the energy per metre from the control-rate
     traces of WOB, TOB, bit speed and position.
+
+    ``start``: optional ``start(scenario, state) -> SimState``, the state the episode
+    starts from instead of ``state``, the env's own start (the cached steady start;
+    the benchmark's seeded start perturbation, :func:`agents.bench.perturbed_start`);
+    called during the env's reset with the episode's scenario.
+    Everything else about the reset (clock at 0, accumulators, observer, action map)
+    is the env's own, so the episode is an ordinary env episode from that state.
     """
-    obs, info = env.reset(seed=seed, options=options)
+    if start is None:
+        obs, info = env.reset(seed=seed, options=options)
+    else:
+        obs, info = _reset_from(env, start, seed, options)
     controller.reset(seed=seed)
     u = env.unwrapped
     rows = [[info["signals"][k] for k in TRACE_SIGNALS + ("x_bit",)]]
@@ -71,3 +81,32 @@ def run_episode(env, controller, seed: int | None = None, options: dict | None =
     return EpisodeResult(metrics=m, traces=traces if record else {}, steps=steps, ret=ret,
                          termination=term_reason,
                          actions=np.array(actions) if record else None)
+
+
+def _reset_from(env, start, seed, options):
+    """``env.reset(seed, options)`` with the row's start state replaced by
+    ``start(scenario, state)``: the env loads its start state through
+    ``core.batch.load`` (:meth:`drill_env.core.RigBatch.load`); for this one reset the
+    batch's ``load`` is shadowed on the instance.  Checked afterwards: if the env did
+    not start from the given state (its reset no longer goes through ``load``), this
+    raises instead of silently running the unperturbed start."""
+    u = env.unwrapped
+    batch = u.core.batch
+    orig = batch.load
+    used = []
+
+    def load(i, state, scenario):
+        new = start(scenario, state)
+        used.append(new)
+        orig(i, new, scenario)
+
+    batch.load = load
+    try:
+        obs, info = env.reset(seed=seed, options=options)
+    finally:
+        del batch.load
+    if len(used) != 1 or not np.array_equal(batch.Y[0], used[0].y) or info["t"] != 0.0:
+        raise RuntimeError("the env's reset did not start from the given start state "
+                           "(agents.runner._reset_from: has DrillCore.reset_rows stopped "
+                           "loading through RigBatch.load?)")
+    return obs, info

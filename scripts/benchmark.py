@@ -3,12 +3,34 @@
 
 Each run is one episode of ``DrillString-v0`` (:func:`agents.runner.run_episode`) of one
 registered controller (:mod:`agents.registry`, in the observation mode the registry
-gives it) at one scenario and seed, started from the scenario's cached steady state
-(fully developed stick-slip where the rigid rig is unstable) and lasting
-``--episode-s`` seconds.  The scenario is passed to the env as its constructor defaults,
-so a controller's ``from_env`` tunes for it.  Runs are independent: a run builds its env
-and controller from its own inputs only, so the numbers do not depend on ``--workers``
-or on the order runs finish.
+gives it) at one scenario and start, lasting ``--episode-s`` seconds.  The scenario is
+passed to the env as its constructor defaults, so a controller's ``from_env`` tunes for
+it (on the env's plain reset: the design does not depend on the start).  Runs are
+independent: a run builds its env and controller from its own inputs only, so the
+numbers do not depend on ``--workers`` or on the order runs finish.
+
+Statistical protocol.  A stick-slip episode is chaotic: one episode per cell is a number
+another machine does not reproduce.  So every (controller, scenario) cell is the mean
+over ``K`` seeded starts (``--starts K``, default 5; ``--quick`` 2; ``--seeds`` is the old
+name of the same option).  Start ``k`` begins from the scenario's cached steady state
+(fully developed stick-slip where the rigid rig is unstable) advanced under the nominal
+inputs for a further ``agents.bench.start_extra_s(k)`` seconds: an integer number of
+milliseconds drawn uniformly from ``[0, --start-extra-s]`` (default 5 s, two stick-slip
+periods of the slowest suite scenario) by ``numpy.random.default_rng([20260501, k])``,
+i.e. a seeded random phase along the developed cycle (:func:`agents.bench.perturbed_start`;
+nothing in ``drill_env`` changes: the env's reset loads that state instead of the plain
+steady start, ``agents.runner.run_episode(start=...)``).  The draw does not depend on
+the controller, so start ``k`` is the same state for every controller and comparisons
+are paired.  ``--start-extra-s 0`` runs every start from the plain steady start (with
+``--starts 1``: the old single-episode benchmark).  Intervals are 95 % percentile
+bootstraps (``scipy.stats.bootstrap``, 9999 resamples, a fixed seed, so the tables are
+reproducible), the starts resampled within each scenario: per cell, per controller
+over the suite (scenarios x starts) and over the held-out set, and for the relative
+differences of the claims (paired).  Controllers whose intervals overlap (directly or
+through a chain) share a rank, marked ``=``.  RL rows also give the interquartile mean
+(IQM, rliable's robust statistic: the mean of each scenario's middle half of the starts,
+averaged over the scenarios) with its interval, and how many training seeds stand
+behind the policy (the protocol asks for >= 3; the shipped policies have 1).
 
 The scenario suite (:data:`SUITE`; the absorber starts rigid, 100 %/100 %, in each):
 
@@ -33,26 +55,38 @@ Outputs (in ``--out DIR``, default ``results/``):
 
 * ``leaderboard.csv`` -- one row per (controller, scenario): ``controller, kind,
   scenario, held_out, si_bha, si_bit, ssi, stick_fraction, off_bottom_fraction,
-  rop_mm_s, energy_per_m_mj, mse_mpa, return, obs, seed, n_seeds, wall_s, terminated,
-  status, error`` and the scenario's values (``wd_rpm, vd_mm_s, kmr_pct, cmr_pct,
-  eps_mpa, sigma_mpa, kc_mn_m, ln_mm, lp_m``); metrics are the mean over the seeds
-  (``seed`` lists them, ``wall_s`` is their sum, ``terminated`` is True if any
-  terminated);
-* ``runs.csv`` -- the same per (controller, scenario, seed);
-* ``leaderboard.md`` -- the leaderboard as Markdown (also what ``--update-readme``
-  writes);
+  rop_mm_s, energy_per_m_mj, mse_mpa, return``, the interval of SI (BHA) over the
+  starts ``si_bha_lo, si_bha_hi`` and its IQM ``si_bha_iqm, si_bha_iqm_lo,
+  si_bha_iqm_hi``, ``obs, seed, n_seeds, start_extra_s, wall_s, terminated, status,
+  error`` and the scenario's values (``wd_rpm, vd_mm_s, kmr_pct, cmr_pct, eps_mpa,
+  sigma_mpa, kc_mn_m, ln_mm, lp_m``); metrics are the mean over the starts (``seed``
+  and ``start_extra_s`` list them, ``wall_s`` is their sum, ``terminated`` is True if
+  any terminated);
+* ``runs.csv`` -- the same per (controller, scenario, start);
+* ``controllers.csv`` -- one row per controller: suite and held-out rank (``_tie``),
+  number of values, mean SI (BHA) with its interval, IQM with its interval, the suite
+  SI (bit), ``training_seeds`` (RL);
+* ``leaderboard.json`` -- the controllers, the cells, the claims and the provenance;
+* ``provenance.json`` -- the command, K, the git commit and dirty state, the physics
+  hashes (``drill_env.simulator.physics_hash``, the steady-start cache's code hash),
+  the package versions (numpy, scipy, numba, gymnasium, stable-baselines3, torch,
+  control), the CPU model and its avx2/fma/avx512f flags, the SHA-256 of every input
+  file and the wall time;
+* ``leaderboard.md`` -- the leaderboard as Markdown: the ranking, the critical
+  scenario, SI (BHA) per scenario, and the claims computed from them (best RL against
+  best classical with the paired-bootstrap interval of the relative difference, ...);
+  ``--update-readme`` writes it with the command, a one-line provenance summary and a
+  metadata comment (SHA-256 of the block and of its input files) that
+  ``tests/test_readme_generated.py`` checks;
 * ``critical_traces.png`` -- bit speed and BHA/bit axial velocity of each controller
-  on the critical scenario (seed 0).
-
-The leaderboard is sorted by SI (BHA) on the critical scenario; it gives the critical
-scenario's figures and the mean SI over the suite (held-out scenarios separately).
+  on the critical scenario (start 0).
 
 Examples (from the repository root)::
 
     python scripts/benchmark.py                                  # the full benchmark
     python scripts/benchmark.py --quick --out /tmp/bench        # CI
     python scripts/benchmark.py --controllers open_loop,pid --scenario wd_rpm=100,ln_mm=3
-    python scripts/benchmark.py --update-readme README.md        # regenerate its leaderboard
+    python scripts/benchmark.py --update-readme README.md --no-progress --variants  # the README's block
 
 RL policies are code (their files are pickles): only the policies of
 ``agents/policies`` (``$DRILL_ENV_POLICY_DIR``) whose files are listed with matching
@@ -79,6 +113,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
+import json
 import math
 import shlex
 import sys
@@ -94,9 +129,13 @@ from agents import registry  # light: controllers are imported lazily
 from agents.bench import (COLUMNS, CRITICAL, DEFAULT_EPISODE_S, METRICS, RUN_COLUMNS,  # noqa: F401
                           ENVS, HELD_OUT, SCENARIO_KEYS, SUITE, _fmt, positive_float, positive_int,
                           aggregate, parse_scenario, run_one, scenario_name, write_csv)
+from agents.bench import (BOOTSTRAP_SEED, CONFIDENCE, DEFAULT_STARTS, N_RESAMPLES,  # noqa: F401
+                          START_EXTRA_S, START_SEED, bootstrap_ci, fmt_ci, overlap_ranks, point,
+                          relative_difference_ci, run_cell, start_extra_s)
 
 QUICK_SCENARIOS = ("critical", "hard_rock")
 QUICK_EPISODE_S = 10.0
+QUICK_STARTS = 2
 
 MARK_START, MARK_END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
 
@@ -129,12 +168,20 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--episode-s", type=positive_float, metavar="S",
                     help=f"episode length [s] (default {DEFAULT_EPISODE_S:g}, --quick "
                          f"{QUICK_EPISODE_S:g})")
-    ap.add_argument("--seeds", type=positive_int, default=1, metavar="N",
-                    help="seeds 0..N-1 per (controller, scenario); the mean is reported "
-                         "(default 1)")
-    ap.add_argument("--workers", type=positive_int, default=1, metavar="N",
-                    help="worker processes over runs (default 1: in-process); results "
-                         "do not depend on it")
+    ap.add_argument("--starts", "--seeds", dest="starts", type=positive_int, metavar="K",
+                    help=f"seeded starts 0..K-1 per (controller, scenario): start k begins "
+                         f"from the steady start advanced a further U[0, --start-extra-s] "
+                         f"seconds (seed [{START_SEED}, k]) and the cell is their mean "
+                         f"(default {DEFAULT_STARTS}, --quick {QUICK_STARTS}; --seeds is the "
+                         "old name of the same option)")
+    ap.add_argument("--start-extra-s", type=float, default=START_EXTRA_S, metavar="S",
+                    help=f"the largest extra settle of a start [s] (default "
+                         f"{START_EXTRA_S:g}: two stick-slip periods of the slowest suite "
+                         "scenario); 0: every start is the plain steady start (the old "
+                         "single-episode benchmark)")
+    ap.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, metavar="N",
+                    help=f"worker processes over runs (default: the core count, "
+                         f"{os.cpu_count()} here; 1: in-process); results do not depend on it")
     ap.add_argument("--scenario", type=parse_scenario, action="append", default=[],
                     metavar="KEY=VAL,...",
                     help="extra held-out scenario (repeatable); keys: "
@@ -202,6 +249,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     a.argv = list(sys.argv[1:] if argv is None else argv)
     if a.episode_s is None:
         a.episode_s = QUICK_EPISODE_S if a.quick else DEFAULT_EPISODE_S
+    if a.starts is None:
+        a.starts = QUICK_STARTS if a.quick else DEFAULT_STARTS
+    if not (math.isfinite(a.start_extra_s) and 0.0 <= a.start_extra_s <= 60.0):
+        ap.error(f"--start-extra-s must be in [0, 60] s, got {a.start_extra_s:g}")
     for p in a.allow_untrusted:
         if p.suffix != ".zip" or not p.is_file():
             _fail(f"--allow-untrusted {p}: no policy file (an SB3 model .zip)")
@@ -251,54 +302,55 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 # -- runs --------------------------------------------------------------------------------
-def _worker_init():
-    import warnings
-
-    warnings.filterwarnings("ignore", category=UserWarning, module="gymnasium")
+from agents.bench import worker_init as _worker_init  # noqa: E402  (importable by workers)
 
 
 def build_tasks(a: argparse.Namespace) -> list[dict]:
+    """One task per (controller, scenario) cell with its ``--starts`` starts
+    (:func:`agents.bench.run_cell`: the controller is built once per cell)."""
     tasks = []
+    seeds = list(range(a.starts))
+    extras = [start_extra_s(k, a.start_extra_s) for k in seeds]
     for name in a.controllers:
         e = registry.get(name)
         for scen, opts, held in a.scenarios:
-            for seed in range(a.seeds):
-                tasks.append({"entry": e, "scenario": scen, "options": opts,
-                              "env_id": a.env,
-                              "held_out": held, "seed": seed, "episode_s": a.episode_s,
-                              "quick": a.quick, "record": scen == "critical" and seed == 0,
-                              "keep_going": a.keep_going})
+            tasks.append({"entry": e, "scenario": scen, "options": opts, "env_id": a.env,
+                          "seeds": seeds, "start_extras": extras, "held_out": held,
+                          "episode_s": a.episode_s, "quick": a.quick,
+                          "record_seed": 0 if scen == "critical" else None,
+                          "keep_going": a.keep_going})
     return tasks
 
 
 def run_all(tasks: list[dict], workers: int, progress: bool) -> list[dict]:
-    """Run the tasks (in a process pool when ``workers > 1``); results in task order."""
+    """Run the cells (in a process pool when ``workers > 1``); the runs' results in
+    task order, then start order.  The bar counts runs (episodes) and shows the ETA."""
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=len(tasks), unit="run", desc="benchmark", disable=not progress,
-               file=sys.stderr)
-    results: list[dict | None] = [None] * len(tasks)
+    bar = tqdm(total=sum(len(t["seeds"]) for t in tasks), unit="run", desc="benchmark",
+               disable=not progress, file=sys.stderr)
+    results: list[list[dict] | None] = [None] * len(tasks)
 
-    def done(i, r):
-        results[i] = r
-        row = r["row"]
-        si = row.get("si_bha", math.nan)
-        bar.set_postfix_str(f"{row['controller']} @ {row['scenario']}: SI {si:.3g}",
-                            refresh=False)
-        bar.update()
+    def done(i, rs):
+        results[i] = rs
+        row = rs[-1]["row"]
+        si = [r["row"].get("si_bha", math.nan) for r in rs]
+        bar.set_postfix_str(f"{row['controller']} @ {row['scenario']}: SI "
+                            + "/".join(f"{x:.3g}" for x in si), refresh=False)
+        bar.update(len(rs))
 
     try:
         workers = min(workers, len(tasks))
         if workers <= 1:
             _worker_init()
             for i, t in enumerate(tasks):
-                done(i, run_one(t))
+                done(i, run_cell(t))
         else:
             import multiprocessing as mp
 
             with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                      initializer=_worker_init) as ex:
-                futs = {ex.submit(run_one, t): i for i, t in enumerate(tasks)}
+                futs = {ex.submit(run_cell, t): i for i, t in enumerate(tasks)}
                 try:
                     for f in as_completed(futs):
                         done(futs[f], f.result())
@@ -307,74 +359,182 @@ def run_all(tasks: list[dict], workers: int, progress: bool) -> list[dict]:
                     raise
     finally:
         bar.close()
-    return results  # type: ignore[return-value]
+    return [r for rs in results for r in rs]  # type: ignore[union-attr]
 
 
 # -- outputs -----------------------------------------------------------------------------
-def leaderboard(rows: list[dict], scenarios: list[tuple]) -> dict:
-    """The ranking: per controller its critical-scenario row and SI means; sorted by
-    SI (BHA) on the critical scenario (missing/NaN last)."""
+def _per_start(runs: list[dict]) -> dict:
+    """controller -> scenario -> that cell's run rows, in start (seed) order."""
+    out: dict = {}
+    for r in runs:
+        out.setdefault(r["controller"], {}).setdefault(r["scenario"], []).append(r)
+    for rs in out.values():
+        for v in rs.values():
+            v.sort(key=lambda r: r["seed"])
+    return out
+
+
+def _stats(cells: dict, names: list[str], key: str = "si_bha") -> dict:
+    """Mean and IQM with their intervals over ``names`` x starts (stratified by
+    scenario); NaN when a scenario is missing or a value is not finite."""
+    nan = {"mean": math.nan, "lo": math.nan, "hi": math.nan, "iqm": math.nan,
+           "iqm_lo": math.nan, "iqm_hi": math.nan, "n": 0, "strata": []}
+    if not names or any(n not in cells for n in names):
+        return nan
+    strata = [[r[key] for r in cells[n]] for n in names]
+    if not all(math.isfinite(v) for s in strata for v in s):
+        return dict(nan, n=sum(map(len, strata)), strata=strata)
+    lo, hi = bootstrap_ci(strata)
+    qlo, qhi = bootstrap_ci(strata, "iqm")
+    return {"mean": point(strata), "lo": lo, "hi": hi, "iqm": point(strata, "iqm"),
+            "iqm_lo": qlo, "iqm_hi": qhi, "n": sum(map(len, strata)), "strata": strata}
+
+
+def training_seeds(entry) -> int | None:
+    """How many training runs (seeds) stand behind an RL policy: the sidecar's
+    ``training_seeds`` (a list) if it has one, else 1 (one run, its ``seed``); None for
+    a classical controller."""
+    if entry.kind != "rl":
+        return None
+    path = entry.kwargs.get("path")
+    if path:
+        side = Path(path).with_suffix(".json")
+        try:
+            meta = json.loads(side.read_text())
+        except (OSError, ValueError):
+            meta = {}
+        seeds = meta.get("training_seeds")
+        if isinstance(seeds, list) and seeds:
+            return len(seeds)
+    return 1
+
+
+def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | None = None
+                ) -> dict:
+    """The ranking: per controller its critical-scenario row (means over the starts),
+    its cells' per-start values, and the suite and held-out statistics of SI (BHA)
+    (:func:`_stats`: mean and IQM over scenarios x starts with 95 % bootstrap
+    intervals).  Ranked by the suite mean, controllers whose suite intervals overlap
+    sharing a rank (:func:`agents.bench.overlap_ranks`); the held-out ranks likewise."""
     by = {}
     for r in rows:
         by.setdefault(r["controller"], {})[r["scenario"]] = r
+    cells_all = _per_start(runs if runs is not None else rows)
     suite = [n for n, _, held in scenarios if not held]
     held = [n for n, _, h in scenarios if h]
     ranking = []
     for ctrl, rs in by.items():
-        crit = rs.get("critical")
-        def mean(names, key="si_bha"):
-            v = [rs[n][key] for n in names if n in rs]
-            return float(np.mean(v)) if v and all(math.isfinite(x) for x in v) else math.nan
-        ranking.append({"controller": ctrl, "crit": crit, "rows": rs,
-                        "suite_si_bha": mean(suite), "suite_si_bit": mean(suite, "si_bit"),
-                        "held_si_bha": mean(held) if held else math.nan})
-    key = lambda d: (d["crit"] is None or not math.isfinite(d["crit"]["si_bha"]),  # noqa: E731
-                     d["crit"]["si_bha"] if d["crit"] is not None else 0.0)
-    ranking.sort(key=key)
+        cells = cells_all.get(ctrl, {})
+        first = next(iter(rs.values()))
+        entry = registry.REGISTRY.get(ctrl)
+        d = {"controller": ctrl, "kind": first["kind"], "obs": first["obs"],
+             "crit": rs.get("critical"), "rows": rs, "cells": cells,
+             "suite": _stats(cells, suite), "held": _stats(cells, held),
+             "suite_si_bit": _stats(cells, suite, "si_bit")["mean"],
+             "training_seeds": training_seeds(entry) if entry is not None else None}
+        d["suite_si_bha"], d["held_si_bha"] = d["suite"]["mean"], d["held"]["mean"]
+        ranking.append(d)
+    for part in ("suite", "held"):
+        rk = overlap_ranks([(d[part]["mean"], d[part]["lo"], d[part]["hi"]) for d in ranking])
+        for d, (r, tie) in zip(ranking, rk):
+            d[f"{part}_rank"], d[f"{part}_tie"] = r, tie
+    ranking.sort(key=lambda d: (d["suite_rank"], d["suite"]["mean"]
+                                if math.isfinite(d["suite"]["mean"]) else math.inf))
     return {"ranking": ranking, "suite": suite, "held": held}
 
 
+def _rank(d: dict, part: str) -> str:
+    if not math.isfinite(d[part]["mean"]):
+        return "–"
+    return ("=" if d[f"{part}_tie"] else "") + str(d[f"{part}_rank"])
+
+
+def _ci(s: dict, spec: str = ".3f", key: str = "mean") -> str:
+    lo, hi = ("lo", "hi") if key == "mean" else ("iqm_lo", "iqm_hi")
+    return fmt_ci(s[key], s[lo], s[hi], spec)
+
+
+def _pct(v: float, lo: float, hi: float) -> str:
+    if not math.isfinite(v):
+        return "–"
+    s = f"{100 * v:+.0f} %"
+    if math.isfinite(lo) and math.isfinite(hi):
+        s += f" [{100 * lo:+.0f}, {100 * hi:+.0f}] %"
+    return s.replace("-", "−")
+
+
+def _protocol_line(board: dict, a: argparse.Namespace) -> str:
+    rig = "" if a.env == "DrillString-v0" else f"{a.env}: "
+    held = board["held"]
+    if a.start_extra_s > 0:
+        starts = (f"K = {a.starts} seeded start{'s' if a.starts > 1 else ''} per cell (start "
+                  f"k: the scenario's steady start advanced a further U[0, "
+                  f"{a.start_extra_s:g} s] under the nominal inputs, drawn by "
+                  f"`default_rng([{START_SEED}, k])`, the same for every controller)")
+    else:
+        starts = (f"K = {a.starts} episode{'s' if a.starts > 1 else ''} per cell, all from "
+                  "the plain steady start (--start-extra-s 0)")
+    return (f"{rig}{a.episode_s:g} s episodes, {starts}; SI with the BHA velocity "
+            f"(lower is smoother), mean over scenarios x starts with 95 % bootstrap "
+            f"intervals [lo, hi] (percentile, {N_RESAMPLES} resamples, seed "
+            f"{BOOTSTRAP_SEED}, starts resampled within each scenario: the intervals "
+            f"cover the start-to-start variation, not the choice of scenarios). Ranked by "
+            f"the suite mean; controllers whose intervals overlap (directly or through a "
+            f"chain) share a rank, marked =. Suite: {', '.join(board['suite'])}."
+            + (f" Held-out: {len(held)} pre-registered scenarios (per-scenario table)."
+               if held else ""))
+
+
 def markdown(board: dict, a: argparse.Namespace) -> str:
-    """The leaderboard as Markdown: the critical-scenario table (with suite means) and
-    the SI (BHA) of every controller on every scenario."""
+    """The leaderboard as Markdown: the ranking (suite and held-out statistics), the
+    critical scenario's figures, SI (BHA) per scenario with intervals, and the claims
+    computed from them (:func:`claims`)."""
     r0 = board["ranking"]
     held = board["held"]
-    ol = next((d for d in r0 if d["controller"] == "open_loop"), None)
-    ol_si = ol["crit"]["si_bha"] if ol and ol["crit"] else math.nan
-    head = ["#", "controller", "kind", "obs", "SI bha", "SI bit", "SSI", "stick %",
-            "off-bottom %", "ROP mm/s", "energy MJ/m", "SI bha mean (suite)",
-            "SI bit mean (suite)"]
+    K = a.starts
+    ns, nh = len(board["suite"]), len(held)
+    head = ["rank", "controller", "kind", "obs", "training seeds",
+            f"SI bha, suite ({ns} × {K})", f"SI bit, suite"]
     if held:
-        head.append("SI bha mean (held-out)")
-    rig = "" if a.env == "DrillString-v0" else f"{a.env}: "
-    lines = [f"{rig}Critical scenario (120 rpm, 7 mm/s, absorber start 100 %/100 %), "
-             f"{a.episode_s:g} s episodes, seed{'s' if a.seeds > 1 else ''} "
-             f"{', '.join(str(s) for s in range(a.seeds))}"
-             f"{' (mean)' if a.seeds > 1 else ''}; sorted by SI bha (lower is smoother). "
-             f"Suite: {', '.join(board['suite'])}.", "",
+        head += ["rank, held-out", f"SI bha, held-out ({nh} × {K})"]
+    head += [f"IQM SI bha, {'held-out' if held else 'suite'} (rl)"]
+    lines = [_protocol_line(board, a), "",
              "| " + " | ".join(head) + " |",
-             "|" + "|".join("---:" if i == 0 or i >= 4 else "---" for i in range(len(head)))
-             + "|"]
-    for i, d in enumerate(r0, 1):
-        c = d["crit"] or {}
+             "|" + "|".join("---:" if i in (0, 4) or i >= 5 else "---"
+                            for i in range(len(head))) + "|"]
+    for d in r0:
+        ts = d["training_seeds"]
+        cells = [_rank(d, "suite"), d["controller"], d["kind"], d["obs"],
+                 "–" if ts is None else f"{ts} (protocol: ≥ 3)" if ts < 3 else str(ts),
+                 _ci(d["suite"]), _fmt(d["suite_si_bit"], ".3f")]
+        if held:
+            cells += [_rank(d, "held"), _ci(d["held"])]
+        part = d["held"] if held else d["suite"]
+        cells.append(_ci(part, key="iqm") if d["kind"] == "rl" else "–")
+        lines.append("| " + " | ".join(cells) + " |")
+    # the critical scenario (means over the starts)
+    lines += ["", f"Critical scenario (120 rpm, 7 mm/s, absorber start 100 %/100 %), means "
+              f"over the {K} start{'s' if K > 1 else ''}:", "",
+              "| controller | SI bha | SI bit | SSI | stick % | off-bottom % | ROP mm/s | "
+              "energy MJ/m |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for d in r0:
+        c = d["crit"]
+        if c is None:
+            continue
         name = d["controller"]
         if c.get("terminated"):
             name += " (terminated)"
         if c.get("status") == "error":
             name += " (error)"
-        g = lambda k, s=".3f": _fmt(c.get(k, math.nan), s)  # noqa: E731
-        cells = [str(i), name, c.get("kind", ""), c.get("obs", ""), g("si_bha", ".4f"),
-                 g("si_bit", ".4f"), g("ssi"), _fmt(100 * c.get("stick_fraction", math.nan),
-                                                    ".1f"),
-                 _fmt(100 * c.get("off_bottom_fraction", math.nan), ".1f"), g("rop_mm_s", ".2f"),
-                 g("energy_per_m_mj", ".2f"), _fmt(d["suite_si_bha"], ".4f"),
-                 _fmt(d["suite_si_bit"], ".4f")]
-        if held:
-            cells.append(_fmt(d["held_si_bha"], ".4f"))
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join([
+            name, fmt_ci(c["si_bha"], c.get("si_bha_lo", math.nan), c.get("si_bha_hi", math.nan)),
+            _fmt(c["si_bit"]), _fmt(c["ssi"]), _fmt(100 * c["stick_fraction"], ".1f"),
+            _fmt(100 * c["off_bottom_fraction"], ".1f"), _fmt(c["rop_mm_s"], ".2f"),
+            _fmt(c["energy_per_m_mj"], ".2f")]) + " |")
     # per-scenario SI bha
     scen = [n for n, _, _ in a.scenarios]
-    lines += ["", "SI bha per scenario" + (" (held-out scenarios marked *)" if held else "")
+    lines += ["", f"SI bha per scenario, mean [95 % interval] over the {K} start"
+              f"{'s' if K > 1 else ''}" + (" (held-out scenarios marked *)" if held else "")
               + ":", "",
               "| controller | " + " | ".join(n + ("*" if n in held else "") for n in scen)
               + " |",
@@ -383,67 +543,355 @@ def markdown(board: dict, a: argparse.Namespace) -> str:
         cells = []
         for n in scen:
             r = d["rows"].get(n)
-            s = _fmt(r["si_bha"], ".4f") if r else "–"
+            s = fmt_ci(r["si_bha"], r.get("si_bha_lo", math.nan),
+                       r.get("si_bha_hi", math.nan)) if r else "–"
             if r and r.get("terminated"):
                 s += " (t)"
             cells.append(s)
         lines.append(f"| {d['controller']} | " + " | ".join(cells) + " |")
-    if math.isfinite(ol_si):
-        lines += ["", verdict(board)]
+    cl = claims(board)
+    if cl:
+        lines += ["", "Claims (computed by the benchmark from the tables above):", ""]
+        lines += [f"- {c}" for c in cl]
     return "\n".join(lines) + "\n"
 
 
+#: the project's aim for the RL policies: this far below the best classical controller
+#: on the held-out mean SI
+AIM = 0.30
+
+
+def _best(ds: list[dict], part: str):
+    ok = [d for d in ds if math.isfinite(d[part]["mean"])]
+    return min(ok, key=lambda d: d[part]["mean"]) if ok else None
+
+
+def _compare(x: dict, y: dict, part: str, label: str) -> tuple[str, tuple]:
+    """``x`` against ``y`` on ``part`` (``suite``/``held``): the means, the relative
+    difference with its paired bootstrap interval, and whether the intervals separate."""
+    sx, sy = x[part], y[part]
+    rel = relative_difference_ci(sy["strata"], sx["strata"])
+    v, lo, hi = rel
+    word = "below" if v < 0 else "above"
+    s = (f"{label}: `{x['controller']}` {_ci(sx)} vs `{y['controller']}` {_ci(sy)}; "
+         f"`{x['controller']}` is {abs(100 * v):.0f} % {word} (relative difference "
+         f"{_pct(v, lo, hi)}, paired bootstrap over the starts).")
+    if math.isfinite(sx["hi"]) and math.isfinite(sy["lo"]):
+        lower, upper = (x, y) if sx["mean"] <= sy["mean"] else (y, x)
+        lo_s, up_s = lower[part], upper[part]
+        sep = lo_s["hi"] < up_s["lo"]
+        s += (f" The upper end of `{lower['controller']}`'s interval ({lo_s['hi']:.3f}) is "
+              + ("below" if sep else "not below")
+              + f" the lower end of `{upper['controller']}`'s ({up_s['lo']:.3f}): the "
+              + ("intervals are separated." if sep else "intervals overlap."))
+    return s, rel
+
+
+def _lowest_count(board: dict, d: dict, names: list[str]) -> tuple[int, int]:
+    r0 = board["ranking"]
+    low = sep = 0
+    for n in names:
+        vals = [(e["rows"][n]["si_bha"], e) for e in r0 if n in e["rows"]
+                and math.isfinite(e["rows"][n]["si_bha"])]
+        if not vals or n not in d["rows"]:
+            continue
+        me = d["rows"][n]
+        if min(v for v, _ in vals) == me["si_bha"]:
+            low += 1
+            hi = me.get("si_bha_hi", math.nan)
+            others = [e["rows"][n].get("si_bha_lo", math.nan) for v, e in vals if e is not d]
+            if math.isfinite(hi) and all(math.isfinite(o) and hi < o for o in others):
+                sep += 1
+    return low, sep
+
+
+def claims(board: dict) -> list[str]:
+    """The leaderboard's claims, computed: the best RL policy against the best
+    classical controller on the held-out set and the suite (relative difference with its
+    paired bootstrap interval, and whether the intervals separate), the aim, every other
+    policy against the best classical with its observations, on how many scenarios the
+    best of each kind is the lowest, the critical point's ROP and energy, and which
+    controllers beat open loop there."""
+    r0 = board["ranking"]
+    rl = [d for d in r0 if d["kind"] == "rl"]
+    cl = [d for d in r0 if d["kind"] != "rl"]
+    out = []
+    parts = [("held", "Held-out set")] if board["held"] else []
+    parts.append(("suite", "Suite"))
+    best_rl = _best(rl, parts[0][0])
+    best_cl = _best(cl, parts[0][0])
+    if not rl:
+        out.append("No RL policy was run: no RL-versus-classical claim.")
+    for part, label in parts:
+        x, y = _best(rl, part), _best(cl, part)
+        if x is None or y is None:
+            continue
+        s, rel = _compare(x, y, part, f"{label}, best RL against best classical")
+        out.append(s)
+        if part == "held" and math.isfinite(rel[0]):
+            v, lo, hi = rel
+            if math.isfinite(hi) and hi <= -AIM:
+                verdict_ = "met: the whole interval is at or below"
+            elif v <= -AIM:
+                verdict_ = ("met by the mean only, not by the whole interval (upper end "
+                            + f"{100 * hi:+.0f} %); the interval is not entirely below"
+                            .replace("-", "−"))
+            else:
+                verdict_ = "not met: the mean is above"
+            out.append(f"Aim ({100 * AIM:.0f} % below the best classical controller on the "
+                       f"held-out mean): {verdict_} −{100 * AIM:.0f} %.")
+    main = parts[0][0]
+    for d in rl:
+        if d is best_rl:
+            continue
+        y = _best(cl, main)
+        if y is not None and math.isfinite(d[main]["mean"]):
+            out.append(_compare(d, y, main, f"{parts[0][1]}, `{d['controller']}` against "
+                                            "the best classical")[0])
+    for d in rl:
+        same = _best([c for c in cl if c["obs"] == d["obs"]], main)
+        if same is not None and same is not best_cl and math.isfinite(d[main]["mean"]):
+            out.append(_compare(d, same, main, f"{parts[0][1]}, `{d['controller']}` against "
+                                               f"the best classical with {d['obs']} "
+                                               "observations")[0])
+    for d in (best_rl, best_cl):
+        if d is None:
+            continue
+        parts_ = [(board["held"], "held-out")] if board["held"] else []
+        parts_.append((board["suite"], "suite"))
+        txt = []
+        for names, what in parts_:
+            low, sep = _lowest_count(board, d, names)
+            txt.append(f"{low} of {len(names)} {what} scenarios (its interval below every "
+                       f"other controller's on {sep})")
+        out.append(f"`{d['controller']}` ({d['kind']}) has the lowest mean SI on "
+                   + " and on ".join(txt) + ".")
+    crit = [d for d in (best_rl, best_cl) if d is not None and d["crit"] is not None]
+    if crit:
+        out.append("At the critical point (feed set-point 7.0 mm/s): " + "; ".join(
+            f"`{d['controller']}` drills at {_fmt(d['crit']['rop_mm_s'], '.2f')} mm/s with "
+            f"{_fmt(d['crit']['energy_per_m_mj'], '.2f')} MJ/m" for d in crit)
+            + " (means over the starts).")
+    out.append(verdict(board))
+    return out
+
+
 def verdict(board: dict) -> str:
-    """Which controllers beat open loop on the critical scenario (SI bha), and the winner."""
+    """Which controllers beat open loop on the critical scenario (SI bha, mean over the
+    starts; "clearly" when the intervals separate), and the winner there."""
     r0 = [d for d in board["ranking"] if d["crit"] is not None]
     ol = next((d for d in r0 if d["controller"] == "open_loop"), None)
     if ol is None:
         return "open_loop was not run: no comparison with open loop."
-    ol_si = ol["crit"]["si_bha"]
+    oc = ol["crit"]
+    ol_si = oc["si_bha"]
     others = [d for d in r0 if d["controller"] != "open_loop"]
     better = [d for d in others if math.isfinite(d["crit"]["si_bha"])
               and d["crit"]["si_bha"] < ol_si]
     worse = [d for d in others if d not in better]
-    fmt = lambda ds: ", ".join(f"{d['controller']} ({_fmt(d['crit']['si_bha'], '.4f')})"  # noqa: E731
-                               for d in ds) or "none"
-    s = (f"On the critical scenario open loop has SI bha {ol_si:.4f}. Beat open loop: "
-         f"{fmt(better)}. Did not: {fmt(worse)}.")
-    best = next((d for d in r0 if math.isfinite(d["crit"]["si_bha"])), None)
+
+    def clear(d):
+        return d["crit"].get("si_bha_hi", math.nan) < oc.get("si_bha_lo", math.nan)
+
+    fmt = lambda ds: ", ".join(  # noqa: E731
+        f"{d['controller']} ({_fmt(d['crit']['si_bha'], '.3f')}"
+        + (", clearly" if d in better and clear(d) else "") + ")"
+        for d in sorted(ds, key=lambda d: d["crit"]["si_bha"]
+                        if math.isfinite(d["crit"]["si_bha"]) else math.inf)) or "none"
+    s = (f"On the critical scenario open loop has SI bha {ol_si:.3f} (mean over the starts). "
+         f"Beat open loop: {fmt(better)}. Did not: {fmt(worse)}.")
+    best = min((d for d in r0 if math.isfinite(d["crit"]["si_bha"])),
+               key=lambda d: d["crit"]["si_bha"], default=None)
     if best is not None:
-        s += f" Winner: {best['controller']} (SI bha {best['crit']['si_bha']:.4f})."
+        s += f" Lowest there: {best['controller']} (SI bha {best['crit']['si_bha']:.3f})."
     return s
 
 
 def text_table(board: dict, a: argparse.Namespace) -> str:
     """The leaderboard for the terminal (fixed width)."""
     held = board["held"]
-    head = ["#", "controller", "kind", "obs", "SI_bha", "SI_bit", "SSI", "stick%", "offbot%",
-            "ROP", "MJ/m", "SI_bha_mean"]
+    head = ["rank", "controller", "kind", "obs", "SI_bha_suite [95% CI]"]
     if held:
-        head.append("SI_bha_held")
+        head += ["rank_held", "SI_bha_held [95% CI]"]
+    head += ["SI_bha_crit", "stick%", "ROP", "MJ/m"]
     rows = []
-    for i, d in enumerate(board["ranking"], 1):
+    for d in board["ranking"]:
         c = d["crit"] or {}
         name = d["controller"] + (" !" if c.get("status") in ("terminated", "error") else "")
-        r = [str(i), name, c.get("kind", ""), c.get("obs", ""),
-             _fmt(c.get("si_bha", math.nan), ".4f"), _fmt(c.get("si_bit", math.nan), ".4f"),
-             _fmt(c.get("ssi", math.nan)), _fmt(100 * c.get("stick_fraction", math.nan), ".1f"),
-             _fmt(100 * c.get("off_bottom_fraction", math.nan), ".1f"),
-             _fmt(c.get("rop_mm_s", math.nan), ".2f"),
-             _fmt(c.get("energy_per_m_mj", math.nan), ".2f"), _fmt(d["suite_si_bha"], ".4f")]
+        r = [_rank(d, "suite"), name, d["kind"], d["obs"], _ci(d["suite"], ".4f")]
         if held:
-            r.append(_fmt(d["held_si_bha"], ".4f"))
+            r += [_rank(d, "held"), _ci(d["held"], ".4f")]
+        r += [_fmt(c.get("si_bha", math.nan), ".4f"),
+              _fmt(100 * c.get("stick_fraction", math.nan), ".1f"),
+              _fmt(c.get("rop_mm_s", math.nan), ".2f"),
+              _fmt(c.get("energy_per_m_mj", math.nan), ".2f")]
         rows.append(r)
     w = [max(len(h), *(len(r[j]) for r in rows)) if rows else len(h)
          for j, h in enumerate(head)]
     line = lambda cells: "  ".join(c.ljust(w[j]) if j in (1, 2, 3) else c.rjust(w[j])  # noqa: E731
                                    for j, c in enumerate(cells))
-    out = [f"Leaderboard: critical scenario (120 rpm / 7 mm/s), {a.episode_s:g} s, "
-           f"{a.seeds} seed(s); SI_bha_mean over the suite ({', '.join(board['suite'])})"
-           + (f", SI_bha_held over {', '.join(held)}" if held else ""),
+    out = [f"Leaderboard: {a.episode_s:g} s, {a.starts} start(s) per cell; SI_bha_suite over "
+           f"{', '.join(board['suite'])}" + (f"; SI_bha_held over {len(held)} held-out "
+                                             "scenarios" if held else "")
+           + "; ranks: = marks a tie (overlapping intervals)",
            line(head), line(["-" * x for x in w])]
     out += [line(r) for r in rows]
     return "\n".join(out)
+
+
+def controller_rows(board: dict) -> list[dict]:
+    """``controllers.csv``: one row per controller, the ranking's statistics."""
+    out = []
+    for d in board["ranking"]:
+        r = {"controller": d["controller"], "kind": d["kind"], "obs": d["obs"],
+             "training_seeds": "" if d["training_seeds"] is None else d["training_seeds"]}
+        for part in ("suite", "held"):
+            s = d[part]
+            r.update({f"{part}_rank": d[f"{part}_rank"], f"{part}_tie": d[f"{part}_tie"],
+                      f"{part}_n": s["n"], f"{part}_si_bha": s["mean"],
+                      f"{part}_si_bha_lo": s["lo"], f"{part}_si_bha_hi": s["hi"],
+                      f"{part}_si_bha_iqm": s["iqm"], f"{part}_si_bha_iqm_lo": s["iqm_lo"],
+                      f"{part}_si_bha_iqm_hi": s["iqm_hi"]})
+        r["suite_si_bit"] = d["suite_si_bit"]
+        out.append(r)
+    return out
+
+
+CONTROLLER_COLUMNS = ("controller", "kind", "obs", "training_seeds", *(
+    f"{p}_{k}" for p in ("suite", "held") for k in (
+        "rank", "tie", "n", "si_bha", "si_bha_lo", "si_bha_hi", "si_bha_iqm", "si_bha_iqm_lo",
+        "si_bha_iqm_hi")), "suite_si_bit")
+
+
+# -- provenance --------------------------------------------------------------------------
+PACKAGES = ("numpy", "scipy", "numba", "gymnasium", "stable-baselines3", "torch", "control")
+
+
+def _git(*args) -> str | None:
+    import subprocess
+
+    try:
+        p = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                           timeout=30, env=dict(os.environ, GIT_OPTIONAL_LOCKS="0"))
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return p.stdout if p.returncode == 0 else None
+
+
+def cpu_info() -> dict:
+    """The CPU model and whether the SIMD extensions that change floating-point
+    dispatch (avx2, fma, avx512f) are present, from ``/proc/cpuinfo``."""
+    model, flags = None, set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, val = line.partition(":")
+            key = key.strip()
+            if key == "model name" and model is None:
+                model = val.strip()
+            elif key == "flags" and not flags:
+                flags = set(val.split())
+    except OSError:
+        pass
+    import platform
+
+    return {"model": model or platform.processor() or platform.machine(),
+            "avx2": "avx2" in flags, "fma": "fma" in flags, "avx512f": "avx512f" in flags,
+            "count": os.cpu_count()}
+
+
+def input_files(extra=()) -> list[str]:
+    """The repository files the benchmark's numbers depend on: every module of the
+    repository imported by this process or (``extra``: what the runs report,
+    :func:`agents.bench.repo_files`) by the workers -- the physics, the env, the
+    controllers, the policy loaders and the protocol --, this script, and the policy
+    MANIFEST (the SHA-256 of every shipped policy file)."""
+    import agents.runner  # noqa: F401
+    import drill_env.env  # noqa: F401
+    import drill_env.simulator  # noqa: F401
+    from agents.bench import repo_files
+
+    files = {"scripts/benchmark.py", *repo_files(), *extra}
+    man = registry.policy_dir() / registry.MANIFEST_NAME
+    try:
+        files.add(man.resolve().relative_to(ROOT).as_posix())
+    except ValueError:
+        pass
+    return sorted(files)
+
+
+def file_hashes(files: list[str], root: Path = ROOT) -> dict[str, str]:
+    """``{path: first 16 hex digits of its SHA-256}`` (``"missing"`` if absent)."""
+    import hashlib
+
+    out = {}
+    for f in files:
+        p = root / f
+        out[f] = hashlib.sha256(p.read_bytes()).hexdigest()[:16] if p.is_file() else "missing"
+    return out
+
+
+def protocol(a: argparse.Namespace) -> dict:
+    """The settings that determine the numbers (also in the block's metadata)."""
+    return {"env": a.env, "episode_s": a.episode_s, "starts": a.starts,
+            "start_extra_s": a.start_extra_s, "start_seed": START_SEED,
+            "quick": bool(a.quick), "variants": bool(a.variants),
+            "controllers": list(a.controllers),
+            "scenarios": [[n, o, bool(h)] for n, o, h in a.scenarios],
+            "bootstrap": {"method": "percentile", "n_resamples": N_RESAMPLES,
+                          "seed": BOOTSTRAP_SEED, "confidence": CONFIDENCE}}
+
+
+def inputs_sha256(hashes: dict[str, str], proto: dict) -> str:
+    import hashlib
+
+    blob = json.dumps({"files": hashes, "protocol": proto}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def provenance(a: argparse.Namespace, wall_s: float | None = None, files=()) -> dict:
+    """Where and how the numbers were made: the command, K and the protocol, the git
+    commit and whether the tree was dirty, the physics hashes, the package versions,
+    the CPU (model, avx2/fma/avx512f), Python and the platform."""
+    import datetime
+    import platform
+    from importlib import metadata
+
+    import drill_env.cache
+    import drill_env.simulator
+
+    pk = {}
+    for name in PACKAGES:
+        try:
+            pk[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pk[name] = None
+    commit = (_git("rev-parse", "HEAD") or "").strip() or None
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    hashes = file_hashes(input_files(files))
+    proto = protocol(a)
+    return {"command": command_line(a), "starts": a.starts, "start_extra_s": a.start_extra_s,
+            "episode_s": a.episode_s, "workers": a.workers, "git_commit": commit,
+            "git_dirty": None if status is None else bool(status.strip()),
+            "physics_hash": drill_env.simulator.physics_hash(),
+            "cache_code_hash": drill_env.cache.code_tag(), "packages": pk, "cpu": cpu_info(),
+            "python": platform.python_version(), "platform": platform.platform(),
+            "date_utc": datetime.datetime.now(datetime.timezone.utc).strftime(
+                "%Y-%m-%dT%H:%M:%SZ"),
+            "wall_s": wall_s, "protocol": proto, "input_files": hashes,
+            "inputs_sha256": inputs_sha256(hashes, proto)}
+
+
+def provenance_line(p: dict) -> str:
+    """One line of :func:`provenance` for the README block."""
+    cpu = p["cpu"]
+    simd = ", ".join(f"{'' if cpu[f] else 'no '}{f}" for f in ("avx2", "fma", "avx512f"))
+    pk = ", ".join(f"{k} {v}" for k, v in p["packages"].items() if v is not None)
+    commit = (p["git_commit"] or "unknown")[:10]
+    dirty = {True: " (dirty tree)", False: "", None: ""}[p["git_dirty"]]
+    return (f"Provenance: commit {commit}{dirty}, physics hash {p['physics_hash']} (cache "
+            f"code {p['cache_code_hash']}), K = {p['starts']}; {pk}; CPU {cpu['model']} "
+            f"({simd}; {cpu['count']} cores), Python {p['python']}; {p['date_utc'][:10]}; "
+            "details in provenance.json.")
 
 
 def plot_traces(results: list[dict], order: list[str], path: Path) -> None:
@@ -527,7 +975,8 @@ def run_variants(out: Path, episode_s: float = DEFAULT_EPISODE_S) -> str:
     cols = ("env_id", "controller", "si_bha", "si_bit", "stick_fraction",
             "off_bottom_fraction", "steps", "terminated", "wall_s")
     write_csv(out / "variants.csv", rows, cols)
-    md = (f"Variant models, seed 0: {RIG4DOF} at the critical scenario ({episode_s:g} s, "
+    md = (f"Variant models, one episode each (seed 0, not part of the K-start protocol): "
+          f"{RIG4DOF} at the critical scenario ({episode_s:g} s, "
           "from the steady start); the others with `agents/variants.py`'s controllers, "
           "each from its developed stick-slip start over its registered episode:\n\n"
           + variant_markdown(rows))
@@ -536,16 +985,63 @@ def run_variants(out: Path, episode_s: float = DEFAULT_EPISODE_S) -> str:
     return md
 
 
-def readme_block(md: str, a: argparse.Namespace) -> str:
-    cmd = "python scripts/benchmark.py" + ("" if not a.argv else " " + shlex.join(a.argv))
+def command_line(a: argparse.Namespace) -> str:
+    return "python scripts/benchmark.py" + ("" if not a.argv else " " + shlex.join(a.argv))
+
+
+META_PREFIX = "<!-- leaderboard-meta "
+
+
+def block_body_sha256(body: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(body.encode()).hexdigest()
+
+
+def readme_block(md: str, a: argparse.Namespace, prov: dict | None = None) -> str:
+    """The README block: a do-not-edit line, a metadata comment (the SHA-256 of the
+    rest of the block, the inputs' hashes and the protocol: what
+    ``tests/test_readme_generated.py`` recomputes), the command, the provenance line and
+    the leaderboard."""
+    prov = prov if prov is not None else provenance(a)
+    body = (f"Generated with `{command_line(a)}`:\n\n{provenance_line(prov)}\n\n{md}")
+    meta = {"body_sha256": block_body_sha256(body), "inputs_sha256": prov["inputs_sha256"],
+            "input_files": prov["input_files"], "protocol": prov["protocol"]}
     return (f"\n<!-- generated by scripts/benchmark.py; do not edit by hand -->\n"
-            f"Generated with `{cmd}`:\n\n{md}")
+            f"{META_PREFIX}{json.dumps(meta, sort_keys=True)} -->\n{body}")
+
+
+def parse_block(text: str) -> tuple[dict | None, str]:
+    """The metadata and the body of a generated block (the text between the markers);
+    ``(None, text)`` when it has no metadata line (not made by this version)."""
+    for i, line in enumerate(text.splitlines(keepends=True)):
+        if line.startswith(META_PREFIX):
+            meta = json.loads(line[len(META_PREFIX):].rstrip().removesuffix("-->").strip())
+            return meta, "".join(text.splitlines(keepends=True)[i + 1:])
+    return None, text
 
 
 def update_readme(path: Path, block: str) -> None:
     text = path.read_text()
     i, j = check_markers(text)
     path.write_text(text[:i] + block + text[j:])
+
+
+def _json_default(v):
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+
+
+def _json_clean(v):
+    """NaN/inf -> None (strict JSON), recursively."""
+    if isinstance(v, dict):
+        return {k: _json_clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_clean(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    return v
 
 
 # -- main --------------------------------------------------------------------------------
@@ -570,8 +1066,8 @@ def main(argv=None) -> int:
         return 1
     tasks = build_tasks(a)
     print(f"benchmark: {len(a.controllers)} controller(s) x {len(a.scenarios)} scenario(s) x "
-          f"{a.seeds} seed(s) = {len(tasks)} runs of {a.episode_s:g} s, "
-          f"{a.workers} worker(s)", file=sys.stderr)
+          f"{a.starts} start(s) = {len(tasks) * a.starts} runs of {a.episode_s:g} s, "
+          f"{min(a.workers, len(tasks))} worker(s)", file=sys.stderr)
     t0 = time.perf_counter()
     try:
         results = run_all(tasks, a.workers, progress=not a.no_progress)
@@ -581,24 +1077,32 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     runs = [r["row"] for r in results]
     rows = aggregate(runs)
-    board = leaderboard(rows, a.scenarios)
+    board = leaderboard(rows, a.scenarios, runs)
     out = a.out
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "leaderboard.csv", rows, COLUMNS)
     write_csv(out / "runs.csv", runs, RUN_COLUMNS)
+    write_csv(out / "controllers.csv", controller_rows(board), CONTROLLER_COLUMNS)
     md = markdown(board, a)
     if a.variants:
         md += "\n" + run_variants(out, a.episode_s)
     (out / "leaderboard.md").write_text(md)
+    prov = provenance(a, wall_s=wall,
+                      files={f for r in results for f in r.get("files", ())})
+    (out / "provenance.json").write_text(json.dumps(prov, indent=1, sort_keys=True) + "\n")
+    (out / "leaderboard.json").write_text(json.dumps(_json_clean(
+        {"provenance": prov, "controllers": controller_rows(board), "cells": rows,
+         "claims": claims(board)}), indent=1, default=_json_default) + "\n")
     plot_traces(results, [d["controller"] for d in board["ranking"]],
                 out / "critical_traces.png")
     print(text_table(board, a))
     print()
     if a.update_readme is not None:
-        update_readme(a.update_readme, readme_block(md, a))
+        update_readme(a.update_readme, readme_block(md, a, prov))
         print(f"updated the leaderboard block of {a.update_readme}")
-    print(f"wrote {out / 'leaderboard.csv'}, {out / 'runs.csv'}, {out / 'leaderboard.md'}, "
-          f"{out / 'critical_traces.png'}; {len(tasks)} runs in {wall:.1f} s")
+    print(f"wrote {out / 'leaderboard.csv'}, {out / 'runs.csv'}, {out / 'controllers.csv'}, "
+          f"{out / 'leaderboard.md'}, {out / 'leaderboard.json'}, {out / 'provenance.json'}, "
+          f"{out / 'critical_traces.png'}; {len(runs)} runs in {wall:.1f} s")
     print(verdict(board))
     errors = [r for r in runs if r["status"] == "error"]
     if errors:

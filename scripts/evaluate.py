@@ -3,8 +3,9 @@
 
 The policy runs, deterministically, through the benchmark's own run
 (:func:`bench.run_one`, i.e. :func:`agents.runner.run_episode` on ``DrillString-v0``
-started from each scenario's cached steady state) and the same metrics as the
-benchmark are printed per scenario (mean over ``--episodes`` seeds 0..N-1), plus the
+started, as the benchmark's start k, from each scenario's cached steady state advanced
+a seeded extra :func:`agents.bench.start_extra_s` (k)) and the same metrics as the
+benchmark are printed per scenario (mean over ``--episodes`` starts 0..N-1), plus the
 mean SI over the suite and over the held-out ones (``--scenario KEY=VAL,...``, and
 ``--held-out``: the benchmark's pre-registered set :data:`agents.bench.HELD_OUT`).
 
@@ -191,6 +192,7 @@ def main(argv=None) -> int:
             try:
                 r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
                                    "held_out": held, "seed": seed,
+                                   "start_extra_s": bench.start_extra_s(seed),
                                    "episode_s": a.episode_s, "quick": False,
                                    "record": False, "keep_going": False})
             except RuntimeError as exc:  # "... failed:\n<traceback>": its first and last line

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import json
 import math
 import os
 import subprocess
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agents import bench as agents_bench
 from agents import registry
 from agents.base import Controller
 
@@ -139,17 +141,33 @@ def quick_runs(tmp_path_factory):
 # -- end to end --------------------------------------------------------------------------
 def test_quick_outputs(quick_runs):
     a, _, _ = quick_runs
-    for f in ("leaderboard.csv", "leaderboard.md", "critical_traces.png", "runs.csv"):
+    for f in ("leaderboard.csv", "leaderboard.md", "critical_traces.png", "runs.csv",
+              "controllers.csv", "leaderboard.json", "provenance.json"):
         assert (a / f).is_file() and (a / f).stat().st_size > 0, f
     rows = _read_csv(a / "leaderboard.csv")
     assert set(REQUIRED) <= set(rows[0])
+    assert set(agents_bench.CI_COLUMNS) <= set(rows[0])
+    runs = _read_csv(a / "runs.csv")
+    assert len(runs) == 2 * len(rows)  # one per start
+    prov = json.loads((a / "provenance.json").read_text())
+    for k in bench.PACKAGES:
+        assert k in prov["packages"]
+    assert prov["starts"] == 2 and prov["physics_hash"] and "avx2" in prov["cpu"]
+    assert prov["command"].startswith("python scripts/benchmark.py --")
+    assert "drill_env/dynamics.py" in prov["input_files"]
+    assert "agents/policies/MANIFEST" in prov["input_files"]
     scen = [*bench.QUICK_SCENARIOS, "wd90_vd5"]
     assert [(r["controller"], r["scenario"]) for r in rows] == \
         [(c, s) for c in CONTROLLERS for s in scen]
     for r in rows:
         assert r["kind"] in ("classical", "rl")
         assert r["held_out"] == ("True" if r["scenario"] == "wd90_vd5" else "False")
-        assert r["seed"] == "0" and r["obs"] == "full" and r["status"] == "ok"
+        # --quick: K = 2 seeded starts per cell, their extra settles listed
+        assert r["seed"] == "0;1" and r["n_seeds"] == "2"
+        assert r["start_extra_s"] == ";".join(f"{bench.start_extra_s(k):g}" for k in (0, 1))
+        assert r["obs"] == "full" and r["status"] == "ok"
+        lo, mean, hi = (float(r[k]) for k in ("si_bha_lo", "si_bha", "si_bha_hi"))
+        assert lo <= mean <= hi
         for k in ("si_bha", "si_bit", "ssi", "rop_mm_s", "energy_per_m_mj", "wall_s"):
             assert math.isfinite(float(r[k])), (k, r)
         assert 0 <= float(r["stick_fraction"]) <= 1
@@ -215,6 +233,10 @@ def test_update_readme_replaces_block(quick_runs):
     block = text.split("<!-- leaderboard:start -->")[1].split("<!-- leaderboard:end -->")[0]
     assert "python scripts/benchmark.py" in block and "--quick" in block
     assert (a / "leaderboard.md").read_text().strip() in block
+    meta, body = bench.parse_block(block)
+    assert meta["body_sha256"] == bench.block_body_sha256(body)
+    assert meta["protocol"]["starts"] == 2 and meta["protocol"]["quick"]
+    assert body.splitlines()[2].startswith("Provenance: commit ")
 
 
 # -- argument errors (exit 2 before anything runs) ----------------------------------------
@@ -285,7 +307,7 @@ def test_missing_controller_fails_naming_it(tmp_path, capsys):
 def test_rig4dof_benchmark_runs_the_absorber_free_controllers(tmp_path):
     """``--env DrillString-Rig4DOF-v0``: the rigid-bit rig, by default with the
     controllers that need no absorber; open loop sticks and slips there too, and the
-    torsional loops remove the sticking."""
+    torsional loops cut the sticking."""
     out = tmp_path / "o"
     a = bench.parse_args(["--env", "DrillString-Rig4DOF-v0", "--quick", "--out", str(out)])
     assert a.controllers == list(bench.ENVS["DrillString-Rig4DOF-v0"])
@@ -294,7 +316,9 @@ def test_rig4dof_benchmark_runs_the_absorber_free_controllers(tmp_path):
     rows = {(r["controller"], r["scenario"]): r
             for r in csv.DictReader(open(out / "leaderboard.csv"))}
     ol, st = rows[("open_loop", "critical")], rows[("soft_torque", "critical")]
-    assert float(ol["stick_fraction"]) > 0.03 and float(st["stick_fraction"]) == 0.0
+    # (a start can fall inside a stick, which the loop then ends: not exactly 0)
+    assert float(ol["stick_fraction"]) > 0.03
+    assert float(st["stick_fraction"]) < 0.5 * float(ol["stick_fraction"])
     assert float(ol["si_bha"]) == pytest.approx(float(ol["si_bit"]), rel=1e-9)  # rigid bit
     assert (out / "leaderboard.md").read_text().startswith("DrillString-Rig4DOF-v0: ")
 
@@ -369,3 +393,106 @@ def test_register_policy_hook(tmp_path):
         registry.REFUSED.clear()
     with pytest.raises(ValueError, match="loader"):  # the one loader whitelist
         registry.register_policy("ppo_y", tmp_path / "ppo_x.zip", loader="no_such_pkg:Loader")
+
+
+# -- the statistical protocol ----------------------------------------------------------------
+def test_start_extra_is_seeded_and_bounded():
+    ex = [agents_bench.start_extra_s(k) for k in range(50)]
+    assert ex == [agents_bench.start_extra_s(k) for k in range(50)]  # deterministic
+    assert all(0.0 <= x <= agents_bench.START_EXTRA_S for x in ex)
+    assert len(set(ex)) > 45 and all(x == round(x, 3) for x in ex)  # ms grid
+    assert agents_bench.start_extra_s(3, 0.0) == 0.0
+    assert agents_bench.start_extra_s(3, 1.0) <= 1.0
+
+
+def test_perturbed_start_is_the_steady_start_advanced():
+    """The perturbed start is the cached steady start advanced under the nominal inputs;
+    the env's episode starts exactly there (clock at 0), and with no extra it is the
+    plain steady start."""
+    from agents.runner import run_episode
+
+    registry.register("stand_in3", f"{__name__}:StandInOpenLoop", overwrite=True)
+    try:
+        env = registry.make_env("stand_in3", episode_s=0.5)
+        env.reset(seed=0)
+        ctrl = registry.make("stand_in3", env)
+        plain = run_episode(env, ctrl, seed=0, record=True)
+        same = run_episode(env, ctrl, seed=0, record=True,
+                           start=agents_bench.perturbed_start(0.0))
+        moved = run_episode(env, ctrl, seed=0, record=True,
+                            start=agents_bench.perturbed_start(1.234))
+    finally:
+        registry.REGISTRY.pop("stand_in3", None)
+    assert plain.metrics == same.metrics
+    np.testing.assert_array_equal(plain.traces["w"], same.traces["w"])
+    assert moved.traces["t"][0] == 0.0 and moved.steps == plain.steps
+    assert moved.traces["w"][0] != plain.traces["w"][0]
+    from drill_env.simulator import steady_start
+
+    plain_st = steady_start(env.unwrapped.scenario, n_cells=env.unwrapped.core.batch.n_cells)
+    st = agents_bench.perturbed_start(1.234)(env.unwrapped.scenario, plain_st)
+    assert st.t == 0.0 and not np.array_equal(st.y, plain_st.y)
+    assert agents_bench.perturbed_start(0.0)(env.unwrapped.scenario, plain_st) is plain_st
+
+
+def test_iqm_and_bootstrap_intervals():
+    from scipy.stats import trim_mean
+
+    x = np.random.default_rng(1).normal(size=9)
+    assert agents_bench.iqm(x) == pytest.approx(trim_mean(x, 0.25))
+    assert agents_bench.iqm([1.0, 2.0, 3.0, 4.0, 100.0]) == 3.0
+    # degenerate cases: equal values -> (v, v); one value or NaN -> undefined
+    assert agents_bench.bootstrap_ci([[0.5, 0.5, 0.5]]) == (0.5, 0.5)
+    assert all(math.isnan(v) for v in agents_bench.bootstrap_ci([[0.5]]))
+    assert all(math.isnan(v) for v in agents_bench.bootstrap_ci([[0.5, math.nan]]))
+    strata = [[0.30, 0.32, 0.31, 0.35, 0.29], [1.0, 1.2, 1.1, 0.9, 1.5]]
+    lo, hi = agents_bench.bootstrap_ci(strata)
+    assert lo < agents_bench.point(strata) < hi
+    assert (lo, hi) == agents_bench.bootstrap_ci(strata)  # fixed seed: reproducible
+    qlo, qhi = agents_bench.bootstrap_ci(strata, "iqm")
+    assert qlo <= agents_bench.point(strata, "iqm") <= qhi
+    # the paired relative difference: b is ~half of a
+    a = [[0.40, 0.41, 0.39, 0.42, 0.38]] * 3
+    b = [[0.20, 0.25, 0.22, 0.21, 0.23]] * 3
+    v, lo, hi = agents_bench.relative_difference_ci(a, b)
+    assert v == pytest.approx(0.222 / 0.4 - 1) and lo < v < hi < -0.4
+
+
+def test_overlapping_intervals_share_a_rank():
+    r = agents_bench.overlap_ranks([(0.20, 0.18, 0.22), (0.21, 0.20, 0.25),
+                                    (0.50, 0.45, 0.55), (math.nan,) * 3,
+                                    (0.30, 0.24, 0.31), (0.90, math.nan, math.nan)])
+    # 0.20, 0.21 and 0.30 overlap in a chain: one group, rank 1 (tied); then 0.50 (4th),
+    # the point-only 0.90 (5th), the NaN last
+    assert r == [(1, True), (1, True), (4, False), (6, False), (1, True), (5, False)]
+    assert agents_bench.overlap_ranks([(0.1, 0.05, 0.15), (0.3, 0.2, 0.4)]) == \
+        [(1, False), (2, False)]
+
+
+def test_claims_are_computed_from_the_tables():
+    """A hand-built board: the claims state the best RL against the best classical with
+    the relative difference and whether the intervals separate."""
+    def cell(vals):
+        return [{"si_bha": v, "seed": k} for k, v in enumerate(vals)]
+
+    runs = []
+    for ctrl, kind, vals in (("rl_a", "rl", (0.20, 0.22, 0.21)),
+                             ("cl_b", "classical", (0.40, 0.42, 0.41))):
+        for scen, held in (("critical", False), ("h1", True)):
+            for r in cell(vals):
+                runs.append(dict(r, controller=ctrl, kind=kind, scenario=scen,
+                                 held_out=held, obs="full", si_bit=r["si_bha"], ssi=0.5,
+                                 stick_fraction=0.0, off_bottom_fraction=0.0, rop_mm_s=7.0,
+                                 energy_per_m_mj=9.0, mse_mpa=60.0, wall_s=1.0,
+                                 terminated=False, status="ok", error="", start_extra_s=0.1,
+                                 **{k: 1.0 for k in agents_bench.SCENARIO_KEYS},
+                                 **{"return": -1.0}))
+    rows = agents_bench.aggregate(runs)
+    scen = [("critical", {}, False), ("h1", {}, True)]
+    board = bench.leaderboard(rows, scen, runs)
+    assert [d["controller"] for d in board["ranking"]] == ["rl_a", "cl_b"]
+    cl = bench.claims(board)
+    text = "\n".join(cl)
+    assert "Held-out set, best RL against best classical: `rl_a`" in text
+    assert "is 49 % below" in text and "intervals are separated" in text
+    assert "Aim (30 % below" in text and "met: the whole interval" in text
