@@ -129,7 +129,7 @@ from .simulator import Scenario, equilibrium_state, operating_point
 
 __all__ = ["LinearModel", "linearize", "rightmost_roots", "count_roots", "is_stable",
            "stability_margin", "stability_map", "absorber_map", "RootResult",
-           "OUTPUT_NAMES", "INPUT_NAMES", "STATE_NAMES"]
+           "OUTPUT_NAMES", "INPUT_NAMES", "STATE_NAMES", "StructuralModesWarning", "minreal"]
 
 STATE_NAMES = dyn.STATE_NAMES
 INPUT_NAMES = ("V_CD", "V_c", "K_mr", "C_mr")
@@ -137,6 +137,80 @@ INPUT_NAMES = ("V_CD", "V_c", "K_mr", "C_mr")
 #: position relative to the nominal feed, ``motor_torque`` ``K_mo n_o I_m``.
 OUTPUT_NAMES = ("w", "w_rt", "v_bit", "v_a", "v_top", "wob", "tob", "doc", "hook_load",
                 "surface_torque", "motor_torque", "w_dw", "I_m", "x_top")
+
+
+class StructuralModesWarning(RuntimeWarning):
+    """A delay-free model kept the structural rigid-body modes (``reduced=False``):
+    its ``A`` is singular (eigenvalues 0 / 1 up to rounding), so ``control.dcgain``,
+    ``minreal`` and ``lqr`` on it are wrong or fail.  Silence it with
+    ``warnings.filterwarnings("ignore", category=StructuralModesWarning)``."""
+
+
+def _slycot_available() -> bool:
+    try:
+        import slycot  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def minreal(sys, tol: float | None = None, method: str | None = None):
+    """Minimal realisation of a ``control.StateSpace`` (continuous or discrete).
+
+    ``method="slycot"``: ``control.minreal`` (SLICOT ``TB01PD``; needs slycot: ``pip
+    install -e ".[control]"``); ``"numpy"``: an orthogonal staircase here (no
+    slycot): after a diagonal balancing of ``A``, the controllable subspace by block
+    Krylov iteration with SVD rank decisions (a direction counts when its part
+    orthogonal to the basis exceeds ``tol * ||A||``), then the observable part of
+    that (the same on ``A^T, C^T``); the reduced matrices are the orthogonal
+    projections.  Default: slycot when importable, else ``"numpy"``.  ``tol``
+    default ``1e-9`` (numpy) / slycot's.  Signal names are kept; states are
+    renamed ``m0 ...``.
+    """
+    import control
+
+    if method is None:
+        method = "slycot" if _slycot_available() else "numpy"
+    if method == "slycot":
+        return control.minreal(sys, tol=tol, verbose=False)
+    if method != "numpy":
+        raise ValueError(f"method must be 'slycot', 'numpy' or None, got {method!r}")
+    tol = 1e-9 if tol is None else float(tol)
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (sys.A, sys.B, sys.C, sys.D))
+    n = A.shape[0]
+    if n == 0:
+        return sys
+    _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
+    Ab = A / sc[:, None] * sc[None, :]
+    Bb, Cb = B / sc[:, None], C * sc[None, :]
+    thr = tol * max(np.linalg.norm(Ab, 2), np.finfo(float).tiny)
+
+    def reach(A_, B_):
+        """Orthonormal basis of the reachable subspace of ``(A_, B_)``."""
+        nb = max(np.linalg.norm(B_, 2), np.finfo(float).tiny)
+        Q = np.zeros((A_.shape[0], 0))
+        W = B_ / nb * np.linalg.norm(A_, 2) if nb > 0 else B_
+        while True:
+            for _ in range(2):  # re-orthogonalised Gram-Schmidt
+                W = W - Q @ (Q.T @ W)
+            if W.size == 0:
+                return Q
+            U, sv, _ = np.linalg.svd(W, full_matrices=False)
+            new = U[:, sv > thr]
+            if new.shape[1] == 0 or Q.shape[1] >= A_.shape[0]:
+                return Q
+            Q = np.hstack([Q, new])[:, :A_.shape[0]]
+            W = A_ @ new
+
+    Vc = reach(Ab, Bb)
+    Ac, Bc, Cc = Vc.T @ Ab @ Vc, Vc.T @ Bb, Cb @ Vc
+    Vo = reach(Ac.T, Cc.T)
+    Am, Bm, Cm = Vo.T @ Ac @ Vo, Vo.T @ Bc, Cc @ Vo
+    kw = {"inputs": sys.input_labels, "outputs": sys.output_labels,
+          "states": [f"m{k}" for k in range(Am.shape[0])]}
+    if sys.isdtime(strict=True):
+        return control.ss(Am, Bm, Cm, D, sys.dt, **kw)
+    return control.ss(Am, Bm, Cm, D, **kw)
 
 
 def _as_model(obj, **kw) -> "LinearModel":
@@ -276,11 +350,44 @@ class LinearModel:
         G0 = np.sum(r / (s[..., None] - lam), axis=-1)
         return -np.exp(-s * self.tau) * G0
 
+    def static_gain(self) -> np.ndarray:
+        """DC gain of the delay system (outputs but ``x_top`` x inputs), from ``A0``,
+        ``A1``, ``B``, ``C``, ``C1`` directly (no Padé, no lifting, no quotient).
+
+        A constant input step ``u`` ends on a steady motion ``x(t) = x0 + g t`` that
+        drifts along the symmetries, ``g = N gamma`` (``N = sym_vectors``: a change of
+        ``V_CD`` changes the speed, so the angles drift; of ``V_c`` the feed, so the
+        depth).  Substituting into ``x' = A0 x + A1 x(t - tau) + B u`` with
+        ``(A0 + A1) N = 0``::
+
+            (A0 + A1) x0 - (I + tau A1) N gamma = -B u,    N^T x0 = 0 (gauge)
+
+        and ``y = (C + C1) x0 - tau C1 N gamma + D u`` (``(C + C1) N = 0`` for every
+        output but ``x_top``, which drifts: infinite gain).  Rows: the outputs of the
+        reduced models (``pade()``, ``lifted()``), whose ``control.dcgain`` equals it.
+        """
+        n, m = self.n, self.n_sym
+        Nv = self.sym_vectors
+        As = self.A0 + self.A1
+        M = np.zeros((n + m, n + m))
+        M[:n, :n] = As
+        M[:n, n:] = -(np.eye(n) + self.tau * self.A1) @ Nv
+        M[n:, :n] = Nv.T
+        rhs = np.zeros((n + m, self.B.shape[1]))
+        rhs[:n] = -self.B
+        # balance the bordered system (mixed units: rad, m, N, A)
+        _, (sc, _) = sla.matrix_balance(M, permute=False, separate=True)
+        sol = np.linalg.solve(M / sc[:, None] * sc[None, :], rhs / sc[:, None]) * sc[:, None]
+        x0, gamma = sol[:n], sol[n:]
+        Y = (self.C + self.C1) @ x0 - self.tau * self.C1 @ Nv @ gamma + self.D
+        keep = [k for k, name in enumerate(self.output_names) if name != "x_top"]
+        return Y[keep]
+
     # -- delay-free representations -------------------------------------------------
     def _names(self, extra):
         return list(self.state_names) + list(extra)
 
-    def pade(self, order: int = 6, sections: int = 1, reduced: bool = False):
+    def pade(self, order: int = 6, sections: int = 1, reduced: bool = True):
         """Delay-free continuous model with the delay of ``z`` replaced by Padé.
 
         Parameters
@@ -293,19 +400,29 @@ class LinearModel:
             ill-conditioned (``control.pade`` builds polynomial coefficients);
             cascading keeps large total orders usable.
         reduced : bool
-            Quotient out the ``n_sym`` structural zero modes (see :func:`_quotient`):
-            the rotation is unobservable from every output; the translation only
-            from all but ``x_top`` (the block position), which the reduced model
-            therefore drops.  Needed for LQR/Kalman design (a mode at 0 that no
-            weight sees breaks the Riccati equation's detectability).
+            Default ``True``: quotient out the ``n_sym`` structural zero modes (see
+            :func:`_quotient`): the rotation is unobservable from every output; the
+            translation only from all but ``x_top`` (the block position), which the
+            reduced model therefore drops.  The reduced model has no eigenvalue at
+            0, so ``control.dcgain``, ``control.poles``, ``control.lqr`` and
+            :func:`minreal` work on it and are right (its DC gain is
+            :meth:`static_gain`; ``control.lqr``'s slycot backend, when slycot is
+            installed, returns a non-stabilising gain on this stiff, mixed-unit
+            realisation: pass ``method="scipy"``).  ``False`` keeps the 14 physical states (e.g. to
+            start from a physical deviation); the rigid-body modes are then
+            eigenvalues at 0 up to rounding (~1e-15), ``A`` is singular and
+            ``control.dcgain`` fails or returns finite wrong numbers: a
+            :class:`StructuralModesWarning` says so.
 
         Returns
         -------
         control.StateSpace
-            States: the 14 physical states then the Padé states ``pade0 ...``;
-            inputs :data:`INPUT_NAMES`, outputs :data:`OUTPUT_NAMES`.  The Padé
-            approximant is exact at ``s = 0`` (DC gain 1), so the symmetries survive
-            as exact zero eigenvalues (unless ``reduced``).
+            States: reduced coordinates ``q0 ...``, or (``reduced=False``) the 14
+            physical states then the Padé states ``pade0 ...``; inputs
+            :data:`INPUT_NAMES`, outputs :data:`OUTPUT_NAMES` (without ``x_top``
+            when reduced).  The Padé approximant is exact at ``s = 0`` (DC gain 1,
+            ramps delayed exactly), so the symmetries survive as zero eigenvalues
+            (unless ``reduced``) and the reduced DC gain is the delay system's.
         """
         import control
 
@@ -346,8 +463,17 @@ class LinearModel:
             N = np.vstack([self.sym_vectors, xi])
             A, B, C, D, outputs = self._reduce(A, B, C, D, N, discrete=False)
             names = [f"q{k}" for k in range(A.shape[0])]
+        else:
+            self._warn_structural("pade", "0")
         return control.ss(A, B, C, D, inputs=list(self.input_names), outputs=outputs,
                           states=names)
+
+    def _warn_structural(self, what, where):
+        warnings.warn(f"{what}(reduced=False) keeps the {self.n_sym} structural rigid-body "
+                      f"modes (eigenvalues at {where} up to rounding, singular for "
+                      f"dcgain): control.dcgain/minreal/lqr on it are wrong or fail; "
+                      f"use reduced=True (the default) for them", StructuralModesWarning,
+                      stacklevel=3)
 
     def _reduce(self, A, B, C, D, N, discrete):
         """Quotient by the symmetry subspace; outputs that see it (``x_top``, the block
@@ -358,7 +484,7 @@ class LinearModel:
         return A, B, C, D, [self.output_names[k] for k in keep]
 
     def lifted(self, Ts: float | None = None, N: int | None = None, substeps: int = 1,
-               reduced: bool = False):
+               reduced: bool = True):
         """Discrete-time (sampled-data) model whose state carries the delayed samples.
 
         Parameters
@@ -373,7 +499,11 @@ class LinearModel:
             delayed signal is stored on the finer grid ``h``, so a coarse control
             period (e.g. the env's 0.05 s) keeps the accuracy of the fine step.
         reduced : bool
-            Quotient out the structural eigenvalues at 1 (see :meth:`pade`).
+            Default ``True``: quotient out the structural eigenvalues at 1 (see
+            :meth:`pade`; ``x_top`` dropped, states ``q0 ...``), so that
+            ``control.dcgain`` (at ``z = 1``), ``dlqr`` and :func:`minreal` are
+            right.  ``False``: the physical state below (for
+            :meth:`to_lifted_state`), with a :class:`StructuralModesWarning`.
 
         Returns
         -------
@@ -431,6 +561,8 @@ class LinearModel:
                             np.tile(self.c @ self.sym_vectors, (Nh, 1))])
             A, B, C, D, outputs = self._reduce(A, B, C, D, Nv, discrete=True)
             names = [f"q{k}" for k in range(A.shape[0])]
+        else:
+            self._warn_structural("lifted", "1")
         return control.ss(A, B, C, D, Ts, inputs=list(self.input_names), outputs=outputs,
                           states=names)
 
@@ -506,7 +638,8 @@ class LinearModel:
 
     def to_lifted_state(self, x0: np.ndarray, sys, history: np.ndarray | None = None
                         ) -> np.ndarray:
-        """Initial state of the (non-reduced) lifted model ``sys`` for the physical
+        """Initial state of the non-reduced lifted model ``sys`` (``lifted(...,
+        reduced=False)``) for the physical
         deviation ``x0`` [SI], with the delayed samples from ``history`` (default
         zero: the steady motion before ``t = 0``)."""
         out = np.zeros(sys.nstates)

@@ -24,6 +24,9 @@ from drill_env.simulator import (Inputs, Scenario, Simulator, equilibrium_state,
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# the full (reduced=False) models below are used on purpose (physical states)
+pytestmark = pytest.mark.filterwarnings("ignore::drill_env.linear.StructuralModesWarning")
+
 
 @pytest.fixture(scope="module")
 def soft_model():
@@ -181,7 +184,7 @@ def test_symmetries_are_exact_and_the_structural_root_is_double(soft_model, rigi
 
 # -- small perturbations: linear model vs the nonlinear simulator ---------------------
 def _lin_response(model, N, T, x0=None, u=None):
-    sysd = model.lifted(N=N)
+    sysd = model.lifted(N=N, reduced=False)
     Ts = sysd.dt
     nT = int(round(T / Ts))
     X0 = np.zeros(sysd.nstates)
@@ -299,12 +302,12 @@ def test_pade_order_converges_to_the_slow_roots(which, rigid_model, soft_model):
     assert len(slow) >= 5
     errs = []
     for order in (4, 8, 12):
-        ev = np.linalg.eigvals(m.pade(order).A)
+        ev = np.linalg.eigvals(m.pade(order, reduced=False).A)
         errs.append(max(np.min(np.abs(ev - s)) for s in slow))
     assert errs[0] > errs[1] > errs[2]
     assert errs[2] < 1e-5
     # a cascade of low-order blocks reaches the same accuracy
-    ev = np.linalg.eigvals(m.pade(6, sections=4).A)
+    ev = np.linalg.eigvals(m.pade(6, sections=4, reduced=False).A)
     assert max(np.min(np.abs(ev - s)) for s in slow) < 1e-5
     # the rightmost Pade eigenvalue is the DDE's rightmost root at the slow points
     ev = np.linalg.eigvals(m.pade(12, reduced=True).A)
@@ -317,7 +320,7 @@ def m_rightmost(m):
 
 def test_pade_frequency_response_matches_the_exact_delay_system(soft_model):
     m = soft_model
-    sys = m.pade(10)
+    sys = m.pade(10, reduced=False)
     for w in (0.5, 2.6, 10.0, 25.0):
         s = 1j * w
         H = m.transfer(s)
@@ -334,7 +337,7 @@ def test_lifted_eigenvalues_are_exp_s_Ts_of_the_slow_roots(which, rigid_model, s
     slow = _slow_roots(m)
     errs = []
     for N in (32, 64, 128):
-        sysd = m.lifted(N=N)
+        sysd = m.lifted(N=N, reduced=False)
         Ts = sysd.dt
         assert Ts == pytest.approx(m.tau / N)
         assert sysd.nstates == m.n + N
@@ -344,7 +347,7 @@ def test_lifted_eigenvalues_are_exp_s_Ts_of_the_slow_roots(which, rigid_model, s
     assert 3.0 < errs[1] / errs[2] < 5.0 and 3.0 < errs[0] / errs[1] < 5.0
     assert errs[2] < 3e-3
     # a fractional delay (tau / Ts = 33.34) is as accurate as the integer neighbours
-    sysd = m.lifted(Ts=0.005)
+    sysd = m.lifted(Ts=0.005, reduced=False)
     mu = np.linalg.eigvals(sysd.A)
     err = max(np.min(np.abs(mu - np.exp(s * 0.005))) for s in slow) / 0.005
     assert err < 1.5 * errs[0]
@@ -352,17 +355,17 @@ def test_lifted_eigenvalues_are_exp_s_Ts_of_the_slow_roots(which, rigid_model, s
         m.lifted(Ts=2 * m.tau)
     # a coarse control period (the env's 0.05 s, beyond tau/4) keeps the fine grid's
     # accuracy with substeps: the same as the fine model sampled every 16th step
-    coarse = m.lifted(Ts=0.05, substeps=16)
-    assert coarse.dt == 0.05 and coarse.nstates == m.lifted(Ts=0.05 / 16).nstates
+    coarse = m.lifted(Ts=0.05, substeps=16, reduced=False)
+    assert coarse.dt == 0.05 and coarse.nstates == m.lifted(Ts=0.05 / 16, reduced=False).nstates
     mu = np.linalg.eigvals(coarse.A)
     assert max(np.min(np.abs(mu - np.exp(s * 0.05))) for s in slow) / 0.05 < 0.02
-    crude = np.linalg.eigvals(m.lifted(Ts=0.05).A)
+    crude = np.linalg.eigvals(m.lifted(Ts=0.05, reduced=False).A)
     assert max(np.min(np.abs(crude - np.exp(s * 0.05))) for s in slow) / 0.05 > 0.02
 
 
 def test_reduced_models_drop_the_structural_modes_only(soft_model):
     m = soft_model
-    full, red = m.pade(8), m.pade(8, reduced=True)
+    full, red = m.pade(8, reduced=False), m.pade(8, reduced=True)
     assert red.nstates == full.nstates - 2
     assert np.min(np.abs(np.linalg.eigvals(full.A))) < 1e-8
     assert np.min(np.abs(np.linalg.eigvals(red.A))) > 1e-3
@@ -370,11 +373,153 @@ def test_reduced_models_drop_the_structural_modes_only(soft_model):
     assert "x_top" not in red.output_labels
     for w in (0.3, 2.6, 20.0):
         assert np.allclose(red(1j * w), full(1j * w)[keep], rtol=1e-7, atol=1e-12)
-    fd, rd = m.lifted(N=16), m.lifted(N=16, reduced=True)
+    fd, rd = m.lifted(N=16, reduced=False), m.lifted(N=16, reduced=True)
     assert np.sort(np.abs(np.linalg.eigvals(fd.A) - 1.0))[1] < 1e-9  # exact at steady states
     assert np.min(np.abs(np.linalg.eigvals(rd.A) - 1.0)) > 1e-4
     z = np.exp(1j * 2.6 * fd.dt)
     assert np.allclose(rd(z), fd(z)[keep], rtol=1e-7, atol=1e-12)
+
+
+def _op_outputs(sc, names, dv_cd=0.0, dv_c=0.0):
+    """The analytic operating point's outputs (co-moving deviations' DC values) at
+    the nominal voltages plus ``dv_cd``, ``dv_c``: independent of the linear model."""
+    import types
+
+    p = sc.params
+    px = types.SimpleNamespace(params=p, wd=sc.wd, vd=sc.vd, v_cd=sc.v_cd + dv_cd,
+                               v_c=sc.v_c + dv_c)
+    op = operating_point(px)
+    d = dict(w=op.w, w_rt=op.w, v_bit=op.v, v_a=op.v, v_top=op.v, wob=op.wob, tob=op.tob,
+             doc=op.doc, hook_load=op.hook_load, surface_torque=op.surface_torque,
+             motor_torque=p.K_mo * p.n_o * op.I_m, w_dw=op.v * p.N_lines / p.R_dw,
+             I_m=op.I_m)
+    return np.array([d[k] for k in names])
+
+
+def _fd_static_gain(sc, names):
+    """d(outputs)/d(V_CD, V_c) of :func:`operating_point` by Richardson-extrapolated
+    central differences (relative step 1e-4)."""
+    cols = []
+    for j, v0 in enumerate((sc.v_cd, sc.v_c)):
+        def f(e):
+            return _op_outputs(sc, names, *((e, 0.0) if j == 0 else (0.0, e)))
+        h = 1e-4 * v0
+        d1 = (f(h) - f(-h)) / (2 * h)
+        d2 = (f(h / 2) - f(-h / 2)) / h
+        cols.append((4 * d2 - d1) / 3)
+    return np.array(cols).T
+
+
+def _assert_gain_close(G, ref, rtol):
+    # per entry, against the column's scale (mixed units: rad/s, m/s, N, A)
+    scale = np.abs(ref).max(axis=0, keepdims=True)
+    assert np.all(np.abs(G - ref) <= rtol * np.maximum(np.abs(ref), 1e-6 * scale)), (G, ref)
+
+
+@pytest.mark.parametrize("which", ["rigid", "soft", "rig4dof"])
+def test_dcgain_of_the_default_models_is_the_static_gain(which, rigid_model, soft_model):
+    """control.dcgain of pade()/lifted() (reduced by default) = the delay system's
+    static gain, computed (a) from A0, A1 directly (bordered steady-drift solve) and
+    (b) from the analytic operating point by finite differences of V_CD and V_c."""
+    from drill_env.params import RigParams
+
+    m = {"rigid": rigid_model, "soft": soft_model}.get(which)
+    if m is None:
+        m = linearize(Scenario.paper(params=RigParams.rig4dof()))
+    sysc = m.pade(6)
+    assert "x_top" not in sysc.output_labels and sysc.nstates == m.n + 6 - m.n_sym
+    G = m.static_gain()
+    fd = _fd_static_gain(m.scenario, sysc.output_labels)
+    _assert_gain_close(G[:, :2], fd, 1e-6)
+    # dw/dV_CD: ~0.0232 rad/s per V at the paper's point (the full model: garbage)
+    assert G[sysc.output_labels.index("w"), 0] == pytest.approx(0.023152, rel=1e-4)
+    assert np.all(G[:, 2:] == 0.0)  # semi-active K_mr, C_mr: no first-order authority
+    for sys in (sysc, m.pade(4, sections=3), m.lifted(N=32), m.lifted(Ts=0.05, substeps=16)):
+        Gs = np.asarray(control.dcgain(sys))
+        assert np.all(np.isfinite(Gs))
+        _assert_gain_close(Gs, G, 1e-7)
+        _assert_gain_close(Gs[:, :2], fd, 1e-6)
+
+
+def test_full_models_warn_about_their_structural_modes(soft_model):
+    from drill_env.linear import StructuralModesWarning
+
+    with pytest.warns(StructuralModesWarning, match="dcgain"):
+        full = soft_model.pade(6, reduced=False)
+    assert full.nstates == soft_model.n + 6 and "x_top" in full.output_labels
+    with pytest.warns(StructuralModesWarning):
+        soft_model.lifted(N=8, reduced=False)
+
+
+@pytest.mark.parametrize("which", ["rigid", "soft"])
+def test_poles_of_the_default_pade_are_finite_and_match_the_roots(which, rigid_model,
+                                                                  soft_model):
+    m = rigid_model if which == "rigid" else soft_model
+    poles = control.poles(m.pade(12))
+    assert np.all(np.isfinite(poles)) and np.min(np.abs(poles)) > 1e-3  # no mode at 0
+    # where they overlap (the slow roots, |s| tau << order) they are the DDE's roots
+    slow = _slow_roots(m)
+    assert len(slow) >= 5
+    assert max(np.min(np.abs(poles - s)) for s in slow) < 1e-5
+    assert np.max(poles.real) == pytest.approx(m_rightmost(m).real, abs=1e-5)
+    # the lifted model's poles are exp(s Ts) of the same roots
+    sysd = m.lifted(N=128)
+    mu = control.poles(sysd)
+    assert np.all(np.isfinite(mu)) and np.min(np.abs(mu - 1.0)) > 1e-5
+    assert max(np.min(np.abs(mu - np.exp(s * sysd.dt))) for s in slow) / sysd.dt < 3e-3
+
+
+def test_lqr_on_the_default_models_stabilises(rigid_model):
+    m = rigid_model  # unstable (3.86 + 24.85i): the design must move it left
+    sys = m.pade(6)
+    A, B = np.asarray(sys.A), np.asarray(sys.B)[:, :2]  # the two surface voltages
+    K, _, E = control.lqr(A, B, np.eye(A.shape[0]), np.eye(2), method="scipy")
+    assert np.all(np.isfinite(K)) and np.max(E.real) < 0
+    assert np.max(np.linalg.eigvals(A - B @ K).real) < 0
+    # (slycot's SB02MD, control.lqr's default when slycot is installed, returns a
+    # non-stabilising gain on this stiff, mixed-unit realisation: scipy's is used)
+    sysd = m.lifted(Ts=0.05, substeps=16)
+    Ad, Bd = np.asarray(sysd.A), np.asarray(sysd.B)[:, :2]
+    Kd, _, Ed = control.dlqr(Ad, Bd, np.eye(Ad.shape[0]), np.eye(2))
+    assert np.max(np.abs(Ed)) < 1.0
+
+
+def _check_minreal(sys, mr, G):
+    assert mr.nstates == sys.nstates  # the reduced models are minimal
+    _assert_gain_close(np.asarray(control.dcgain(mr)), G, 1e-7)
+    p0, p1 = np.sort_complex(control.poles(sys)), control.poles(mr)
+    assert max(np.min(np.abs(p1 - p)) / max(1.0, abs(p)) for p in p0) < 1e-8
+
+
+def test_minreal_without_slycot(soft_model):
+    from drill_env.linear import minreal
+
+    m = soft_model
+    G = m.static_gain()
+    for sys in (m.pade(6), m.lifted(N=16)):
+        _check_minreal(sys, minreal(sys, method="numpy"), G)
+    # on the full model the unobservable rotation goes (its dcgain is still singular:
+    # x_top drifts), the input/output behaviour stays
+    with pytest.warns(Warning):
+        full = m.pade(6, reduced=False)
+    mr = minreal(full, method="numpy")
+    assert mr.nstates < full.nstates
+    k = full.output_labels.index("w")
+    for w in (0.3, 2.6, 25.0):
+        # (evaluating these stiff, mixed-unit realisations is good to ~1e-6)
+        assert mr(1j * w)[k, 0] == pytest.approx(full(1j * w)[k, 0], rel=1e-4)
+
+
+def test_control_minreal_with_slycot(soft_model):
+    pytest.importorskip("slycot", reason="control.minreal needs slycot (optional: "
+                        "pip install -e '.[control]'); drill_env.linear.minreal falls back")
+    from drill_env.linear import minreal
+
+    m = soft_model
+    G = m.static_gain()
+    for sys in (m.pade(6), m.lifted(N=16)):
+        _check_minreal(sys, control.minreal(sys, verbose=False), G)
+        _check_minreal(sys, minreal(sys), G)
 
 
 # -- characteristic roots -------------------------------------------------------------
