@@ -104,7 +104,8 @@ def build_parser():
                          "(keys: " + ", ".join(bench.SCENARIO_KEYS) + "; unset: the "
                          "critical point's); default: the whole suite")
     ap.add_argument("--episodes", type=bench.positive_int, default=1, metavar="N",
-                    help="seeds 0..N-1 per scenario (default 1)")
+                    help="starts 0..N-1 per scenario: the benchmark's seeded starts "
+                         "(agents.bench.start_extra_s; default 1)")
     ap.add_argument("--episode-s", type=bench.positive_float,
                     default=bench.DEFAULT_EPISODE_S, metavar="S",
                     help=f"episode length [s] (default {bench.DEFAULT_EPISODE_S:g}, "
