@@ -81,6 +81,7 @@ import numpy as np
 
 from .bitrock import F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB, F_WOB, NF
 from .bitrock import bit_forces
+from .fixedla import rosenbrock_tableau
 from .params import (P_CDS, P_CRT, P_CV, P_ESA, P_G, P_J, P_JDW, P_JRT, P_K, P_KDS, P_KM,
                      P_KMO, P_LC, P_LI, P_LO, P_MA, P_MBIT, P_MTOP, P_N, P_NDW, P_NL, P_NO,
                      P_RDW, P_RM, P_RMO, P_TFR, P_WBR)
@@ -123,26 +124,12 @@ V_LIMIT = 50.0  # |axial velocity| beyond this [m/s] is divergence
 
 
 
-def _tableau(alpha, gam, b, bhat):
-    """Hairer-Wanner coefficients of a Rosenbrock method in the form without
-    Jacobian-vector products: stage ``i`` solves
-    ``(I/(h g) - J) u_i = f(t + c_i h, y + sum_j A_ij u_j) + sum_j C_ij u_j / h + g_i h f_t``,
-    ``y_new = y + sum m_j u_j`` and the error estimate is ``sum e_j u_j``."""
-    alpha, gam = np.asarray(alpha, float), np.asarray(gam, float)
-    ginv = np.linalg.inv(gam)
-    g = gam[0, 0]
-    A = alpha @ ginv
-    C = np.diag(np.diag(ginv)) - ginv
-    m = np.asarray(b, float) @ ginv
-    e = m - np.asarray(bhat, float) @ ginv
-    return A, C, m, e, alpha.sum(axis=1), gam.sum(axis=1), g
-
-
 # ROS34PW2 (Rang & Angermann, BIT 45, 2005): 4 stages, order 3 with an embedded
 # order-2 solution, L-stable, stiffly accurate, a W-method (order kept with an
 # inexact Jacobian).
 _G = 4.3586652150845900e-01
-TAB_A, TAB_C, TAB_M, TAB_E, TAB_CT, TAB_GT, GAMMA = _tableau(
+# (the coefficients in a fixed order of operations, no BLAS: the same bits on every CPU)
+TAB_A, TAB_C, TAB_M, TAB_E, TAB_CT, TAB_GT, GAMMA = rosenbrock_tableau(
     [[0.0, 0.0, 0.0, 0.0],
      [8.7173304301691801e-01, 0.0, 0.0, 0.0],
      [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0],

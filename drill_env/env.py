@@ -363,12 +363,8 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
             self._chart = StripChart()
         b = self.core.batch
         hist = self.core.history_of(0) if self._started else np.zeros((0, 7))
-        title = ""
-        if self._started:
-            ep = self.core.episodes[0]
-            v = ep.values
-            title = (f"{v['wd_rpm']:g} rpm, {v['vd_mm_s']:g} mm/s, K_mr {v['kmr_pct']:g} %, "
-                     f"C_mr {v['cmr_pct']:g} %   t = {b.T[0]:.2f} s")
+        # the title shows the commanded inputs (held now), not the scenario's start setting
+        title = self._chart.title_for(self.core, 0) if self._started else ""
         return self._chart.draw(hist, float(b.WD[0]), float(b.VD[0]), title)
 
     def close(self):

@@ -212,8 +212,9 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
         frames = []
         for i in range(self.num_envs):
             hist = self.core.history_of(i) if self._started else np.zeros((0, 7))
-            frames.append(self._charts.draw(hist, float(b.WD[i]), float(b.VD[i]),
-                                            f"env {i}   t = {b.T[i]:.2f} s"))
+            title = (self._charts.title_for(self.core, i, label=f"env {i}") if self._started
+                     else f"env {i}   t = {b.T[i]:.2f} s")
+            frames.append(self._charts.draw(hist, float(b.WD[i]), float(b.VD[i]), title))
         return tuple(frames)
 
     def close_extras(self, **kwargs):

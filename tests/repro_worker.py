@@ -5,11 +5,11 @@ Run as a script in a subprocess (the test sets ``OPENBLAS_CORETYPE``,
 ``NUMBA_CPU_NAME``, a fresh ``NUMBA_CACHE_DIR`` and ``DRILL_ENV_CACHE`` per machine
 variant) and prints one JSON object on its last line of stdout::
 
-    python tests/repro_worker.py hashes [--steps N] [--no-pin]
+    python tests/repro_worker.py hashes [--steps N]
     python tests/repro_worker.py ulp [--steps N]
 
 ``hashes``: ``{"tableau": sha of drill_env.dynamics' Rosenbrock tableau as imported,
-"tableau_pinned": bool, "runs": {run: sha}, "seconds": float}``, one SHA-256 per run
+"runs": {run: sha}, "seconds": float}``, one SHA-256 per run
 over every step's observation (float32 bytes), reward, ``terminated``/``truncated``
 and every numeric entry of ``info`` (``signals`` included, float64 bytes, sorted
 keys).  Runs: ``env:<id>`` (a seeded small random action sequence; the variant ids
@@ -18,12 +18,10 @@ from their developed stick-slip start), ``ctrl:<name>`` (each classical controll
 scenario, whose start is the developed stick-slip), ``variant:<id>:<controller>``
 (:mod:`agents.variants`).
 
-The tableau: ``drill_env.dynamics`` computes its ROS34PW2 coefficients at import with
-``np.linalg.inv`` and ``@`` (LAPACK/BLAS), so they differ in the last bit between
-OpenBLAS kernels (Prescott vs Haswell).  Unless ``--no-pin``, the worker overwrites them
-in place, before any kernel compiles, with :func:`drill_env.fixedla.rosenbrock_tableau`
-(the same formulas in a fixed order), so that the trajectories test everything else;
-``tableau`` reports the imported coefficients for the separate tableau test.
+The tableau: ``drill_env.dynamics`` computes its ROS34PW2 coefficients at import in a
+fixed order of operations (:func:`drill_env.fixedla.rosenbrock_tableau`; ``np.linalg.inv``
+and ``@`` gave other last bits under other OpenBLAS kernels); ``tableau`` reports them
+for the tableau test.
 
 ``ulp``: for ``DrillString-v0`` and ``DrillString-Liu8DOF-v0``, the hash of an episode
 and of the same episode with the bit speed of the start state moved by one ulp, and
@@ -56,63 +54,6 @@ def tableau_hash() -> str:
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
     h.update(np.float64(dyn.GAMMA).tobytes())
     return h.hexdigest()
-
-
-def pin_tableau() -> bool:
-    """Overwrite dynamics' tableau in place with the fixed-order one; True if it changed."""
-    from drill_env import dynamics as dyn
-    from drill_env.fixedla import rosenbrock_tableau
-
-    g = dyn._G
-    new = rosenbrock_tableau(
-        [[0.0, 0.0, 0.0, 0.0],
-         [8.7173304301691801e-01, 0.0, 0.0, 0.0],
-         [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0],
-         [0.0, 0.0, 1.0, 0.0]],
-        [[g, 0.0, 0.0, 0.0],
-         [-8.7173304301691801e-01, g, 0.0, 0.0],
-         [-9.0338057013044082e-01, 5.4180672388095326e-02, g, 0.0],
-         [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, g]],
-        [2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, g],
-        [3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01])
-    changed = False
-    for old, val in zip(_tableau_arrays(dyn), new[:6]):
-        val = np.asarray(val, dtype=np.float64).reshape(old.shape)
-        changed |= not np.array_equal(old, val)
-        old[...] = val
-    if float(new[6]) != float(dyn.GAMMA):
-        raise RuntimeError("GAMMA differs: cannot pin it in place")
-    return bool(changed)
-
-
-class Hasher:
-    """SHA-256 over the steps of one episode (see the module docstring)."""
-
-    def __init__(self):
-        self.h = hashlib.sha256()
-        self.last_obs = None
-
-    def _numbers(self, d, prefix=""):
-        out = []
-        for k in sorted(d):
-            v = d[k]
-            if isinstance(v, dict):
-                out += self._numbers(v, f"{prefix}{k}.")
-            elif isinstance(v, (bool, np.bool_, int, np.integer, float, np.floating)):
-                out.append((f"{prefix}{k}", float(v)))
-        return out
-
-    def add(self, obs, reward=0.0, term=False, trunc=False, info=None):
-        obs = np.asarray(obs)
-        self.last_obs = obs.astype(np.float64)
-        self.h.update(np.ascontiguousarray(obs).tobytes())
-        self.h.update(np.array([reward, float(term), float(trunc)]).tobytes())
-        for k, v in self._numbers(info or {}):
-            self.h.update(k.encode())
-            self.h.update(np.float64(v).tobytes())
-
-    def hexdigest(self) -> str:
-        return self.h.hexdigest()
 
 
 def _episode(env, policy, steps, seed=0, kick=False, options=None):
@@ -212,10 +153,9 @@ def run_variant_controller(env_id, cname):
     return hs
 
 
-def hashes(pin=True) -> dict:
+def hashes() -> dict:
     t0 = time.perf_counter()
     tab = tableau_hash()
-    pinned = pin_tableau() if pin else False
     from agents.variants import CONTROLLERS, VARIANT_IDS
 
     runs = {}
@@ -226,12 +166,11 @@ def hashes(pin=True) -> dict:
     for env_id in VARIANT_IDS:
         for cname in CONTROLLERS:
             runs[f"variant:{env_id}:{cname}"] = run_variant_controller(env_id, cname).hexdigest()
-    return {"tableau": tab, "tableau_pinned": pinned, "runs": runs,
+    return {"tableau": tab, "runs": runs,
             "seconds": time.perf_counter() - t0}
 
 
 def ulp() -> dict:
-    pin_tableau()
     out = {}
     for env_id in ("DrillString-v0", "DrillString-Liu8DOF-v0"):
         a = run_env(env_id)
@@ -249,7 +188,7 @@ def main(argv=None) -> int:
         n = int(argv[argv.index("--steps") + 1])
         EPISODE_S, VARIANT_STEPS = n * 0.05, n
     if mode == "hashes":
-        res = hashes(pin="--no-pin" not in argv)
+        res = hashes()
     elif mode == "ulp":
         res = ulp()
     else:

@@ -1,6 +1,9 @@
-"""The README's convergence block is generated: its default-rung figures are what the
-simulator computes now (``python scripts/convergence.py --update-readme README.md``
-rewrites the block; a physics or default change that moves them fails here)."""
+"""The README's convergence block is generated (``python scripts/convergence.py
+--update-readme README.md``): its default-rung figures must be what the simulator
+computes now.  A converged cell must agree within a third of its tolerance (it does on
+any machine: that is what converged means); a chaotic cell (printed with the spread of
+the tight rungs and the perturbed starts) must fall inside that spread widened by the
+tolerance -- never a tight threshold on one chaotic trajectory."""
 
 import importlib.util
 import re
@@ -11,6 +14,7 @@ import pytest
 from drill_env import docblocks
 
 ROOT = Path(__file__).resolve().parents[1]
+NUM = r"[-+]?[0-9.]+(?:e[-+]?[0-9]+)?"
 
 
 def _convergence():
@@ -20,6 +24,14 @@ def _convergence():
     return mod
 
 
+def _parse(cell: str):
+    """``(value, None)`` for a converged cell, ``(value, (lo, hi))`` for a chaotic one."""
+    m = re.match(rf"({NUM}) in \[({NUM}), ({NUM})\]", cell)
+    if m:
+        return float(m.group(1)), (float(m.group(2)), float(m.group(3)))
+    return float(re.match(NUM, cell).group()), None
+
+
 @pytest.fixture(scope="module")
 def block_rows():
     text = docblocks.read_block((ROOT / "README.md").read_text(), "convergence")
@@ -27,7 +39,7 @@ def block_rows():
     for line in text.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) == 6 and cells[1] in ("start-up", "window"):
-            rows[(cells[0], cells[1])] = [float(re.match(r"[-+0-9.eE]+", c).group()) for c in cells[2:]]
+            rows[(cells[0], cells[1])] = [_parse(c) for c in cells[2:]]
     return rows
 
 
@@ -37,8 +49,16 @@ def test_readme_block_matches_the_default_rung(point, block_rows):
     assert (point, "window") in block_rows, "README convergence block lacks the point"
     r = conv.run_point(point, *conv.LADDER[0])
     for wname in conv.WINDOWS:
-        got = [float(f"{r[wname][m]:.4g}") for m in conv.METRICS]
-        assert got == block_rows[(point, wname)], (point, wname)
+        for mname, (printed, spread) in zip(conv.METRICS, block_rows[(point, wname)]):
+            got = r[wname][mname]
+            if spread is None:
+                assert conv._close(got, printed, mname, 1.0 / 3.0), (point, wname, mname, got)
+            else:
+                lo, hi = spread
+                pad = conv.TOL[mname] * max(abs(lo), abs(hi))
+                if mname == "stick":
+                    pad = max(pad, conv.STICK_ABS)
+                assert lo - pad <= got <= hi + pad, (point, wname, mname, got, spread)
 
 
 def test_block_format_round_trips():
@@ -46,6 +66,8 @@ def test_block_format_round_trips():
     e = {"converged": True, "limit": 1.0, "spread": [1.0, 1.0],
          "rungs": [{"value": 1.23456, "rel_err": 0.0123, "pass": False}]}
     assert conv._cell(e) == "1.235 (1.2 %) ✗"
+    assert _parse(conv._cell(e)) == (1.235, None)
     e = {"converged": False, "limit": 1.0, "spread": [0.5, 2.0],
          "rungs": [{"value": 1.0, "rel_err": float("nan"), "pass": True}]}
     assert conv._cell(e) == "1 in [0.5, 2]"
+    assert _parse(conv._cell(e)) == (1.0, (0.5, 2.0))

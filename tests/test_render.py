@@ -78,11 +78,9 @@ def test_title_shows_the_commanded_inputs(env):
     chart = StripChart()
     chart.draw(env.core.history_of(0), 12.566, 7e-3, title)
     assert chart.last_title == title and chart._title.get_text() == title
-    # the env itself hands the commanded inputs over once env.py calls title_for
+    # the env itself hands the commanded inputs to the chart
     env.render()
-    if "K_mr 0.316 %" not in env._chart.last_title:
-        pytest.xfail("DrillStringEnv._frame still builds the title from the scenario's "
-                     "start setting (needs its one-line change to StripChart.title_for)")
+    assert "K_mr 0.316 %" in env._chart.last_title and "C_mr 10 %" in env._chart.last_title
 
 
 def test_human_viewer_is_headless_safe(monkeypatch):

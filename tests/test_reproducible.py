@@ -21,10 +21,9 @@ Known and not solved here: the C library's ``exp``/``sin``/``pow``... (glibc sel
 FMA variants on FMA machines; ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA`` changes
 ~0.1 % of their results in the last bit, and then every trajectory but RGD's), so a
 machine without FMA still computes other trajectories
-(``test_trajectories_identical_without_fma_libm``, slow, expected to fail); and
-``drill_env.dynamics``' Rosenbrock tableau (``test_tableau_independent_of_blas``,
-expected to fail until ``dynamics._tableau`` uses
-:func:`drill_env.fixedla.rosenbrock_tableau`).
+(``test_trajectories_identical_without_fma_libm``, slow, expected to fail).  The Rosenbrock tableau
+is computed in a fixed order (:func:`drill_env.fixedla.rosenbrock_tableau`):
+``test_tableau_independent_of_blas`` checks its bits under every kernel.
 """
 
 from __future__ import annotations
@@ -118,12 +117,6 @@ def test_trajectories_identical_across_machines(variant_runs):
     assert not bad, f"trajectories differ from the host's: {bad}"
 
 
-@pytest.mark.xfail(reason="drill_env/dynamics.py computes its ROS34PW2 tableau at import "
-                          "with np.linalg.inv and @ (LAPACK/BLAS): TAB_A[2, 1] and TAB_E[0] "
-                          "differ in the last bit between OpenBLAS Prescott and Haswell "
-                          "kernels; fix: _tableau = drill_env.fixedla.rosenbrock_tableau "
-                          "(the worker pins it so the trajectories test the rest)",
-                   strict=False)
 def test_tableau_independent_of_blas(variant_runs):
     tabs = {name: variant_runs[name]["tableau"] for name in VARIANTS}
     assert len(set(tabs.values())) == 1, tabs
