@@ -183,14 +183,25 @@ def _range(lo: float | None = None, hi: float | None = None, lo_open: bool = Tru
     return check
 
 
+_RIG = []
+
+
+def _rig():
+    """The default rig (frozen: built once per process, for the option checks)."""
+    if not _RIG:
+        from drill_env.params import RigParams
+
+        _RIG.append(RigParams())
+    return _RIG[0]
+
+
 def _scenario_check(name: str):
     def check(v):
         if v is None:
             return None
         from drill_env.core import check_option
-        from drill_env.params import RigParams
 
-        return check_option(name, _as_float(v), RigParams())
+        return check_option(name, _as_float(v), _rig())
     return check
 
 
@@ -335,7 +346,7 @@ def _step_params(dt: float | None = None, tol: float | None = None) -> dict[str,
 
     return {"dt": Param(dt or DEFAULT_DT, _range(0.0, 0.01), float,
                         "largest integrator step [s]"),
-            "tol": Param(tol or DEFAULT_TOL, _range(0.0, 0.1), float,
+            "tol": Param(tol or DEFAULT_TOL, _range(1e-12, 0.1, lo_open=False), float,
                          "local error tolerance")}
 
 
@@ -343,12 +354,13 @@ def _simulate_kind() -> Kind:
     return Kind(
         "simulate",
         {**_scenario_params(),
-         "t_end": Param(150.0, _range(0.0), float, "simulated time [s]"),
+         "t_end": Param(150.0, _range(0.0, 86_400.0), float, "simulated time [s]"),
          "window_start": Param(60.0, _range(0.0, lo_open=False), float,
                                "start of the metrics window [s]"),
          "alpha": Param(0.5, _range(0.0, 1.0, lo_open=False), float,
                         "SI weight of the torsional term"),
-         "sample_dt": Param(0.01, _range(0.0), float, "recording interval [s]"),
+         "sample_dt": Param(0.01, _range(1e-5, 1.0, lo_open=False), float,
+                            "recording interval [s]"),
          **_step_params()},
         {**{m: float for m in SIM_METRICS}, "diverged_at_s": float, "steps_accepted": int,
          "steps_rejected": int},
@@ -386,7 +398,7 @@ def _episode_kind() -> Kind:
         {"controller": Param(REQUIRED, _controller, str,
                              "registered controller (agents.registry; RL policies too)"),
          **_scenario_params(),
-         "episode_s": Param(bench.DEFAULT_EPISODE_S, _range(0.0), float,
+         "episode_s": Param(bench.DEFAULT_EPISODE_S, _range(0.0, 86_400.0), float,
                             "episode length [s] from the cached steady start"),
          "quick": Param(False, _flag, bool, "the controller's cheaper --quick tuning")},
         {**{m: float for m in EPISODE_METRICS}, "steps": int, "termination": str},
@@ -496,7 +508,8 @@ def _growth_kind() -> Kind:
     return Kind(
         "growth",
         {**_linear_params(),
-         "sim_s": Param(12.0, _range(3.0), float, "simulated time after the kick [s]"),
+         "sim_s": Param(12.0, _range(3.0, 3600.0), float,
+                        "simulated time after the kick [s]"),
          "growth_tol_1_s": Param(0.05, _range(0.0), float,
                                  "growth rate below which the simulation counts as stable "
                                  "[1/s]"),
@@ -644,6 +657,8 @@ class Spec:
             raise SpecError("'random' needs 'samples' (the number of draws)")
         if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
             raise SpecError(f"'samples' must be an integer >= 1, got {samples!r}")
+        if samples > MAX_POINTS:
+            raise SpecError(f"'samples' must be in [1, {MAX_POINTS}], got {samples}")
         if samples != 1 and not sections["random"]:
             raise SpecError("'samples' goes with 'random' (grid points are not repeated; "
                             "put a 'seed' list in the grid to repeat them)")
@@ -656,6 +671,9 @@ class Spec:
         spec = cls(k.name, sections["fixed"], sections["grid"], sections["random"],
                    int(samples), int(seed), str(d.get("name") or name or "sweep"),
                    str(d.get("description", "")))
+        if len(spec) > MAX_POINTS:  # before validating (or running) any of them
+            raise SpecError(f"the spec has {len(spec)} points (samples x grid); at most "
+                            f"{MAX_POINTS}")
         spec.points()  # every point's values checked before anything runs
         return spec
 
@@ -753,32 +771,111 @@ def _draw(rng: np.random.Generator, dist: dict, n: int) -> list:
     return [float(v) for v in rng.uniform(lo, hi, n)]
 
 
-def load_spec(path) -> Spec:
-    """Read and validate a spec file (``.yml``/``.yaml`` needs PyYAML; ``.json``)."""
+MAX_WORKERS = 256  #: local worker processes of one sweep
+MAX_POINTS = 100_000  #: points of one spec (samples x grid), checked before any runs
+MAX_DOC_BYTES = 1_000_000  #: size of a spec or config file read by read_document
+MAX_DOC_DEPTH = 32  #: nesting depth of its mappings and lists
+
+
+def _too_deep(doc, limit: int) -> bool:
+    stack = [(doc, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, (dict, list)):
+            if depth > limit:
+                return True
+            items = node.values() if isinstance(node, dict) else node
+            stack.extend((v, depth + 1) for v in items)
+    return False
+
+
+def read_document(path, what: str = "spec", error=None, max_bytes: int = MAX_DOC_BYTES,
+                  max_depth: int = MAX_DOC_DEPTH):
+    """The parsed content of a YAML (or ``.json``) file, read safely: at most
+    ``max_bytes`` bytes (read no further), UTF-8, YAML without anchors or aliases (no
+    "billion laughs" expansion), at most ``max_depth`` levels of nesting.  Any problem
+    raises ``error`` (an exception class, default :class:`SpecError`) with a one-line
+    message naming the file.  Shared by sweep specs, training configs and Tune search
+    spaces."""
+    error = error or SpecError
     path = Path(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
     except OSError as exc:
-        raise SpecError(f"cannot read the spec {path}: {exc.strerror or exc}") from None
+        raise error(f"cannot read the {what} {path}: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:
+        raise error(f"{path}: the {what} is larger than {max_bytes} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: the {what} is not UTF-8 text (byte {exc.start})") from None
     if path.suffix.lower() == ".json":
         try:
             doc = json.loads(text)
+        except RecursionError:
+            raise error(f"{path}: the {what} nests deeper than {max_depth} levels") from None
         except json.JSONDecodeError as exc:
-            raise SpecError(f"{path}: not valid JSON: {exc}") from None
+            raise error(f"{path}: not valid JSON: {exc}") from None
     else:
         try:
             import yaml
         except ImportError:
-            raise SpecError(f"{path}: YAML specs need PyYAML (pip install pyyaml), or "
-                            "write the spec as .json") from None
+            raise error(f"{path}: YAML files need PyYAML (pip install pyyaml), or "
+                        "write it as .json") from None
         try:
-            doc = yaml.safe_load(text)
+            doc = yaml.load(text, Loader=_strict_loader(max_depth))  # noqa: S506 (safe)
         except yaml.YAMLError as exc:
-            raise SpecError(f"{path}: not valid YAML: {exc}") from None
+            raise error(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
+        except RecursionError:
+            raise error(f"{path}: the {what} nests deeper than {max_depth} levels") from None
+    if _too_deep(doc, max_depth):
+        raise error(f"{path}: the {what} nests deeper than {max_depth} levels")
+    return doc
+
+
+_LOADERS: dict = {}
+
+
+def _strict_loader(max_depth: int):
+    """A ``yaml.SafeLoader`` that refuses anchors and aliases and deep nesting."""
+    if max_depth in _LOADERS:
+        return _LOADERS[max_depth]
+    import yaml
+    from yaml.composer import ComposerError
+
+    class StrictLoader(yaml.SafeLoader):
+        _depth = 0
+
+        def compose_node(self, parent, index):
+            ev = self.peek_event()
+            if isinstance(ev, yaml.AliasEvent) or getattr(ev, "anchor", None) is not None:
+                raise ComposerError(None, None, "anchors and aliases (&, *) are not allowed",
+                                    ev.start_mark)
+            self._depth += 1
+            try:
+                if self._depth > max_depth:
+                    raise ComposerError(None, None, f"nesting deeper than {max_depth} levels",
+                                        ev.start_mark)
+                return super().compose_node(parent, index)
+            finally:
+                self._depth -= 1
+
+    _LOADERS[max_depth] = StrictLoader
+    return StrictLoader
+
+
+def load_spec(path) -> Spec:
+    """Read (:func:`read_document`: size, encoding, no YAML aliases, nesting) and
+    validate a spec file (``.yml``/``.yaml`` needs PyYAML; ``.json``)."""
+    path = Path(path)
+    doc = read_document(path, "spec")
     try:
         return Spec.from_dict(doc, name=path.stem)
     except SpecError as exc:
         raise SpecError(f"{path}: {exc}") from None
+    except RecursionError:
+        raise SpecError(f"{path}: the spec nests too deeply") from None
 
 
 # -- the table -----------------------------------------------------------------------------
@@ -1269,7 +1366,11 @@ def add_backend_args(ap, workers: bool = True) -> None:
 
 def backend_from_args(ap, a):
     """The backend of the :func:`add_backend_args` options (an argparse error, exit
-    status 2, for a bad combination or a missing Ray)."""
+    status 2, for a bad combination or a missing Ray); at most ``MAX_WORKERS`` local
+    workers."""
+    w = getattr(a, "workers", None)
+    if w is not None and w > MAX_WORKERS:
+        ap.error(f"--workers must be in [1, {MAX_WORKERS}], got {w}")
     try:
         return make_backend(a.backend, getattr(a, "workers", None), a.address)
     except SweepError as exc:

@@ -29,7 +29,8 @@ import numpy as np
 __all__ = ["ENV_ID", "META_KEYS", "ALGO_CHOICES", "DEFAULT_EVAL", "load_config",
            "resolve_config", "eval_scenarios", "algo_kwargs", "env_kwargs",
            "check_held_out", "add_config_args", "config_from_args", "make_callbacks",
-           "save_model", "train", "TrainResult", "reward_floor", "RewardFloor"]
+           "save_model", "train", "TrainResult", "reward_floor", "RewardFloor", "ConfigError",
+           "check_config"]
 
 ENV_ID = "DrillString-v0"
 #: config keys that are not keyword arguments of the algorithm
@@ -81,18 +82,173 @@ def RewardFloor(venv, floor: float):
 
 
 # -- config ------------------------------------------------------------------------------
-def load_config(path) -> dict:
-    """The ``DrillString-v0`` mapping of an RL-Zoo style YAML file."""
-    import yaml
+class ConfigError(ValueError):
+    """A bad training config (file, key or value); the message names it, one line."""
 
-    with open(path) as f:
-        doc = yaml.safe_load(f)
+
+def load_config(path) -> dict:
+    """The ``DrillString-v0`` mapping of an RL-Zoo style YAML file, read by
+    :func:`agents.sweep.read_document` (size cap, UTF-8, no YAML anchors/aliases,
+    nesting depth); :class:`ConfigError` otherwise."""
+    from agents.sweep import read_document
+
+    doc = read_document(path, "config", error=ConfigError)
     if not isinstance(doc, dict) or ENV_ID not in doc:
-        raise ValueError(f"{path}: expected a top-level {ENV_ID!r} mapping")
+        raise ConfigError(f"{path}: expected a top-level {ENV_ID!r} mapping")
+    if not isinstance(doc[ENV_ID], dict):
+        raise ConfigError(f"{path}: {ENV_ID} must be a mapping of config keys")
     cfg = dict(doc[ENV_ID])
     if "policy" not in cfg:
-        raise ValueError(f"{path}: {ENV_ID}.policy is required")
+        raise ConfigError(f"{path}: {ENV_ID}.policy is required")
     return cfg
+
+
+#: ranges of the numeric hyperparameters every algorithm shares (others: a finite number)
+HYPER_RANGES = {"learning_rate": (0.0, 1.0), "gamma": (0.0, 1.0), "gae_lambda": (0.0, 1.0),
+                "clip_range": (0.0, 10.0), "n_steps": (1, 1_000_000),
+                "batch_size": (1, 1_000_000), "n_epochs": (1, 1000),
+                "buffer_size": (1, 100_000_000), "learning_starts": (0, 100_000_000),
+                "tau": (0.0, 1.0), "train_freq": (1, 1_000_000),
+                "gradient_steps": (-1, 1_000_000), "ent_coef": (0.0, 10.0),
+                "vf_coef": (0.0, 100.0), "max_grad_norm": (0.0, 1e6)}
+MAX_TRAIN_ENVS = 256  #: ``n_envs`` of a config
+MAX_TIMESTEPS = 1_000_000_000  #: ``n_timesteps``, ``--timesteps``
+
+
+def _algo_class(algo: str):
+    from agents.sb3 import _algos
+
+    algos = _algos()
+    if algo not in algos:
+        raise ConfigError(f"algorithm {algo!r} is not available"
+                          + (" (pip install sb3-contrib)" if algo == "recurrent_ppo" else ""))
+    return algos[algo]
+
+
+def _number(key, v, lo=None, hi=None, integer=False):
+    from drill_env.params import OptionError, check_int, check_real
+
+    try:
+        return check_int(key, v, lo, hi) if integer else check_real(key, v, lo, hi)
+    except OptionError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def check_config(cfg: dict, algo: str) -> dict:
+    """Validate a resolved config for ``algo`` before anything trains: known keys (the
+    :data:`META_KEYS` and the algorithm's keyword arguments), ``policy`` one of the
+    algorithm's, numbers that are numbers in their ranges (:data:`HYPER_RANGES`;
+    ``lin_<x>`` schedules for ``learning_rate``/``clip_range``), ``n_envs`` 1 ..
+    :data:`MAX_TRAIN_ENVS`, the env arguments accepted by ``DrillStringEnv``, the
+    ``eval`` block.  :class:`ConfigError` names the key; returns ``cfg``."""
+    import inspect
+
+    cls = _algo_class(algo)
+    sig = inspect.signature(cls.__init__).parameters
+    fixed = {"self", "policy", "env", "seed", "device", "verbose", "tensorboard_log",
+             "_init_setup_model"}
+    known = (set(sig) - fixed) | set(META_KEYS)
+    unknown = sorted(str(k) for k in cfg if k not in known)
+    if unknown:
+        raise ConfigError(f"unknown config key(s) {', '.join(unknown)} for {algo}")
+    aliases = getattr(cls, "policy_aliases", {}) or {}
+    if not isinstance(cfg.get("policy"), str) or (aliases and cfg["policy"] not in aliases):
+        raise ConfigError(f"policy must be one of {', '.join(sorted(aliases))}, got "
+                          f"{cfg.get('policy')!r}")
+    _number("n_envs", cfg.get("n_envs", 1), 1, MAX_TRAIN_ENVS, integer=True)
+    if "n_timesteps" in cfg:
+        _number("n_timesteps", cfg["n_timesteps"], 1, MAX_TIMESTEPS, integer=True)
+    for key, v in cfg.items():
+        if key in META_KEYS or key == "policy_kwargs":
+            continue
+        default = sig[key].default if key in sig else None
+        if key in ("learning_rate", "clip_range") and isinstance(v, str):
+            if not v.startswith("lin_"):
+                raise ConfigError(f"{key} must be a number or lin_<number>, got {v!r}")
+            _number(key, _float_text(key, v[4:]), *HYPER_RANGES[key])
+        elif isinstance(v, str) and isinstance(default, str):
+            if key == "ent_coef" and not v.startswith("auto"):
+                raise ConfigError(f"ent_coef must be a number, auto or auto_<number>, got "
+                                  f"{v!r}")
+        elif key == "train_freq" and isinstance(v, (list, tuple)):
+            if len(v) != 2 or v[1] not in ("step", "episode"):
+                raise ConfigError(f"train_freq must be N or [N, step|episode], got {v!r}")
+            _number("train_freq", v[0], 1, 1_000_000, integer=True)
+        elif key in HYPER_RANGES:
+            lo, hi = HYPER_RANGES[key]
+            _number(key, v, lo, hi, integer=isinstance(lo, int) and key != "learning_rate")
+        elif isinstance(default, bool):
+            if not isinstance(v, bool):
+                raise ConfigError(f"{key} must be true or false, got {v!r}")
+        elif isinstance(default, (int, float)) and default is not None:
+            _number(key, v)
+    pk = cfg.get("policy_kwargs")
+    if pk is not None and not isinstance(pk, dict):
+        raise ConfigError(f"policy_kwargs must be a mapping, got {pk!r}")
+    if pk and "activation_fn" in pk and str(pk["activation_fn"]).lower() not in (
+            "tanh", "relu", "elu", "leaky_relu"):
+        raise ConfigError(f"policy_kwargs.activation_fn must be tanh, relu, elu or "
+                          f"leaky_relu, got {pk['activation_fn']!r}")
+    if pk and "net_arch" in pk:
+        arch = pk["net_arch"]
+        layers = arch if isinstance(arch, list) else (
+            [x for v in arch.values() for x in (v if isinstance(v, list) else [v])]
+            if isinstance(arch, dict) else None)
+        if layers is None or not all(not isinstance(x, bool) and isinstance(x, int)
+                                     and 1 <= x <= 4096 for x in layers):
+            raise ConfigError(f"policy_kwargs.net_arch must be a list of layer sizes in "
+                              f"[1, 4096] (or a dict of them), got {arch!r}")
+    if cfg.get("noise_type") not in (None, "normal", "ornstein-uhlenbeck"):
+        raise ConfigError(f"noise_type must be normal or ornstein-uhlenbeck, got "
+                          f"{cfg['noise_type']!r}")
+    if "noise_std" in cfg:
+        _number("noise_std", cfg["noise_std"], 0.0, 10.0)
+    if "checkpoint_freq" in cfg:
+        _number("checkpoint_freq", cfg["checkpoint_freq"], 0, MAX_TIMESTEPS, integer=True)
+    if not isinstance(cfg.get("normalize", False), (bool, dict)):
+        raise ConfigError(f"normalize must be true, false or a mapping, got "
+                          f"{cfg['normalize']!r}")
+    for key in ("env_kwargs", "randomize"):
+        if not isinstance(cfg.get(key) or {}, dict):
+            raise ConfigError(f"{key} must be a mapping, got {cfg[key]!r}")
+    kw = env_kwargs_checked(cfg)
+    try:  # the env's own checks, without a reset (no simulation)
+        from drill_env.env import DrillStringEnv
+
+        DrillStringEnv(**kw)
+    except TypeError as exc:
+        raise ConfigError(f"env_kwargs: {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(f"env_kwargs/randomize: {exc}") from None
+    ev = cfg.get("eval") or {}
+    if not isinstance(ev, dict):
+        raise ConfigError(f"eval must be a mapping, got {ev!r}")
+    bad = sorted(str(k) for k in ev if k not in DEFAULT_EVAL)
+    if bad:
+        raise ConfigError(f"unknown eval key(s) {', '.join(bad)}; known: "
+                          f"{', '.join(DEFAULT_EVAL)}")
+    _number("eval.freq", ev.get("freq", 1), 1, MAX_TIMESTEPS, integer=True)
+    _number("eval.episode_s", ev.get("episode_s", 20.0), 0.05, 3600.0)
+    _number("eval.n_episodes", ev.get("n_episodes", 1), 1, 100, integer=True)
+    if not isinstance(ev.get("scenarios", []), list) or not ev.get("scenarios", [1]):
+        raise ConfigError("eval.scenarios must be a non-empty list")
+    return cfg
+
+
+def _float_text(key: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"{key}: lin_<number> needs a number, got {text!r}") from None
+
+
+def env_kwargs_checked(cfg: dict) -> dict:
+    """:func:`env_kwargs` with the ``randomize`` ranges checked to be pairs."""
+    rnd = cfg.get("randomize") or {}
+    for k, v in rnd.items():
+        if not isinstance(v, (list, tuple)) or len(v) not in (2, 3):
+            raise ConfigError(f"randomize.{k} must be [lo, hi] or [lo, hi, log], got {v!r}")
+    return env_kwargs(cfg)
 
 
 def resolve_config(cfg: dict, n_envs: int | None = None, episode_s: float | None = None,
@@ -249,7 +405,10 @@ def config_from_args(ap, a) -> tuple[dict, int]:
 
     try:
         cfg = resolve_config(load_config(a.config), a.n_envs, a.episode_s, a.eval_freq)
+        check_config(cfg, a.algo)
         check_held_out(env_kwargs(cfg), eval_scenarios(cfg["eval"]["scenarios"]))
+        if a.timesteps is not None and a.timesteps > MAX_TIMESTEPS:
+            raise ConfigError(f"--timesteps must be in [1, {MAX_TIMESTEPS}], got {a.timesteps}")
     except (OSError, ValueError, argparse.ArgumentTypeError) as exc:
         ap.error(str(exc))
     return cfg, int(a.timesteps or float(cfg.get("n_timesteps", 1e5)))

@@ -40,10 +40,12 @@ import numpy as np
 from . import dynamics as dyn
 from .dynamics import apply_inputs
 from .fixedla import exp10_each, log10_each
-from .params import RigParams
+from .params import (PARAM_RANGES, OptionError, RigParams, _short, check_array, check_int,
+                     check_real)
 from .profile import DEFAULT_CELLS
-from .simulator import (DEFAULT_DT, DEFAULT_TOL, RPM, Scenario, SimState, equilibrium_state,
-                        operating_point, steady_start)
+from .simulator import (DEFAULT_DT, DEFAULT_TOL, PAUSE_S, RPM, Scenario, SimState, check_cells,
+                        check_dt, check_scenario_option, check_settle, check_tol,
+                        equilibrium_state, operating_point, steady_start)
 
 __all__ = ["RigBatch", "ActionMap", "Observer", "SmoothnessReward", "Termination", "DrillCore",
            "TWIST_OFF_TORQUE", "ACTION_SETS", "OBS_SETS", "OBS_SPEC", "INPUT_NAMES",
@@ -116,30 +118,23 @@ INFO_KEYS = ("t", "si_bha", "si_bit", "ssi", "stick", "off_bottom", "stick_fract
 INFO_BOOL_KEYS = ("stick", "off_bottom")
 
 
-def check_real(name: str, value) -> float:
-    """``value`` as a finite float; ValueError naming ``name`` otherwise (bools too)."""
-    if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
-
-
 def check_option(name: str, value, params: RigParams) -> float:
-    """Validate one scenario option value (finite, in range); return it as float."""
-    v = check_real(name, value)
-    if name in ("kmr_pct", "cmr_pct"):
-        lo = 100.0 * (params.absorber.K_frac_min if name == "kmr_pct"
-                      else params.absorber.C_frac_min)
-        if not lo * (1 - 1e-12) <= v <= 100.0:
-            raise ValueError(f"{name} must lie in [{lo:g}, 100] %, got {v!r}")
-    elif not v > 0:
-        raise ValueError(f"{name} must be > 0, got {v!r}")
-    return v
+    """Validate one scenario option value (a real number within its range, see the
+    ``DrillStringEnv`` docstring); return it as float.  The operating point's ranges
+    are :func:`drill_env.simulator.check_scenario_option`'s, the rig parameters'
+    :data:`drill_env.params.PARAM_RANGES` in the option's unit."""
+    pname, fac, desc = SCENARIO_OPTIONS[name]
+    if pname is None:
+        return check_scenario_option(name, value, params)
+    lo, hi = PARAM_RANGES[pname]
+    unit = desc[desc.rindex("[") + 1:desc.rindex("]")]
+    return check_real(name, value, lo / fac, hi / fac, unit)
+
+
+#: Bounds of the environment's arguments (also tabled in the DrillStringEnv docstring).
+CONTROL_DT_RANGE = (1e-3, 10.0)  #: control period [s]
+MAX_ENVS = 4096  #: rigs of one vector env
+MAX_HORIZON = 10_000_000  #: control steps of an episode
 
 
 _NHST = getattr(dyn, "NHST", 3)  # step-controller state slots
@@ -201,11 +196,9 @@ class RigBatch:
 
     def __init__(self, n: int, n_cells: int = DEFAULT_CELLS, dt: float = DEFAULT_DT,
                  tol: float = DEFAULT_TOL):
-        n = int(n)
-        if n < 1:
-            raise ValueError(f"a RigBatch needs at least one rig, got {n}")
-        self.n, self.n_cells = n, int(n_cells)
-        self.dt, self.tol = float(dt), float(tol)
+        n = check_int("num_envs", n, 1, MAX_ENVS)
+        self.n, self.n_cells = n, check_cells(n_cells)
+        self.dt, self.tol = check_dt(dt), check_tol(tol)
         self.Y = np.zeros((n, dyn.NX))
         self.PROF = np.zeros((n, self.n_cells))
         self.META = np.zeros((n, 2))
@@ -282,6 +275,29 @@ class RigBatch:
                self.DRIVE, self.P, self.WD, self.VD, self.ACC, self.STATUS, self.OBS)
         return self.STATUS
 
+    def settle(self, duration: np.ndarray) -> np.ndarray:
+        """Integrate the rows with ``duration[i] > 0`` [s] by that long, in chunks of
+        about :data:`~drill_env.simulator.PAUSE_S` of simulated time per kernel call
+        (Ctrl-C is seen between them; the chunks take exactly the steps of one
+        :meth:`advance`), then observe them.  Returns ``STATUS``."""
+        duration = np.asarray(duration, dtype=np.float64)
+        np.add(self.T, duration, out=self.T_END)
+        rec = np.empty((1, dyn.NOBS))
+        for i in np.flatnonzero(duration > 0):
+            # the scalar kernel of advance_batch's rows (compiled and cached once), paused
+            # after the first step past each second: the same steps as one call
+            t_end = float(self.T_END[i])
+            eps = 1e-12 * max(1.0, abs(t_end))
+            while self.STATUS[i] == dyn.OK and t_end - self.T[i] > eps:
+                status, t, _ = dyn.advance(
+                    self.Y[i], self.PROF[i], self.META[i], float(self.T[i]), t_end, self.dt,
+                    self.tol, self.HST[i], self.DRIVE[i], self.P[i], float(self.WD[i]),
+                    float(self.VD[i]), 0.0, 0.0, rec, self.ACC[i], float(self.T[i]) + PAUSE_S)
+                self.T[i] = t
+                self.STATUS[i] = status
+            self.observe(int(i))
+        return self.STATUS
+
 
 # =====================================================================================
 class ActionMap:
@@ -323,7 +339,7 @@ class ActionMap:
 
     def __init__(self, n: int, action_set: str = "full", dt: float = 0.05, tau=0.0,
                  rate=None):
-        if action_set not in ACTION_SETS:
+        if not isinstance(action_set, str) or action_set not in ACTION_SETS:
             raise ValueError(f"action_set must be one of {sorted(ACTION_SETS)}, got "
                              f"{action_set!r}")
         self.n = int(n)
@@ -360,15 +376,21 @@ class ActionMap:
         self.U_held = np.zeros((self.n, 4))  # physical inputs held (from z_held)
 
     def _per_channel(self, name, value, allow_inf=False) -> np.ndarray:
-        arr = np.asarray(value, dtype=float)
-        if arr.ndim == 0:
-            arr = np.full(4, float(arr))
-        if arr.shape != (4,):
-            raise ValueError(f"{name} must be a number or 4 numbers (V_CD, V_c, K_mr, C_mr), "
-                             f"got {value!r}")
-        if np.any(np.isnan(arr)) or (not allow_inf and not np.all(np.isfinite(arr))):
-            raise ValueError(f"{name} must be finite, got {value!r}")
-        return arr
+        """A number or 4 numbers (one per channel), each real and finite (``allow_inf``:
+        inf too), ``tau`` in [0, 3600] s, ``rate`` > 0."""
+        items = [value] if np.ndim(value) == 0 else list(np.asarray(value, dtype=object).ravel())
+        if np.ndim(value) not in (0, 1) or len(items) not in (1, 4):
+            raise OptionError(f"{name} must be a number or 4 numbers (V_CD, V_c, K_mr, C_mr), "
+                              f"got {_short(value)}")
+        out = []
+        for v in items:
+            if allow_inf and isinstance(v, (float, np.floating)) and v == math.inf:
+                out.append(math.inf)
+            elif name == "actuator_tau":
+                out.append(check_real(name, v, 0.0, 3600.0, "s"))
+            else:
+                out.append(check_real(name, v, 0.0, 1e9, "units/s", lo_open=True))
+        return np.array(out * 4 if len(out) == 1 else out, dtype=np.float64)
 
     # -- per-row setup --------------------------------------------------------------
     def reset_row(self, i: int, scenario: Scenario) -> None:
@@ -423,17 +445,11 @@ class ActionMap:
 
     @staticmethod
     def check(actions, shape) -> np.ndarray:
-        """``actions`` as a float64 array of ``shape``; ValueError on NaN/inf/shape."""
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a numeric array of shape {shape}, got "
-                             f"{actions!r}") from None
-        if a.shape != shape:
-            raise ValueError(f"action must have shape {shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {actions!r}")
-        return a
+        """``actions`` as a float64 array of ``shape``: real numbers (integer or float
+        dtype; not bool, complex, strings, objects or a masked array), finite;
+        :class:`~drill_env.params.OptionError` naming ``action`` otherwise."""
+        return check_array("action", actions, shape,
+                           f"a real-valued array of shape {shape} in [-1, 1]")
 
     def apply(self, actions: np.ndarray, rows=None) -> np.ndarray:
         """Clip ``actions (N, dim)``, update the held inputs of ``rows`` (default all;
@@ -479,7 +495,7 @@ class Observer:
     _J_WD, _J_VD = 16, 17
 
     def __init__(self, n: int, obs: str = "full", clip: float = 10.0):
-        if obs not in OBS_SETS:
+        if not isinstance(obs, str) or obs not in OBS_SETS:
             raise ValueError(f"obs must be one of {sorted(OBS_SETS)}, got {obs!r}")
         self.n = int(n)
         self.obs_set = obs
@@ -487,9 +503,7 @@ class Observer:
         self.names = tuple(OBS_NAMES_ALL[j] for j in self.index)
         self.groups = tuple(OBS_SPEC[j][1] for j in self.index)
         self.downhole_mask = np.array([g == "downhole" for g in self.groups])
-        self.clip = check_real("obs_clip", clip)
-        if not self.clip > 0:
-            raise ValueError(f"obs_clip must be > 0, got {clip}")
+        self.clip = check_real("obs_clip", clip, 0.0, 1e6, lo_open=True)
         self.dim = len(self.index)
         m = len(OBS_SPEC)
         self.center = np.zeros((self.n, m))
@@ -575,10 +589,8 @@ class SmoothnessReward:
     """
 
     def __init__(self, alpha: float = 0.5, velocity: str = "bha", control_dt: float = 0.05):
-        self.alpha = check_real("alpha", alpha)
-        if not 0.0 <= self.alpha <= 1.0:
-            raise ValueError(f"alpha must lie in [0, 1], got {alpha!r}")
-        if velocity not in ("bha", "bit"):
+        self.alpha = check_real("alpha", alpha, 0.0, 1.0)
+        if not isinstance(velocity, str) or velocity not in ("bha", "bit"):
             raise ValueError(f"reward_velocity must be 'bha' or 'bit', got {velocity!r}")
         self.velocity = velocity
         self.col_v = dyn.A_EVA2 if velocity == "bha" else dyn.A_EVB2
@@ -614,13 +626,12 @@ class Termination:
     """
 
     def __init__(self, twist_off_torque: float | None = TWIST_OFF_TORQUE):
-        if twist_off_torque is None:
-            twist_off_torque = math.inf
-        t = float(twist_off_torque)
-        if math.isnan(t) or not t > 0:
-            raise ValueError(f"twist_off_torque must be > 0 N m (or None), got "
-                             f"{twist_off_torque!r}")
-        self.twist_off_torque = t
+        if twist_off_torque is None or (isinstance(twist_off_torque, (float, np.floating))
+                                        and twist_off_torque == math.inf):
+            self.twist_off_torque = math.inf
+        else:
+            self.twist_off_torque = check_real("twist_off_torque", twist_off_torque, 0.0, 1e9,
+                                               "N m (or None: off)", lo_open=True)
 
     def __call__(self, batch: RigBatch) -> tuple[np.ndarray, list]:
         """``(terminated (N,) bool, reasons)``: reasons[i] is None or a string."""
@@ -669,12 +680,10 @@ class DrillCore:
                  twist_off_torque: float | None = TWIST_OFF_TORQUE, charge_remaining: float = 1.0,
                  obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
                  n_cells: int = DEFAULT_CELLS, history: int = 0, horizon: int = 1200):
-        self.n = int(n)
-        self.control_dt = check_real("control_dt", control_dt)
-        if not 0.0 < self.control_dt <= 10.0:
-            raise ValueError(f"control_dt must be in (0, 10] s, got {control_dt!r}")
+        self.n = check_int("num_envs", n, 1, MAX_ENVS)
+        self.control_dt = check_real("control_dt", control_dt, *CONTROL_DT_RANGE, "s")
         if params is not None and not isinstance(params, RigParams):
-            raise ValueError(f"params must be a RigParams, got {type(params).__name__}")
+            raise OptionError(f"params must be a RigParams, got {type(params).__name__}")
         self.params = params or RigParams()
         self.batch = RigBatch(self.n, n_cells=n_cells, dt=dt, tol=tol)
         self.actions = ActionMap(self.n, action_set, self.control_dt, actuator_tau,
@@ -682,28 +691,28 @@ class DrillCore:
         self.observer = Observer(self.n, obs, obs_clip)
         self.reward_fn = SmoothnessReward(alpha, reward_velocity, self.control_dt)
         self.termination = Termination(twist_off_torque)
-        self.charge_remaining = check_real("charge_remaining", charge_remaining)
-        if self.charge_remaining < 0:
-            raise ValueError(f"charge_remaining must be >= 0, got {charge_remaining!r}")
+        self.charge_remaining = check_real("charge_remaining", charge_remaining, 0.0, 1e6,
+                                           "per step")
         base = {"wd_rpm": 120.0, "vd_mm_s": 7.0, "kmr_pct": 100.0, "cmr_pct": 100.0}
         for k, v in (defaults or {}).items():
             if v is not None:
                 base[k] = v
         self.defaults = self._check_values(base, "argument")
-        self.default_randomize = self._check_randomize(randomize or {})
+        self.default_randomize = self._check_randomize({} if randomize is None else randomize)
         self.default_start = self._check_start(start)
         self.default_settle = self._check_settle(settle_s)
         # per-row episode bookkeeping
         self.episodes: list[Episode | None] = [None] * self.n
         self.steps = np.zeros(self.n, dtype=np.int64)
-        self.horizon = int(horizon)  # steps charged on termination count up to this
-        if self.horizon < 1:
-            raise ValueError(f"the episode horizon must be >= 1 step, got {horizon!r}")
+        # steps charged on termination count up to this
+        self.horizon = check_int("episode horizon (episode_s / control_dt)", horizon, 1,
+                                 MAX_HORIZON, "steps")
         self.done = np.zeros(self.n, dtype=bool)
         self.th0 = np.zeros(self.n)
         self.x_bit0 = np.zeros(self.n)
         self._acc_before = np.zeros((self.n, dyn.NACC))
-        self.history = int(history)
+        self.history = check_int("history (history_s / control_dt)", history, 0, 1_000_000,
+                                 "steps")
         if self.history > 0:
             self.hist = np.full((self.n, self.history, 7), np.nan)
             self.hist_pos = np.zeros(self.n, dtype=np.int64)
@@ -726,7 +735,7 @@ class DrillCore:
         out = {}
         for k, v in values.items():
             if k not in SCENARIO_OPTIONS:
-                raise ValueError(f"unknown scenario {what} {k!r}; known: "
+                raise OptionError(f"unknown scenario {what} {k!r}; known: "
                                  f"{sorted(SCENARIO_OPTIONS)}")
             out[k] = check_option(k, v, self.params)
         return out
@@ -743,7 +752,8 @@ class DrillCore:
             except TypeError:
                 raise ValueError(f"randomize[{k!r}] must be (lo, hi) or (lo, hi, 'log'), "
                                  f"got {rng!r}") from None
-            if len(spec) not in (2, 3) or (len(spec) == 3 and spec[2] not in ("log", "lin")):
+            if len(spec) not in (2, 3) or (len(spec) == 3 and (not isinstance(spec[2], str)
+                                                             or spec[2] not in ("log", "lin"))):
                 raise ValueError(f"randomize[{k!r}] must be (lo, hi) or (lo, hi, 'log'), "
                                  f"got {rng!r}")
             lo = check_option(k, spec[0], self.params)
@@ -755,16 +765,13 @@ class DrillCore:
 
     @staticmethod
     def _check_start(start) -> str:
-        if start not in START_MODES:
+        if not isinstance(start, str) or start not in START_MODES:
             raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
         return start
 
     @staticmethod
     def _check_settle(settle_s) -> float:
-        v = check_real("settle_s", settle_s)
-        if v < 0:
-            raise ValueError(f"settle_s must be >= 0, got {settle_s!r}")
-        return v
+        return check_settle("settle_s", settle_s)
 
     def resolve(self, options: dict | None, rng: np.random.Generator) -> Episode:
         """Validate ``options`` and draw the randomised values from ``rng``.
@@ -778,7 +785,7 @@ class DrillCore:
             raise ValueError(f"options must be a dict, got {type(options).__name__}")
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: "
+            raise OptionError(f"unknown reset option(s) {sorted(unknown, key=str)}; known: "
                              f"{list(RESET_OPTIONS)}")
         explicit = self._check_values({k: v for k, v in options.items()
                                        if k in SCENARIO_OPTIONS}, "option")
@@ -828,7 +835,7 @@ class DrillCore:
             b.load(i, state, sc)
             self.episodes[i] = ep
         if np.any(settle > 0):
-            b.advance(settle)
+            b.settle(settle)
             bad = [i for i in rows if b.STATUS[i] != dyn.OK]
             if bad:
                 i = bad[0]

@@ -2,20 +2,21 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 import gymnasium as gym
 from gymnasium import spaces
 
-from .core import INPUT_NAMES, TWIST_OFF_TORQUE, DrillCore
+from .core import CONTROL_DT_RANGE, INPUT_NAMES, TWIST_OFF_TORQUE, DrillCore
+from .params import check_real
 from .pickling import OwnsArrays
 from .profile import DEFAULT_CELLS
 from .simulator import DEFAULT_DT, DEFAULT_TOL
 
 DEFAULT_CONTROL_DT = 0.05  #: default control period [s] (20 Hz)
 DEFAULT_EPISODE_S = 60.0  #: default episode length [s] of drilling
+EPISODE_MAX_S = 86_400.0  #: longest episode [s]
+HISTORY_MAX_S = 3600.0  #: longest rendered history [s]
 SCENARIO_ARGS = ("wd_rpm", "vd_mm_s", "kmr_pct", "cmr_pct", "eps_mpa", "sigma_mpa", "kc_mn_m",
                  "ln_mm", "lp_m")
 
@@ -24,15 +25,11 @@ def build_core(n: int, args: dict) -> DrillCore:
     """A :class:`DrillCore` of ``n`` rigs from the constructor arguments ``args`` of
     :class:`DrillStringEnv` (all of them, defaults applied); shared with the vector env."""
     a = dict(args)
-    episode_s = float(a["episode_s"])
-    if not (math.isfinite(episode_s) and episode_s > 0):
-        raise ValueError(f"episode_s must be a finite number > 0, got {a['episode_s']!r}")
-    control_dt = float(a["control_dt"])
-    if not (math.isfinite(control_dt) and 0 < control_dt <= 10):
-        raise ValueError(f"control_dt must be in (0, 10] s, got {a['control_dt']!r}")
+    episode_s = check_real("episode_s", a["episode_s"], 0.0, EPISODE_MAX_S, "s", lo_open=True)
+    control_dt = check_real("control_dt", a["control_dt"], *CONTROL_DT_RANGE, "s")
+    history_s = check_real("history_s", a["history_s"], 0.0, HISTORY_MAX_S, "s")
     render_mode = a["render_mode"]
-    history = (int(round(float(a["history_s"]) / control_dt)) + 1
-               if render_mode is not None else 0)
+    history = int(round(history_s / control_dt)) + 1 if render_mode is not None else 0
     defaults = {k: a[k] for k in SCENARIO_ARGS}
     return DrillCore(n=n, action_set=a["action_set"], obs=a["obs"], control_dt=a["control_dt"],
                      alpha=a["alpha"], reward_velocity=a["reward_velocity"], defaults=defaults,
@@ -247,6 +244,42 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     ``episode_s`` (60 s: the horizon of the termination charge; the registered
     ``max_episode_steps`` = 1200 matches it -- change both together), ``obs_clip``, the integrator's ``dt`` (largest step,
     1e-3 s) and ``tol`` (1e-4), ``n_cells`` (profile cells), ``history_s``.
+
+    ## Bounds
+
+    Every argument and reset option is checked when given (a
+    :class:`~drill_env.params.OptionError`, a ``ValueError``, naming it with its unit and
+    range, one line): real numbers only (``int``, ``float``, numpy real scalars; not
+    ``bool``, strings or complex numbers), finite, within
+
+    | argument / option | range | unit |
+    |---|---|---|
+    | `wd_rpm` | 10 .. 400 | rpm |
+    | `vd_mm_s` | 0.5 .. 30 | mm/s |
+    | `kmr_pct`, `cmr_pct` | the device range `100 K_frac_min` .. 100, `100 C_frac_min` .. 100 (0.001 .. 100, 1 .. 100) | % |
+    | `eps_mpa`, `sigma_mpa` | 1 .. 1000 | MPa |
+    | `kc_mn_m` | 0.1 .. 10 000 | MN/m |
+    | `ln_mm` | 0.01 .. 20 | mm |
+    | `lp_m` | 10 .. 10 000 | m |
+    | `settle_s` | 0 .. 3600 (chunked: Ctrl-C is seen every simulated second) | s |
+    | `control_dt` | 0.001 .. 10 | s |
+    | `episode_s` | (0, 86 400] (at most 1e7 control steps) | s |
+    | `history_s` | 0 .. 3600 | s |
+    | `dt` | (0, 0.01] | s |
+    | `tol` | 1e-12 .. 0.1 | - |
+    | `n_cells` | 16 .. 100 000 | - |
+    | `num_envs` (vector env) | 1 .. 4096 | - |
+    | `alpha` | 0 .. 1 | - |
+    | `obs_clip` | (0, 1e6] | - |
+    | `charge_remaining` | 0 .. 1e6 | per step |
+    | `actuator_tau` | 0 .. 3600 | s |
+    | `actuator_rate` | (0, 1e9] or inf | units/s |
+    | `twist_off_torque` | (0, 1e9] or None | N m |
+
+    (the sources: :data:`drill_env.params.PARAM_RANGES`, the bounds table of
+    :mod:`drill_env.simulator`, :data:`drill_env.core.CONTROL_DT_RANGE`).  Actions must be
+    real-valued arrays (integer or float dtype; complex, masked, string or object arrays
+    raise an ``OptionError`` naming ``action``).
 
     ## Version History
 

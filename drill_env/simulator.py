@@ -29,7 +29,7 @@ import numpy as np
 
 from . import dynamics as dyn
 from . import metrics
-from .params import RigParams
+from .params import OptionError, RigParams, check_int, check_real
 from .profile import DEFAULT_CELLS, new_profile
 
 DEFAULT_DT = 2e-3  #: default largest integrator step [s] (the step adapts below it)
@@ -61,14 +61,93 @@ class SimulationDiverged(FloatingPointError):
         self.state = state
 
 
-def _finite(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
+def _finite(name: str, value, lo=None, hi=None, unit: str = "", **kw) -> float:
+    """:func:`drill_env.params.check_real` (the one real-number check)."""
+    return check_real(name, value, lo, hi, unit, **kw)
+
+
+#: Bounds of the simulator's arguments and of the scenarios (checked up front, so no
+#: call runs unbounded work; :class:`drill_env.params.OptionError` names the argument).
+#:
+#: ==================  ===============================  =====  ===============================
+#: argument            range                            unit   where
+#: ==================  ===============================  =====  ===============================
+#: ``wd_rpm``          10 .. 400                        rpm    ``Scenario.paper``, ``Scenario.wd``
+#: ``vd_mm_s``         0.5 .. 30                        mm/s   ``Scenario.paper``, ``Scenario.vd``
+#: ``kmr_pct``         ``100 K_frac_min`` .. 100        %      the device range (0.001 .. 100)
+#: ``cmr_pct``         ``100 C_frac_min`` .. 100        %      the device range (1 .. 100)
+#: ``rock_gap``        0 .. 10                          m      ``Scenario``
+#: ``dt``              (0, 0.01]                        s      ``Simulator``, ``steady_start``
+#: ``tol``             [1e-12, 0.1]                     -      ``Simulator``, ``steady_start``
+#: ``n_cells``         16 .. 100 000                    -      profile cells
+#: ``settle``          0 .. 3600                        s      ``steady_start``
+#: ``duration``        0 .. 86 400                      s      ``Simulator.advance`` (returns to
+#:                                                             Python every simulated second)
+#: ``sample_dt``       1e-5 .. the duration (or 1 s)    s      at most ``MAX_SAMPLES`` rows
+#: ==================  ===============================  =====  ===============================
+WD_RPM_RANGE = (10.0, 400.0)
+VD_MM_S_RANGE = (0.5, 30.0)
+ROCK_GAP_MAX = 10.0
+DT_MAX = 0.01
+TOL_RANGE = (1e-12, 0.1)
+N_CELLS_RANGE = (16, 100_000)
+SETTLE_MAX_S = 3600.0
+DURATION_MAX_S = 86_400.0
+SAMPLE_DT_MIN = 1e-5
+MAX_SAMPLES = 2_000_000  #: recorded rows of one advance() (~0.6 GB)
+
+
+def check_dt(dt) -> float:
+    """The largest integrator step [s], in (0, :data:`DT_MAX`]."""
+    return check_real("dt", dt, 0.0, DT_MAX, "s", lo_open=True)
+
+
+def check_tol(tol) -> float:
+    """The local error tolerance, in :data:`TOL_RANGE`."""
+    return check_real("tol", tol, *TOL_RANGE)
+
+
+def check_cells(n_cells) -> int:
+    """Profile cells over one blade spacing, in :data:`N_CELLS_RANGE`."""
+    return check_int("n_cells", n_cells, *N_CELLS_RANGE)
+
+
+def check_settle(name: str, settle) -> float:
+    """A settling time [s], in [0, :data:`SETTLE_MAX_S`]."""
+    return check_real(name, settle, 0.0, SETTLE_MAX_S, "s")
+
+
+def check_sampling(duration, sample_dt, limit: float = DURATION_MAX_S,
+                   name: str = "duration") -> tuple[float, float]:
+    """``(duration, sample_dt)`` checked: ``0 <= duration <= limit``, ``sample_dt`` (None:
+    0, no samples) in [:data:`SAMPLE_DT_MIN`, max(duration, 1)] and at most
+    :data:`MAX_SAMPLES` samples."""
+    duration = check_real(name, duration, 0.0, limit, "s")
+    if sample_dt is None:
+        return duration, 0.0
+    sdt = check_real("sample_dt", sample_dt, SAMPLE_DT_MIN, max(duration, 1.0), "s")
+    if duration / sdt > MAX_SAMPLES:
+        raise OptionError(f"sample_dt must leave at most {MAX_SAMPLES} samples in the "
+                          f"{duration:g} s {name}: in [{duration / MAX_SAMPLES:g}, "
+                          f"{max(duration, 1.0):g}] s, got {sample_dt!r}")
+    return duration, sdt
+
+
+def check_scenario_option(name: str, value, params: RigParams) -> float:
+    """One operating-point value in the paper's units (``wd_rpm``, ``vd_mm_s``,
+    ``kmr_pct``, ``cmr_pct``) checked against its range (see :class:`Scenario`)."""
+    if name == "wd_rpm":
+        return check_real(name, value, *WD_RPM_RANGE, "rpm")
+    if name == "vd_mm_s":
+        return check_real(name, value, *VD_MM_S_RANGE, "mm/s")
+    if name in ("kmr_pct", "cmr_pct"):
+        frac = params.absorber.K_frac_min if name == "kmr_pct" else params.absorber.C_frac_min
+        v = check_real(name, value, unit="%")
+        lo = 100.0 * frac
+        if v >= lo * (1 - 1e-12):  # the device minimum, to rounding
+            v = max(v, lo)
+        return check_real(name, v if v >= lo else value, lo, 100.0, "%")
+    raise OptionError(f"unknown scenario option {name!r}")
 
 
 @dataclass(frozen=True)
@@ -94,7 +173,21 @@ class Inputs:
 @dataclass(frozen=True)
 class Scenario:
     """An operating point: table speed ``wd`` [rad/s], top feed ``vd`` [m/s], the
-    absorber setting as fractions of its 100 % values, and the rig parameters."""
+    absorber setting as fractions of its 100 % values, and the rig parameters.
+
+    Ranges (checked at construction, :data:`WD_RPM_RANGE` ...; the values are real
+    numbers, not bools or strings):
+
+    ==========  ================================  ======  ===========================
+    field       range                             unit    paper units
+    ==========  ================================  ======  ===========================
+    ``wd``      10 .. 400 rpm                     rad/s   ``wd_rpm``
+    ``vd``      0.5 .. 30 mm/s                    m/s     ``vd_mm_s``
+    ``k_frac``  ``Absorber.K_frac_min`` .. 1      -       ``kmr_pct`` 0.001 .. 100 %
+    ``c_frac``  ``Absorber.C_frac_min`` .. 1      -       ``cmr_pct`` 1 .. 100 %
+    ``rock_gap``  0 .. 10                         m
+    ==========  ================================  ======  ===========================
+    """
 
     wd: float = 120 * RPM
     vd: float = 7e-3
@@ -104,28 +197,36 @@ class Scenario:
     rock_gap: float = 0.0  #: initial distance bit-to-rock when hanging [m]
 
     def __post_init__(self):
-        for name in ("wd", "vd", "k_frac", "c_frac", "rock_gap"):
-            _finite(f"Scenario.{name}", getattr(self, name))
-        if not self.wd > 0:
-            raise ValueError(f"Scenario.wd (table speed) must be > 0 rad/s, got {self.wd}")
-        if not self.vd > 0:
-            raise ValueError(f"Scenario.vd (feed) must be > 0 m/s, got {self.vd}")
-        if not (0 < self.k_frac <= 1 and 0 < self.c_frac <= 1):
-            raise ValueError(f"absorber fractions must be in (0, 1], got K {self.k_frac}, "
-                             f"C {self.c_frac}")
-        if self.rock_gap < 0:
-            raise ValueError(f"Scenario.rock_gap must be >= 0, got {self.rock_gap}")
+        if not isinstance(self.params, RigParams):
+            raise OptionError(f"Scenario.params must be a RigParams, got "
+                              f"{type(self.params).__name__}")
+        a = self.params.absorber
+        tight = 1.0 + 1e-12  # rounding of the unit conversions
+        lo, hi = WD_RPM_RANGE
+        checks = (("wd", lo * RPM / tight, hi * RPM * tight, "rad/s"),
+                  ("vd", VD_MM_S_RANGE[0] * 1e-3 / tight, VD_MM_S_RANGE[1] * 1e-3 * tight, "m/s"),
+                  ("k_frac", a.K_frac_min / tight, 1.0, ""),
+                  ("c_frac", a.C_frac_min / tight, 1.0, ""),
+                  ("rock_gap", 0.0, ROCK_GAP_MAX, "m"))
+        for name, lo, hi, unit in checks:
+            object.__setattr__(self, name, check_real(f"Scenario.{name}", getattr(self, name),
+                                                      lo, hi, unit))
 
     @classmethod
     def paper(cls, wd_rpm: float = 120.0, vd_mm_s: float = 7.0, kmr_pct: float = 100.0,
               cmr_pct: float = 100.0, params: RigParams | None = None, **param_changes):
-        """The paper's units: rpm, mm/s, percent; extra keywords change rig parameters."""
+        """The paper's units: rpm, mm/s, percent; extra keywords change rig parameters.
+        Ranges in the class docstring (``kmr_pct``, ``cmr_pct`` within the device range
+        of ``params.absorber``)."""
+        if params is not None and not isinstance(params, RigParams):
+            raise OptionError(f"params must be a RigParams, got {type(params).__name__}")
         p = params or RigParams()
         if param_changes:
             p = p.replace(**param_changes)
-        return cls(wd=_finite("wd_rpm", wd_rpm) * RPM, vd=_finite("vd_mm_s", vd_mm_s) * 1e-3,
-                   k_frac=_finite("kmr_pct", kmr_pct) / 100.0,
-                   c_frac=_finite("cmr_pct", cmr_pct) / 100.0, params=p)
+        return cls(wd=check_scenario_option("wd_rpm", wd_rpm, p) * RPM,
+                   vd=check_scenario_option("vd_mm_s", vd_mm_s, p) * 1e-3,
+                   k_frac=check_scenario_option("kmr_pct", kmr_pct, p) / 100.0,
+                   c_frac=check_scenario_option("cmr_pct", cmr_pct, p) / 100.0, params=p)
 
     def replace(self, **changes) -> "Scenario":
         return dataclasses.replace(self, **changes)
@@ -356,6 +457,7 @@ def equilibrium_state(sc: Scenario, n_cells: int = DEFAULT_CELLS) -> SimState:
     unstable one (stick-slip) small numerical perturbations grow.  With the bit
     rigid on the BHA (``Absorber.rigid``) ``x_bit = x_a``.
     """
+    n_cells = check_cells(n_cells)
     op = operating_point(sc)
     p = sc.params
     y = np.zeros(dyn.NX)
@@ -397,18 +499,33 @@ class Simulator:
         Local error tolerance of the step controller (default :data:`DEFAULT_TOL`).
     n_cells : int
         Cells of the bottom-hole profile over one blade spacing.
+
+    Bounds, checked up front (:class:`drill_env.params.OptionError` names the argument,
+    its unit and range; the scenario's own ranges are in :class:`Scenario`):
+
+    =============  ===================================  =====================================
+    argument       range                                where
+    =============  ===================================  =====================================
+    ``dt``         (0, 0.01] s                          ``Simulator``, ``steady_start``
+    ``tol``        [1e-12, 0.1]                         ``Simulator``, ``steady_start``
+    ``n_cells``    16 .. 100 000                        profile cells (also
+                                                        ``equilibrium_state``)
+    ``settle``     0 .. 3600 s                          ``steady_start``
+    ``duration``   0 .. 86 400 s                        :meth:`advance` (returns to Python
+                                                        every simulated second: Ctrl-C)
+    ``sample_dt``  1e-5 s .. max(duration, 1 s),        :meth:`advance`
+                   at most 2 000 000 samples
+    =============  ===================================  =====================================
     """
 
     def __init__(self, scenario: Scenario | None = None, dt: float = DEFAULT_DT,
                  tol: float = DEFAULT_TOL, n_cells: int = DEFAULT_CELLS):
+        if scenario is not None and not isinstance(scenario, Scenario):
+            raise OptionError(f"scenario must be a Scenario, got {type(scenario).__name__}")
         self.scenario = scenario or Scenario()
-        self.dt = _finite("dt", dt)
-        if not 0 < self.dt <= 0.01:
-            raise ValueError(f"dt must be in (0, 0.01] s, got {dt}")
-        self.tol = _finite("tol", tol)
-        if not 0 < self.tol <= 1e-1:
-            raise ValueError(f"tol must be in (0, 0.1], got {tol}")
-        self.n_cells = int(n_cells)
+        self.dt = check_dt(dt)
+        self.tol = check_tol(tol)
+        self.n_cells = check_cells(n_cells)
         self.p = self.scenario.params.to_array()
         self._state: SimState | None = None
         self._hstate = np.zeros(dyn.NHST)
@@ -478,10 +595,7 @@ class Simulator:
 
     @staticmethod
     def _duration(name: str, value: float) -> float:
-        value = _finite(name, value)
-        if value < 0:
-            raise ValueError(f"{name} must be >= 0, got {value}")
-        return value
+        return check_real(name, value, 0.0, DURATION_MAX_S, "s")
 
     def advance(self, duration: float, inputs: Inputs | None = None,
                 sample_dt: float | None = None, schedule=None, progress: bool = False
@@ -509,10 +623,12 @@ class Simulator:
             When the state leaves the physical domain; the simulator keeps the
             last good state.
         """
+        duration, _ = check_sampling(duration, sample_dt)
         if schedule is not None:
             if inputs is not None:
                 raise ValueError("give inputs or schedule, not both")
-            sched = sorted(((float(o), i if isinstance(i, Inputs) else Inputs(*i))
+            sched = sorted(((self._duration("schedule offset", o),
+                             i if isinstance(i, Inputs) else Inputs(*i))
                             for o, i in schedule), key=lambda e: e[0])
             if not sched or sched[0][0] != 0.0:
                 raise ValueError("schedule must start at offset 0")
@@ -525,12 +641,7 @@ class Simulator:
         st = self._require()
         if inputs is not None:
             self.set_inputs(inputs)
-        duration = self._duration("duration", duration)
-        sdt = 0.0
-        if sample_dt is not None:
-            sdt = self._duration("sample_dt", sample_dt)
-            if sdt <= 0:
-                raise ValueError("sample_dt must be > 0")
+        duration, sdt = check_sampling(duration, sample_dt)
         t_start, t_stop = st.t, st.t + duration
         # the kernel returns to Python about every simulated second (a pause after a
         # step, not a step cut short, so the trajectory does not depend on it): for the
@@ -599,11 +710,16 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
     then serves copies from memory and from ``cache_dir()`` (an ``.npz`` per
     scenario key, dt, tol, cells, settle time and a hash of the code that shapes it,
     checked on load, recomputed if damaged or stale, bounded in size: see
-    :mod:`drill_env.cache`).  The returned state's time is reset
+    :mod:`drill_env.cache`).  ``settle`` is at most 3600 s, ``dt``, ``tol`` and
+    ``n_cells`` as for :class:`Simulator`.  The returned state's time is reset
     to 0 and its drive holds the nominal inputs (ramp finished).
     """
     from . import cache
 
+    if not isinstance(scenario, Scenario):
+        raise OptionError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    settle = check_settle("settle", settle)
+    dt, tol, n_cells = check_dt(dt), check_tol(tol), check_cells(n_cells)
     key = f"steady-{cache.code_tag()}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
     with _MEMO_LOCK:
         hit = _MEMO.get(key)

@@ -12,7 +12,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .core import MAX_ENVS, MAX_HORIZON
 from .env import CoreViews, DrillStringEnv, build_core
+from .params import check_int
 from .pickling import OwnsArrays
 
 
@@ -68,18 +70,15 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
                              f"None, got {render_mode!r}")
-        n = int(num_envs)
-        if n < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
+        n = check_int("num_envs", num_envs, 1, MAX_ENVS)
         self.num_envs = n
         self.render_mode = render_mode
         self.core = build_core(n, args)
         self.control_dt = self.core.control_dt
         if max_episode_steps is None:
             max_episode_steps = int(round(float(args["episode_s"]) / self.control_dt))
-        self.max_episode_steps = int(max_episode_steps)
-        if self.max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps!r}")
+        self.max_episode_steps = check_int("max_episode_steps", max_episode_steps, 1,
+                                           MAX_HORIZON, "steps")
         self.metadata = dict(self.metadata,
                              render_fps=max(1, int(round(1.0 / self.control_dt))))
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.core.actions.dim,), np.float32)

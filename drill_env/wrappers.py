@@ -14,13 +14,14 @@ order -- noise at the sensor, then telemetry -- wrap as
 
 from __future__ import annotations
 
-import math
 from collections import deque
 
 import numpy as np
 
 import gymnasium as gym
 from gymnasium.utils import seeding
+
+from .params import check_array, check_real
 
 __all__ = ["MWDTelemetry", "SensorNoise"]
 
@@ -66,11 +67,9 @@ class MWDTelemetry(gym.Wrapper):
     def __init__(self, env: gym.Env, delay_s: float = 5.0, update_s: float = 2.0):
         super().__init__(env)
         dt = _control_dt(env)
-        delay_s, update_s = float(delay_s), float(update_s)
-        if not (math.isfinite(delay_s) and delay_s >= 0):
-            raise ValueError(f"delay_s must be a finite number >= 0, got {delay_s!r}")
-        if not (math.isfinite(update_s) and update_s > 0):
-            raise ValueError(f"update_s must be a finite number > 0, got {update_s!r}")
+        # bounded: the delay queue holds delay_s / control_dt observations
+        delay_s = check_real("delay_s", delay_s, 0.0, 3600.0, "s")
+        update_s = check_real("update_s", update_s, 0.0, 3600.0, "s", lo_open=True)
         self.mask = np.asarray(_base_attr(env, "downhole_mask"), dtype=bool).copy()
         self.delay_steps = int(round(delay_s / dt))
         self.update_steps = max(1, int(round(update_s / dt)))
@@ -129,15 +128,15 @@ class SensorNoise(gym.Wrapper):
         super().__init__(env)
         space = env.observation_space
         n = space.shape[0]
-        arr = np.asarray(std, dtype=np.float64)
+        arr = check_array("std", std)
         if arr.ndim == 0:
             groups = _base_attr(env, "obs_groups")
             measured = np.array([g in ("surface", "downhole") for g in groups])
             arr = np.where(measured, float(arr), 0.0)
         if arr.shape != (n,):
             raise ValueError(f"std must be a scalar or have {n} entries, got shape {arr.shape}")
-        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-            raise ValueError(f"std must be finite and >= 0, got {std!r}")
+        if np.any(arr < 0) or np.any(arr > 1e3):
+            raise ValueError(f"std must be in [0, 1000] (observation units), got {std!r}")
         self.std = arr
         self._low = space.low.astype(np.float64)
         self._high = space.high.astype(np.float64)

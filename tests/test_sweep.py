@@ -83,7 +83,7 @@ def test_points_are_deterministic():
     ({"grids": {}}, "unknown spec key(s) 'grids'"),
     ({"kind": "simulation"}, "unknown kind 'simulation'"),
     ({"grid": {"kmr": [1.0]}}, "unknown parameter 'kmr' for kind 'simulate'"),
-    ({"grid": {"kmr_pct": [0.4, 150.0]}}, "kmr_pct must lie in"),
+    ({"grid": {"kmr_pct": [0.4, 150.0]}}, "kmr_pct must be in"),
     ({"grid": {"kmr_pct": []}}, "must be a non-empty list"),
     ({"grid": {"kmr_pct": [1.0, 1.0]}}, "lists a value twice"),
     ({"fixed": {"t_end": 1.0, "window_start": 2.0}}, "must be greater than window_start"),
@@ -114,7 +114,7 @@ def test_cli_bad_spec_exits_2_without_traceback(tmp_path, capsys):
     good = tmp_path / "good.json"
     good.write_text('{"kind": "linear"}')
     cli = _script()
-    for argv, text in (([str(bad)], "kmr_pct must lie in"),
+    for argv, text in (([str(bad)], "kmr_pct must be in"),
                        ([str(tmp_path / "missing.yml")], "cannot read the spec"),
                        ([str(good), "--backend", "ray", "--workers", "2"], "--workers"),
                        ([str(good), "--address", "auto"], "--address goes with")):

@@ -68,8 +68,14 @@ from .. import dynamics as dyn
 from ..bitrock import NF
 from ..pickling import OwnsArrays
 from ..profile import DEFAULT_CELLS, read_surface
-from ..simulator import SimulationDiverged, _finite
+from ..params import OptionError, check_array
+from ..simulator import (SimulationDiverged, check_cells, check_real, check_sampling,
+                         check_tol)
 from . import kernel
+
+PAUSE = 1.0  #: model time units between the kernel's returns to Python in advance()
+H_MAX_MAX = 1.0  #: largest allowed ``h_max`` (model time units)
+DURATION_MAX = 1e6  #: longest :meth:`ModelSimulator.advance` (model time units)
 
 __all__ = ["Model", "ModelState", "ModelRecording", "ModelSimulator", "SimulationDiverged",
            "helix_profile"]
@@ -287,16 +293,11 @@ class Model:
     def check_inputs(self, u) -> np.ndarray:
         """``u`` as a float64 array of the inputs, finite and within :meth:`input_bounds`
         (``ValueError`` otherwise)."""
-        try:
-            a = np.array(u, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
-            raise ValueError(f"inputs must be {len(self.input_names)} numbers "
-                             f"{self.input_names}, got {u!r}") from None
-        if a.shape != (len(self.input_names),):
-            raise ValueError(f"inputs must be {len(self.input_names)} numbers "
-                             f"{self.input_names}, got {a.shape[0]}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"inputs must be finite, got {a}")
+        k = len(self.input_names)
+        a = check_array("inputs", u, None, f"{k} real numbers {self.input_names}").reshape(-1)
+        if a.shape != (k,):
+            raise OptionError(f"inputs must be {k} real numbers {self.input_names}, got "
+                              f"{a.shape[0]}")
         lo, hi = self.input_bounds()
         bad = (a < lo - 1e-12 * np.abs(lo)) | (a > hi + 1e-12 * np.abs(hi))
         if np.any(bad):
@@ -382,6 +383,19 @@ class ModelSimulator(OwnsArrays):
         Local error tolerance (default ``model.default_tol``), in (0, 0.1].
     n_cells : int
         Cells of the bottom-hole profile over one blade spacing.
+
+    Bounds (checked up front; :class:`drill_env.params.OptionError` names the argument):
+
+    =============  ====================================  =====================
+    argument       range                                 unit
+    =============  ====================================  =====================
+    ``h_max``      (0, 1]                                model time units
+    ``tol``        [1e-12, 0.1]                          -
+    ``n_cells``    16 .. 100 000                         -
+    ``duration``   0 .. 1e6 (:meth:`advance`; the kernel returns to Python every
+                   :data:`PAUSE` time units, so Ctrl-C works)
+    ``sample_dt``  1e-5 .. max(duration, 1), at most ``MAX_SAMPLES`` rows
+    =============  ====================================  =====================
     """
 
     def __init__(self, model: Model, h_max: float | None = None, tol: float | None = None,
@@ -389,15 +403,10 @@ class ModelSimulator(OwnsArrays):
         if not isinstance(model, Model):
             raise ValueError(f"model must be a Model, got {type(model).__name__}")
         self.model = model
-        self.h_max = _finite("h_max", model.default_h_max if h_max is None else h_max)
-        if not self.h_max > 0:
-            raise ValueError(f"h_max must be > 0, got {h_max!r}")
-        self.tol = _finite("tol", model.default_tol if tol is None else tol)
-        if not 0 < self.tol <= 0.1:
-            raise ValueError(f"tol must be in (0, 0.1], got {tol!r}")
-        self.n_cells = int(n_cells)
-        if self.n_cells < 8:
-            raise ValueError(f"n_cells must be >= 8, got {n_cells!r}")
+        self.h_max = check_real("h_max", model.default_h_max if h_max is None else h_max, 0.0,
+                                H_MAX_MAX, model.time_unit, lo_open=True)
+        self.tol = check_tol(model.default_tol if tol is None else tol)
+        self.n_cells = check_cells(n_cells)
         self._err_scale = np.ascontiguousarray(model.err_scale(), dtype=np.float64)
         self._err_rel = np.ascontiguousarray(model.err_rel(), dtype=np.float64)
         self._bound = np.ascontiguousarray(model.bounds(), dtype=np.float64)
@@ -469,16 +478,9 @@ class ModelSimulator(OwnsArrays):
         state)."""
         self._own_arrays()
         st = self._require()
+        duration, sdt = check_sampling(duration, sample_dt, DURATION_MAX)
         if inputs is not None:
             self.set_inputs(inputs)
-        duration = _finite("duration", duration)
-        if duration < 0:
-            raise ValueError(f"duration must be >= 0, got {duration}")
-        sdt = 0.0
-        if sample_dt is not None:
-            sdt = _finite("sample_dt", sample_dt)
-            if not sdt > 0:
-                raise ValueError(f"sample_dt must be > 0, got {sample_dt}")
         m = self.model
         nrec = int(math.floor(duration / sdt + 1e-9)) + 1 if sdt > 0 else 1
         rec = np.empty((nrec, kernel.rec_width(m.n)))
@@ -486,11 +488,20 @@ class ModelSimulator(OwnsArrays):
             acc = _fresh_acc()
         elif acc.shape != (dyn.NACC,) or acc.dtype != np.float64:
             raise ValueError(f"acc must be a float64 array of {dyn.NACC}, got {acc.shape}")
-        status, t, nrow = kernel.advance(
-            m.rhs, m.integrand, st.y, st.profile, st.meta, st.t, st.t + duration, self.h_max,
-            self.tol, self._hstate, st.u, m.p, m.i_theta, m.i_xbit, m.period,
-            self._err_scale, self._err_rel, self._bound, sdt, st.t, rec, acc)
-        st.t = t
+        # the kernel returns to Python every PAUSE time units (after a step, not a step cut
+        # short: the same steps as one call), so that Ctrl-C is seen
+        t_origin, t_end, nrow = st.t, st.t + duration, 0
+        eps_t = 1e-12 * max(1.0, abs(t_end))
+        while True:
+            status, t, k = kernel.advance(
+                m.rhs, m.integrand, st.y, st.profile, st.meta, st.t, t_end, self.h_max,
+                self.tol, self._hstate, st.u, m.p, m.i_theta, m.i_xbit, m.period,
+                self._err_scale, self._err_rel, self._bound, sdt, t_origin, rec[nrow:], acc,
+                st.t + PAUSE)
+            st.t = t
+            nrow += k
+            if status != kernel.OK or not t_end - t > eps_t:
+                break
         out = ModelRecording(m, rec[:nrow], dict(zip(dyn.ACC_NAMES, acc.tolist())))
         if status != kernel.OK:
             raise SimulationDiverged(kernel.STATUS_TEXT[status], t, st.copy())

@@ -14,7 +14,8 @@ import gymnasium as gym
 from gymnasium import spaces
 
 from .. import dynamics as dyn
-from ..core import ActionMap, SmoothnessReward, check_real
+from ..core import MAX_HORIZON, ActionMap, SmoothnessReward
+from ..params import OptionError, check_int, check_real
 from ..pickling import OwnsArrays
 from ..profile import DEFAULT_CELLS
 from ..simulator import SimulationDiverged
@@ -23,6 +24,11 @@ from .base import Model, ModelSimulator, ModelState
 
 DEFAULT_EPISODE_STEPS = 600  #: control steps of an episode (the registered time limit)
 START_MODES = ("stationary", "developed")
+#: Bounds of the arguments (model time units): ``control_dt`` in [1e-3, 100],
+#: ``settle`` in [0, 3600], ``episode_steps`` 1 .. 1e7, ``perturb`` in [0, 1]; ``h_max``,
+#: ``tol``, ``n_cells`` as :class:`~drill_env.models.base.ModelSimulator`.
+CONTROL_DT_MIN, CONTROL_DT_MAX = 1e-3, 100.0
+SETTLE_MAX = 3600.0
 INFO_KEYS = ("t", "si_bha", "si_bit", "stick", "off_bottom", "stick_fraction",
              "off_bottom_fraction", "wob", "tob", "doc")
 
@@ -147,24 +153,26 @@ class ModelEnv(OwnsArrays, gym.Env):
             self.model = make_model(model, params)
         m = self.model
         self.control_dt = check_real("control_dt", m.control_dt if control_dt is None
-                                     else control_dt)
-        if not self.control_dt > 0:
-            raise ValueError(f"control_dt must be > 0, got {control_dt!r}")
-        if isinstance(episode_steps, bool) or int(episode_steps) != episode_steps \
-                or episode_steps < 1:
-            raise ValueError(f"episode_steps must be a whole number >= 1, got "
-                             f"{episode_steps!r}")
-        self.episode_steps = int(episode_steps)
+                                     else control_dt, CONTROL_DT_MIN, CONTROL_DT_MAX,
+                                     m.time_unit)
+        self.episode_steps = check_int("episode_steps", episode_steps, 1, MAX_HORIZON, "steps")
         if action_inputs is None:
             action_inputs = m.action_inputs
+        if isinstance(action_inputs, (str, bytes)) or not isinstance(action_inputs,
+                                                                    (list, tuple, np.ndarray)):
+            raise OptionError(f"action_inputs must be a list of input names or indices of "
+                              f"{m.input_names}, got {action_inputs!r}")
         idx = []
         for a in action_inputs:
             if isinstance(a, str):
                 if a not in m.input_names:
-                    raise ValueError(f"unknown input {a!r}; the model's: {m.input_names}")
+                    raise OptionError(f"action_inputs: unknown input {a!r}; the model's: "
+                                      f"{m.input_names}")
                 a = m.input_names.index(a)
-            if not (isinstance(a, (int, np.integer)) and 0 <= a < len(m.input_names)):
-                raise ValueError(f"action input {a!r} is not an input of {m.name}")
+            if isinstance(a, (bool, np.bool_)) or not (isinstance(a, (int, np.integer))
+                                                       and 0 <= a < len(m.input_names)):
+                raise OptionError(f"action_inputs: {a!r} is not an input (name or index) of "
+                                  f"{m.name}")
             idx.append(int(a))
         if not idx or len(set(idx)) != len(idx):
             raise ValueError(f"action_inputs must name distinct inputs, got {action_inputs!r}")
@@ -173,12 +181,9 @@ class ModelEnv(OwnsArrays, gym.Env):
         self.default_start = self._option("start", start)
         self.default_perturb = self._option("perturb", perturb)
         self.default_settle = self._option("settle", m.settle_time if settle is None else settle)
-        self.charge_remaining = check_real("charge_remaining", charge_remaining)
-        if self.charge_remaining < 0:
-            raise ValueError(f"charge_remaining must be >= 0, got {charge_remaining!r}")
-        self.obs_clip = check_real("obs_clip", obs_clip)
-        if not self.obs_clip > 0:
-            raise ValueError(f"obs_clip must be > 0, got {obs_clip!r}")
+        self.charge_remaining = check_real("charge_remaining", charge_remaining, 0.0, 1e6,
+                                           "per step")
+        self.obs_clip = check_real("obs_clip", obs_clip, 0.0, 1e6, lo_open=True)
         self.sim = ModelSimulator(m, h_max=h_max, tol=tol, n_cells=n_cells)
         self.u_nom = m.nominal_inputs()
         self.u_lo, self.u_hi = m.input_bounds()
@@ -199,15 +204,12 @@ class ModelEnv(OwnsArrays, gym.Env):
     def _option(name: str, value):
         """A reset option (``start``, ``perturb``, ``settle``) validated."""
         if name == "start":
-            if value not in START_MODES:
-                raise ValueError(f"start must be one of {START_MODES}, got {value!r}")
+            if not isinstance(value, str) or value not in START_MODES:
+                raise OptionError(f"start must be one of {START_MODES}, got {value!r}")
             return value
-        v = check_real(name, value)
-        if name == "perturb" and not 0.0 <= v <= 1.0:
-            raise ValueError(f"perturb must lie in [0, 1], got {value!r}")
-        if name == "settle" and v < 0:
-            raise ValueError(f"settle must be >= 0, got {value!r}")
-        return v
+        if name == "perturb":
+            return check_real(name, value, 0.0, 1.0, "of w_op")
+        return check_real(name, value, 0.0, SETTLE_MAX, "model time units")
 
     # -- mapping --------------------------------------------------------------------
     def action_to_physical(self, action) -> np.ndarray:
@@ -234,6 +236,8 @@ class ModelEnv(OwnsArrays, gym.Env):
             sim.advance(settle)
             state = sim.state
             state.t = 0.0
+            while len(self._developed) >= 16:  # bounded: the oldest settle time dropped
+                self._developed.pop(next(iter(self._developed)))
             self._developed[settle] = state
         return self._developed[settle].copy()
 
@@ -272,8 +276,8 @@ class ModelEnv(OwnsArrays, gym.Env):
             raise ValueError(f"options must be a dict, got {type(options).__name__}")
         unknown = set(options) - {"start", "perturb", "settle"}
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: "
-                             f"['start', 'perturb', 'settle']")
+            raise OptionError(f"unknown reset option(s) {sorted(unknown, key=str)}; known: "
+                              f"['start', 'perturb', 'settle']")
         start = self._option("start", options.get("start", self.default_start))
         perturb = self._option("perturb", options.get("perturb", self.default_perturb))
         settle = self._option("settle", options.get("settle", self.default_settle))

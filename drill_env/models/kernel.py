@@ -169,7 +169,8 @@ def _accumulate(acc, g0, g1, h, frc):
 
 @nb.njit
 def advance(rhs, integrand, y, prof, meta, t, t_end, h_max, tol, hstate, u, p, i_th, i_x,
-            period, err_scale, err_rel, bound, sample_dt, t_origin, rec, acc):
+            period, err_scale, err_rel, bound, sample_dt, t_origin, rec, acc,
+            t_pause=math.inf):
     """Integrate an ``n``-state model from ``t`` to ``t_end`` in place (adaptive ROS34PW2).
 
     Parameters
@@ -207,6 +208,11 @@ def advance(rhs, integrand, y, prof, meta, t, t_end, h_max, tol, hstate, u, p, i
         Record rows (filled up to its length).
     acc : (NACC,) float64
         Accumulators (``dynamics.ACC_NAMES``), added to.
+    t_pause : float
+        Return early, after the first accepted step that reaches ``t_pause`` (the step
+        is not shortened to it, and not while a resumed call would see another next
+        sample time), so a long integration in chunks takes the same steps, samples
+        and accumulator sums as one call.
 
     Returns
     -------
@@ -279,6 +285,9 @@ def advance(rhs, integrand, y, prof, meta, t, t_end, h_max, tol, hstate, u, p, i
                 observe_row(rhs, y, t, u, prof, i_th, i_x, period, p, rec[nrow])
                 nrow += 1
             n_sample, t_sample = _next_sample(t, t_origin, sample_dt)
+        if t >= t_pause:
+            if sample_dt <= 0.0 or _next_sample(t, t_origin, sample_dt)[1] == t_sample:
+                break
     if status == OK and h_acc > 0.0:
         # close the last trapezoid interval at the final state
         S, Sp = read_surface(prof, y[i_th], period)
