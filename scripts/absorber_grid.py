@@ -51,6 +51,11 @@ from pathlib import Path
 
 import numpy as np
 
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 from agents import sweep
 from drill_env import cli
 
@@ -155,8 +160,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     cli.check_window(ap, a)
     if not 0.0 <= a.alpha <= 1.0:
         ap.error(f"--alpha must be in [0, 1], got {a.alpha:g}")
-    if a.workers < 1:
-        ap.error(f"--workers must be >= 1, got {a.workers}")
+    if not 1 <= a.workers <= sweep.MAX_WORKERS:
+        ap.error(f"--workers must be in [1, {sweep.MAX_WORKERS}], got {a.workers}")
+    _cli.check_outputs(ap, ("--out", a.out, "dir"))
     try:
         grid_spec(a)  # the engine's checks of every point (e.g. K_mr >= 0.001 %)
     except sweep.SpecError as exc:
@@ -437,4 +443,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

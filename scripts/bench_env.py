@@ -18,12 +18,19 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 
 import numpy as np
 
 import gymnasium as gym
 
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.simulator import DEFAULT_DT
 
@@ -222,4 +229,5 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    rc = _cli.run(main)  # main returns the rows; user errors exit 2 in one line
+    sys.exit(rc if isinstance(rc, int) else 0)

@@ -15,13 +15,25 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import sys
 import time
 import tracemalloc
+from pathlib import Path
 
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 from drill_env.reference import solve_radau
 from drill_env.simulator import DEFAULT_DT, DEFAULT_TOL, Scenario, Simulator, summarize
+
+
+T_END_MAX = 3600.0  #: simulated seconds per case
+RADAU_WINDOW_MAX = 150.0  #: seconds of scipy Radau per case (~1000x slower)
+RADAU_RTOL_MIN = 1e-10
 
 
 def run_ours(sc, t_end):
@@ -35,13 +47,28 @@ def run_ours(sc, t_end):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--t-end", type=float, default=150.0)
+    ap.add_argument("--t-end", type=float, default=150.0,
+                    help=f"simulated seconds per case, in [1, {T_END_MAX:g}] (default 150)")
     ap.add_argument("--radau-window", type=float, default=None,
-                    help="Radau over [60, 60 + W] s from the same state (default: the whole run)")
-    ap.add_argument("--radau-rtol", type=float, default=1e-6)
+                    help=f"Radau over [60, 60 + W] s from the same state, W in (0, "
+                         f"{RADAU_WINDOW_MAX:g}] (default: the whole run, then --t-end "
+                         f"<= {RADAU_WINDOW_MAX:g})")
+    ap.add_argument("--radau-rtol", type=float, default=1e-6,
+                    help=f"Radau's rtol, in [{RADAU_RTOL_MIN:g}, 1e-2] (default 1e-6)")
     ap.add_argument("--no-radau", action="store_true")
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
+    # bounds up front: Radau is ~1000x slower than the simulator, so its window and
+    # tolerance bound the run (rtol 0 never finished)
+    _cli.check_number(ap, "--t-end", args.t_end, 1.0, T_END_MAX, "s")
+    if args.radau_window is not None:
+        _cli.check_number(ap, "--radau-window", args.radau_window, 0.0, RADAU_WINDOW_MAX, "s",
+                          lo_open=True)
+    elif not args.no_radau and args.t_end > RADAU_WINDOW_MAX:
+        ap.error(f"--t-end {args.t_end:g} s with Radau over the whole run: at most "
+                 f"{RADAU_WINDOW_MAX:g} s (or give --radau-window / --no-radau)")
+    _cli.check_number(ap, "--radau-rtol", args.radau_rtol, RADAU_RTOL_MIN, 1e-2)
+    _cli.check_outputs(ap, ("--json", args.json, "file"))
 
     cases = [(100.0, 100.0), (0.4, 50.0)]
     # warm-up: compile the kernels (cached on disk afterwards)
@@ -113,4 +140,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

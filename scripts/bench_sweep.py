@@ -38,6 +38,11 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+try:
+    import _cli  # noqa: E402
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
+    import _cli  # noqa: E402
 from agents import sweep  # noqa: E402
 
 REAL = {"name": "bench_real", "kind": "simulate",
@@ -112,10 +117,14 @@ def main(argv=None) -> int:
     ap.add_argument("--spec", type=Path, help="the real sweep (default: 24 x 40 s absorber "
                                               "points)")
     ap.add_argument("--ray-cpus", type=int, default=2,
-                    help="CPUs of the local Ray instance (default 2)")
+                    help="CPUs of the local Ray instance, 1 .. the machine's cores (default 2)")
     ap.add_argument("--address", help="benchmark a Ray cluster instead of a local instance")
     ap.add_argument("--json", type=Path, help="also write the figures as JSON")
     a = ap.parse_args(argv)
+    _cli.check_count(ap, "--ray-cpus", a.ray_cpus, 1, os.cpu_count() or 1)
+    if a.address is not None and not a.address.strip():
+        ap.error("--address must not be empty")
+    _cli.check_outputs(ap, ("--json", a.json, "file"))
     try:
         real = sweep.load_spec(a.spec) if a.spec else sweep.Spec.from_dict(REAL)
         tiny = sweep.Spec.from_dict(TINY)
@@ -162,4 +171,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

@@ -26,6 +26,12 @@ import sys
 
 import numpy as np
 
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
+
 # chart points checked by simulation: (kappa_bar^2, tau_bar_n)
 CHECKS = ((0.1, 0.1), (0.1, 0.5), (0.1, 3.0), (0.1, 20.0), (10.0, 0.5), (10.0, 2.0),
           (10.0, 20.0), (1.0, 1.0), (1.0, 5.0), (100.0, 3.0))
@@ -65,6 +71,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if not 8 <= a.n_grid <= 400:
         ap.error("--n-grid must lie in [8, 400]")
+    _cli.check_outputs(ap, ("--out", a.out, "figure"))
 
     import matplotlib
 
@@ -132,4 +139,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

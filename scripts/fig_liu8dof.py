@@ -23,11 +23,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 
 from drill_env.cli import check_finite
 from drill_env.models.base import ModelSimulator
@@ -137,10 +144,10 @@ def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
     check_finite(ap, a, ("low_rpm", "high_rpm", "duration"))
-    if a.low_rpm <= 0 or a.high_rpm <= 0:
-        ap.error("--low-rpm and --high-rpm must be > 0")
-    if a.duration < 10:
-        ap.error(f"--duration must be >= 10 s, got {a.duration:g}")
+    _cli.check_number(ap, "--low-rpm", a.low_rpm, 0.0, 1000.0, "rpm", lo_open=True)
+    _cli.check_number(ap, "--high-rpm", a.high_rpm, 0.0, 1000.0, "rpm", lo_open=True)
+    _cli.check_number(ap, "--duration", a.duration, 10.0, 3600.0, "s")
+    _cli.check_outputs(ap, ("--out", a.out, "figure"), ("--json", a.json, "file"))
     runs = [simulate(rpm, a.duration) for rpm in (a.low_rpm, a.high_rpm)]
     sweep = None if a.no_sweep else [simulate(rpm, a.duration)[2] for rpm in SWEEP_RPM]
     for _, _, met in runs:
@@ -160,4 +167,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

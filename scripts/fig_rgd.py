@@ -19,10 +19,17 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import warnings
 
 import numpy as np
+
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 
 
 def main(argv=None) -> int:
@@ -39,8 +46,10 @@ def main(argv=None) -> int:
     for name in ("t_end", "small", "large"):
         if not math.isfinite(getattr(a, name)):
             ap.error(f"--{name.replace('_', '-')} must be finite")
-    if a.t_end < 100:
-        ap.error("--t-end must be >= 100 t*")
+    _cli.check_number(ap, "--t-end", a.t_end, 100.0, 1e6, "t*")
+    if a.beta is not None:
+        _cli.check_number(ap, "--beta", a.beta, 0.0, 100.0, lo_open=True)
+    _cli.check_outputs(ap, ("--out", a.out, "figure"))
     if not -1.0 <= a.small <= 1.0 or not -1.0 <= a.large <= 1.0:
         ap.error("--small and --large must lie in [-1, 1]")
 
@@ -114,4 +123,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

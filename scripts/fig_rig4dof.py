@@ -24,10 +24,17 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
+
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 
 from drill_env.params import RigParams
 from drill_env.simulator import RPM, Scenario, Simulator, summarize
@@ -131,6 +138,10 @@ def main(argv=None) -> int:
             ap.error(f"--{name.replace('_', '-')} must be a finite number > 0, got {v}")
     if args.t_end <= 70.0:
         ap.error(f"--t-end must exceed 70 s (metrics over 60 s to the end), got {args.t_end}")
+    _cli.check_number(ap, "--t-end", args.t_end, 70.0, 86_400.0, "s")
+    _cli.check_number(ap, "--wd-rpm", args.wd_rpm, 10.0, 400.0, "rpm")
+    _cli.check_number(ap, "--vd-mm-s", args.vd_mm_s, 0.5, 30.0, "mm/s")
+    _cli.check_outputs(ap, ("--out", args.out, "figure"), ("--json", args.json, "file"))
     args.out.parent.mkdir(parents=True, exist_ok=True)  # fail before simulating
     cases = {"rigid (4-DOF)": RigParams.rig4dof(), "absorber 100 %": stiff(1.0),
              "absorber 10 000 %": stiff(100.0)}
@@ -163,4 +174,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

@@ -33,6 +33,7 @@ for ``--rehash``).
 from __future__ import annotations
 
 import argparse
+import os
 import csv
 import json
 import shlex
@@ -43,6 +44,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+try:
+    import _cli  # noqa: E402
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
+    import _cli  # noqa: E402
 from agents.registry import POLICY_DIR, policy_dir, update_manifest  # noqa: E402
 
 FILES = ("best.zip", "best.vecnormalize.pkl", "best.json", "config.yml", "eval.csv")
@@ -123,6 +129,7 @@ def main(argv=None) -> int:
     missing = [f for f in FILES if not (a.run / f).is_file()]
     if missing:
         _fail(f"{a.run}: missing {', '.join(missing)} (not a finished train.py run?)")
+    _cli.check_outputs(ap, ("--dest", dest, "dir"))
     if (dest / f"{a.name}.zip").exists() and not a.force:
         _fail(f"{dest / a.name}.zip exists (use --force to replace it)")
     try:
@@ -145,4 +152,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(_cli.run(main))

@@ -13,14 +13,21 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
 
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 from drill_env import cli
 from drill_env.metrics import to_jsonable
+from drill_env.params import OptionError
 from drill_env.simulator import (DEFAULT_DT, DEFAULT_TOL, Scenario, SimulationDiverged,
-                                 Simulator, summarize)
+                                 Simulator, check_dt, check_sampling, check_tol, summarize)
 
 # unit of each metric for the printed table
 UNITS = {
@@ -78,6 +85,14 @@ def check_args(ap: argparse.ArgumentParser, a: argparse.Namespace) -> None:
         ap.error(f"--dt must be in (0, 0.01] s, got {a.dt:g}")
     if not 0 < a.tol <= 0.1:
         ap.error(f"--tol must be in (0, 0.1], got {a.tol:g}")
+    try:  # the library's bounds (drill_env.simulator), before anything runs
+        Scenario.paper(wd_rpm=a.wd_rpm, vd_mm_s=a.vd_mm_s, kmr_pct=a.kmr_pct, cmr_pct=a.cmr_pct)
+        check_dt(a.dt)
+        check_tol(a.tol)
+        check_sampling(a.t_end, a.sample_dt, name="t_end")
+    except OptionError as exc:
+        ap.error(f"--{str(exc).replace('_', '-')}")
+    _cli.check_outputs(ap, ("--json", a.json, "file"), ("--plot", a.plot, "figure"))
 
 
 def _fmt(v) -> str:
@@ -146,4 +161,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

@@ -44,6 +44,14 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+try:
+    import _cli  # noqa: E402
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
+    import _cli  # noqa: E402
+
+MAX_GRID = 1000  #: points per axis of a map
+
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description="Plot linear stability maps (rightmost "
@@ -125,11 +133,16 @@ def run_maps(args, specs: dict, columns, backend) -> dict:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    for name in ("n_wd", "n_vd", "n_k", "n_c"):
-        if getattr(args, name) < 2:
-            print(f"error: --{name.replace('_', '-')} must be >= 2", file=sys.stderr)
-            return 2
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    for name in ("n_wd", "n_vd", "n_k", "n_c"):  # bounded grids (the spec caps the product)
+        if not 2 <= getattr(args, name) <= MAX_GRID:
+            ap.error(f"--{name.replace('_', '-')} must be in [2, {MAX_GRID}], got "
+                     f"{getattr(args, name)}")
+    for name in ("wd_range", "vd_range", "k_range", "c_range"):
+        for v in getattr(args, name):
+            _cli.check_number(ap, f"--{name.replace('_', '-')}", v)
+    _cli.check_outputs(ap, ("--out", args.out, "figure"), ("--json", args.json, "file"))
     if min(args.k_range) <= 0 or min(args.c_range) <= 0 or max(args.k_range) > 100 \
             or max(args.c_range) > 100:
         print("error: absorber ranges must lie in (0, 100] %", file=sys.stderr)
@@ -252,4 +265,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

@@ -44,6 +44,11 @@ import signal  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+try:
+    import _cli  # noqa: E402
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
+    import _cli  # noqa: E402
 from agents import sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -122,6 +127,8 @@ def main(argv=None) -> int:
         ap.error(str(exc))
     backend = sweep.backend_from_args(ap, a)
     out = a.out or ROOT / "results" / "sweeps" / f"{spec.name}.csv"
+    if not a.dry_run:
+        _cli.check_outputs(ap, ("--out", out, "file"))
     points = spec.points()
     print(f"sweep {spec.name!r}: {len(points)} {spec.kind} point(s) "
           f"({' x '.join(f'{len(v)} {p}' for p, v in spec.grid.items()) or 'no grid'}"
@@ -164,4 +171,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

@@ -52,6 +52,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 # the config and training machinery lives in agents.training (shared with tune.py);
 # re-exported here for the scripts and tests that read it from train.py
+try:
+    import _cli  # noqa: E402
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
+    import _cli  # noqa: E402
 from agents.training import (ALGO_CHOICES, DEFAULT_EVAL, ENV_ID, META_KEYS,  # noqa: E402,F401
                              add_config_args, algo_kwargs, check_held_out,
                              config_from_args, env_kwargs, eval_scenarios, load_config,
@@ -109,6 +114,7 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     cfg, timesteps = config_from_args(ap, a)
     out = a.out or ROOT / "runs" / f"{a.algo}_seed{a.seed}"
+    _cli.check_outputs(ap, ("--out", out, "dir"))
 
     import torch
 
@@ -155,4 +161,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))

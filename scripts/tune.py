@@ -33,6 +33,11 @@ import argparse  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+try:
+    import _cli  # noqa: E402
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
+    import _cli  # noqa: E402
 from agents import training, tuning  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -72,17 +77,21 @@ def main(argv=None) -> int:
     except SweepError as exc:
         ap.error(str(exc))
     cfg, timesteps = training.config_from_args(ap, a)
+    if a.samples > 10_000:
+        ap.error(f"--samples must be in [1, 10000], got {a.samples}")
+    _cli.check_number(ap, "--cpus-per-trial", a.cpus_per_trial, 0.0, 1024.0, lo_open=True)
     try:
         if a.space is not None:
-            import yaml
+            from agents.sweep import read_document
 
-            space = yaml.safe_load(a.space.read_text())
+            space = read_document(a.space, "search space", error=tuning.SpaceError)
         else:
             space = tuning.DEFAULT_SPACES[a.algo]
         space = tuning.check_space(space, a.algo)
     except (OSError, ValueError, ImportError) as exc:
         ap.error(str(exc))
     out = a.out or ROOT / "runs" / f"tune_{a.algo}"
+    _cli.check_outputs(ap, ("--out", out, "dir"))
     print(f"tuning {a.algo.upper()}: {a.samples} sample(s) of "
           + ", ".join(space) + f"; {timesteps} env steps per full trial, eval every "
           f"{cfg['eval']['freq']} on " + ", ".join(map(str, cfg["eval"]["scenarios"]))
@@ -103,4 +112,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_cli.run(main))
