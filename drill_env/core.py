@@ -756,8 +756,11 @@ class DrillCore:
                                                              or spec[2] not in ("log", "lin"))):
                 raise ValueError(f"randomize[{k!r}] must be (lo, hi) or (lo, hi, 'log'), "
                                  f"got {rng!r}")
-            lo = check_option(k, spec[0], self.params)
-            hi = check_option(k, spec[1], self.params)
+            try:
+                lo = check_option(k, spec[0], self.params)
+                hi = check_option(k, spec[1], self.params)
+            except OptionError as exc:
+                raise OptionError(f"randomize[{k!r}]: {exc}") from None
             if lo > hi:
                 raise ValueError(f"randomize[{k!r}]: lo {lo} > hi {hi}")
             out[k] = (lo, hi, spec[2] if len(spec) == 3 else "lin")

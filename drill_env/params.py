@@ -61,6 +61,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import warnings
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -160,7 +161,9 @@ def check_array(name: str, value, shape=None, what: str = "") -> np.ndarray:
     if np.ma.isMaskedArray(value):
         raise OptionError(f"{name} must be {what}, got a masked array")
     try:
-        raw = np.asarray(value)
+        with warnings.catch_warnings():  # masked elements of a list: NaN, refused below
+            warnings.simplefilter("ignore")
+            raw = np.asarray(value)
     except (TypeError, ValueError):
         raise OptionError(f"{name} must be {what}, got {_short(value)}") from None
     if raw.dtype.kind not in "iuf":

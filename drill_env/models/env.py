@@ -158,8 +158,9 @@ class ModelEnv(OwnsArrays, gym.Env):
         self.episode_steps = check_int("episode_steps", episode_steps, 1, MAX_HORIZON, "steps")
         if action_inputs is None:
             action_inputs = m.action_inputs
-        if isinstance(action_inputs, (str, bytes)) or not isinstance(action_inputs,
-                                                                    (list, tuple, np.ndarray)):
+        if not (isinstance(action_inputs, (list, tuple)) or (
+                isinstance(action_inputs, np.ndarray) and action_inputs.ndim == 1
+                and not np.ma.isMaskedArray(action_inputs))):
             raise OptionError(f"action_inputs must be a list of input names or indices of "
                               f"{m.input_names}, got {action_inputs!r}")
         idx = []
