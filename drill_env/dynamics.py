@@ -637,7 +637,7 @@ def _seg_extrema(seg, w, wob, tob):
 
 
 @nb.njit(cache=True)
-def _hermite(y0, f0, y1, f1, h, s, m, gh, out):
+def _hermite(y0, f0, y1, f1, h, s, m, gh, rigid, out):
     """The cubic Hermite interpolant of a step of length ``h`` at fraction ``s``; a
     component that is stiff over the step (``h |J_ii| > 1``, read from the step's
     matrix ``m = I - gh J``: the bit held in a friction band, where its speed is a
@@ -650,8 +650,10 @@ def _hermite(y0, f0, y1, f1, h, s, m, gh, out):
     h01 = 3.0 * s2 - 2.0 * s3
     h11 = (s3 - s2) * h
     stiff = gh / h  # = gamma: |1 - m_ii| = gh |J_ii| > gamma  <=>  h |J_ii| > 1
+    # the rigid bit (one lump, the rows of v_a and v_bit alike): both as the stiffer
+    lump = rigid and (abs(1.0 - m[V_A, V_A]) > stiff or abs(1.0 - m[V_BIT, V_BIT]) > stiff)
     for i in range(NX):
-        if abs(1.0 - m[i, i]) > stiff:
+        if abs(1.0 - m[i, i]) > stiff or (lump and (i == V_A or i == V_BIT)):
             out[i] = (1.0 - s) * y0[i] + s * y1[i]
         else:
             out[i] = h00 * y0[i] + h10 * f0[i] + h01 * y1[i] + h11 * f1[i]
@@ -661,7 +663,8 @@ def _hermite(y0, f0, y1, f1, h, s, m, gh, out):
 def _sample_acc(row, acc, g0, gs, ds, seg, wd, vd):
     """The step-integral columns of a sample row (see :func:`advance`): ``acc`` (through
     the step's start) plus the trapezoid over the ``ds`` [s] from the step's start to
-    the sample, and the extremes since the previous sample, which restart here."""
+    the sample, and the extremes of the step ends since the previous sample, which
+    restart here."""
     w = row[O_W]
     ew = 1.0 - w / wd
     ea = 1.0 - row[O_VA] / vd
@@ -676,15 +679,14 @@ def _sample_acc(row, acc, g0, gs, ds, seg, wd, vd):
     for i in range(7):
         row[NOBS + i] = acc[i] + 0.5 * ds * (g0[i] + gs[i])
     row[NOBS + A_TIME] = acc[A_TIME] + ds
-    _seg_extrema(seg, w, row[O_WOB], row[O_TOB])
+    # extremes of the step ends only (not of the samples), so they do not depend on
+    # the sampling; a step's end counts in the segment of the next sample after it
     row[NOBS + A_WMAX] = seg[0]
     row[NOBS + A_WMIN] = seg[1]
     row[NOBS + A_WOBMAX] = seg[2]
     row[NOBS + A_TOBMAX] = seg[3]
-    seg[0] = w
-    seg[1] = w
-    seg[2] = row[O_WOB]
-    seg[3] = row[O_TOB]
+    seg[0] = seg[2] = seg[3] = -np.inf
+    seg[1] = np.inf
 
 
 # error-norm scales: tolerance * typical magnitude of each state [SI]
@@ -875,7 +877,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
                     s = (t_sample - t) / hh
                     if s > 1.0:
                         s = 1.0
-                    _hermite(y, f1, yn, fn, hh, s, m, gh, ys)
+                    _hermite(y, f1, yn, fn, hh, s, m, gh, p[P_RIGID] != 0.0, ys)
                     u2[1] = drawworks_voltage(drive, t_sample)
                     row = rec[nrow]
                     observe(ys, u2, prof, period, p, row, t_sample)

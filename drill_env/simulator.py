@@ -793,8 +793,10 @@ def summarize(rec: Recording, scenario: Scenario, window_start: float = 60.0,
     out["stick_fraction"] = float(mean[dyn.A_STICK])
     out["off_bottom_fraction"] = float(mean[dyn.A_OFF])
     seg = s[i0 + 1:i1 + 1]
-    out["max_bit_speed_ratio"] = float(seg[:, dyn.A_WMAX].max() / scenario.wd)
-    out["min_bit_speed_ratio"] = float(seg[:, dyn.A_WMIN].min() / scenario.wd)
+    w_max, w_min = seg[:, dyn.A_WMAX].max(), seg[:, dyn.A_WMIN].min()
+    if math.isfinite(w_max) and math.isfinite(w_min):  # else no step ended in the window
+        out["max_bit_speed_ratio"] = float(w_max / scenario.wd)
+        out["min_bit_speed_ratio"] = float(w_min / scenario.wd)
     x0 = rec.x_bit[i0] if i0 >= 0 else None
     if x0 is not None:
         dx = float(rec.x_bit[i1] - x0)
