@@ -328,7 +328,10 @@ def test_registered_env_passes_both_checkers():
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    assert [str(r.message) for r in rec] == []
+    # (the checker tries render_mode="human"; headless, the viewer says once that it
+    # shows nothing -- the machine's state, not the env's)
+    assert [str(r.message) for r in rec if "not interactive (no display?)" not in
+            str(r.message)] == []
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
