@@ -136,7 +136,9 @@ def judge(runs: list[dict], perturbed: list[dict] = ()) -> dict:
             rungs = []
             for r, v in zip(ok_runs, vals):
                 if converged:
-                    err = abs(v - vals[-1]) / max(abs(vals[-1]), 1e-12)
+                    # (stick: relative to the stick tolerance where the limit is ~0)
+                    ref = max(abs(vals[-1]), STICK_ABS if mname == "stick" else 1e-12)
+                    err = abs(v - vals[-1]) / ref
                     passed = _close(v, vals[-1], mname)
                 else:
                     err = float("nan")
@@ -305,6 +307,9 @@ def main(argv=None) -> int:
                     help="seconds of the scipy Radau/BDF comparison (default 2; 0: none)")
     ap.add_argument("--update-readme", type=Path, default=None, metavar="README",
                     help="replace the convergence block of this README (full set only)")
+    ap.add_argument("--from-json", type=Path, default=None, metavar="JSON",
+                    help="judge and write the tables of a previous run's convergence.json "
+                         "instead of running (with --update-readme: its README block)")
     a = ap.parse_args(argv)
     names = list(a.points or (QUICK_POINTS if a.quick else POINTS))
     unknown = [n for n in names if n not in POINTS]
@@ -329,20 +334,32 @@ def main(argv=None) -> int:
     except OSError as exc:
         ap.error(f"--out {a.out}: {exc}")
     ladder = QUICK_LADDER if a.quick else LADDER
-    jobs = [(n, dt, tol, 0.0) for n in names for dt, tol in ladder]
-    jobs += [(n, *ladder[-2], g) for n in names for g in PERTURB_NM]
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(a.workers) as ex:
-        out = list(ex.map(run_point, *zip(*jobs)))
-    runs = {n: [r for r in out if r["point"] == n and r["gap_nm"] == 0.0] for n in names}
-    perturbed = {n: [r for r in out if r["point"] == n and r["gap_nm"] != 0.0]
-                 for n in names}
+    if a.from_json is not None:
+        try:
+            prev = json.loads(a.from_json.read_text())
+            ladder = tuple(tuple(r) for r in prev["ladder"])
+            runs, perturbed, ref_rows = prev["runs"], prev["perturbed"], prev["reference"]
+            names = list(runs)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            ap.error(f"--from-json {a.from_json}: not a convergence.json ({exc})")
+        if a.update_readme is not None and set(names) != set(POINTS):
+            ap.error("--update-readme needs the whole validation set")
+        wall = prev.get("wall_s", float("nan"))
+    else:
+        jobs = [(n, dt, tol, 0.0) for n in names for dt, tol in ladder]
+        jobs += [(n, *ladder[-2], g) for n in names for g in PERTURB_NM]
+        with ProcessPoolExecutor(a.workers) as ex:
+            out = list(ex.map(run_point, *zip(*jobs)))
+        runs = {n: [r for r in out if r["point"] == n and r["gap_nm"] == 0.0] for n in names}
+        perturbed = {n: [r for r in out if r["point"] == n and r["gap_nm"] != 0.0]
+                     for n in names}
+        ref_rows = []
+        if a.ref_window > 0:
+            ref_names = [n for n in ("100/100", "0.4/50") if n in names]
+            ref_rows = reference_runs(ref_names, a.ref_window, *ladder[-1])
+        wall = time.perf_counter() - t0
     results = {n: judge(runs[n], perturbed[n]) for n in names}
-    ref_rows = []
-    if a.ref_window > 0:
-        ref_names = [n for n in ("100/100", "0.4/50") if n in names]
-        ref_rows = reference_runs(ref_names, a.ref_window, *ladder[-1])
-    wall = time.perf_counter() - t0
     (a.out / "convergence.json").write_text(json.dumps(
         {"ladder": ladder, "runs": runs, "perturbed": perturbed, "verdicts": results,
          "perturb_nm": PERTURB_NM, "reference": ref_rows,
