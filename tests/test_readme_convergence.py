@@ -2,8 +2,8 @@
 --update-readme README.md``): its default-rung figures must be what the simulator
 computes now.  A converged cell must agree within a third of its tolerance (it does on
 any machine: that is what converged means); a chaotic cell (printed with the spread of
-the tight rungs and the perturbed starts) must fall inside that spread widened by the
-tolerance -- never a tight threshold on one chaotic trajectory."""
+the tight rungs and the perturbed starts) must fall inside that spread, or the printed
+default, widened by the tolerance -- never a tight threshold on one chaotic trajectory."""
 
 import importlib.util
 import re
@@ -38,7 +38,7 @@ def block_rows():
     rows = {}
     for line in text.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) == 6 and cells[1] in ("start-up", "window"):
+        if len(cells) == 6 and cells[0] != "point" and cells[1] in ("start-up", "window"):
             rows[(cells[0], cells[1])] = [_parse(c) for c in cells[2:]]
     return rows
 
@@ -54,7 +54,8 @@ def test_readme_block_matches_the_default_rung(point, block_rows):
             if spread is None:
                 assert conv._close(got, printed, mname, 1.0 / 3.0), (point, wname, mname, got)
             else:
-                lo, hi = spread
+                # the documented range: the spread and the default printed beside it
+                lo, hi = min(spread[0], printed), max(spread[1], printed)
                 pad = conv.TOL[mname] * max(abs(lo), abs(hi))
                 if mname == "stick":
                     pad = max(pad, conv.STICK_ABS)
