@@ -56,6 +56,36 @@ def tableau_hash() -> str:
     return h.hexdigest()
 
 
+class Hasher:
+    """SHA-256 over the steps of one episode (see the module docstring)."""
+
+    def __init__(self):
+        self.h = hashlib.sha256()
+        self.last_obs = None
+
+    def _numbers(self, d, prefix=""):
+        out = []
+        for k in sorted(d):
+            v = d[k]
+            if isinstance(v, dict):
+                out += self._numbers(v, f"{prefix}{k}.")
+            elif isinstance(v, (bool, np.bool_, int, np.integer, float, np.floating)):
+                out.append((f"{prefix}{k}", float(v)))
+        return out
+
+    def add(self, obs, reward=0.0, term=False, trunc=False, info=None):
+        obs = np.asarray(obs)
+        self.last_obs = obs.astype(np.float64)
+        self.h.update(np.ascontiguousarray(obs).tobytes())
+        self.h.update(np.array([reward, float(term), float(trunc)]).tobytes())
+        for k, v in self._numbers(info or {}):
+            self.h.update(k.encode())
+            self.h.update(np.float64(v).tobytes())
+
+    def hexdigest(self) -> str:
+        return self.h.hexdigest()
+
+
 def _episode(env, policy, steps, seed=0, kick=False, options=None):
     """Run ``steps`` steps (or until the episode ends); returns the :class:`Hasher`."""
     obs, info = env.reset(seed=seed, options=options)
