@@ -444,19 +444,24 @@ def drawworks_voltage_rate(drive, t):
     return 0.0
 
 
-@nb.njit(cache=True)
-def _integrand(y, frc, wd, vd, out):
-    w = y[W]
+@nb.njit(cache=True, inline="always")
+def _integrand_of(w, v_a, v_bit, wob, tob, phase, wd, vd, out):
+    """The integrands of the step integrals (``ACC_NAMES[:7]``) at one instant."""
     ew = 1.0 - w / wd
-    ea = 1.0 - y[V_A] / vd
-    eb = 1.0 - y[V_BIT] / vd
+    ea = 1.0 - v_a / vd
+    eb = 1.0 - v_bit / vd
     out[0] = ew * ew
     out[1] = ea * ea
     out[2] = eb * eb
-    out[3] = frc[F_TOB] * w
-    out[4] = frc[F_WOB] * y[V_BIT]
+    out[3] = tob * w
+    out[4] = wob * v_bit
     out[5] = 1.0 if w < STICK_THRESHOLD * wd else 0.0
-    out[6] = 1.0 if frc[F_PHASE] == 0.0 else 0.0
+    out[6] = 1.0 if phase == 0.0 else 0.0
+
+
+@nb.njit(cache=True)
+def _integrand(y, frc, wd, vd, out):
+    _integrand_of(y[W], y[V_A], y[V_BIT], frc[F_WOB], frc[F_TOB], frc[F_PHASE], wd, vd, out)
 
 
 
@@ -665,17 +670,8 @@ def _sample_acc(row, acc, g0, gs, ds, seg, wd, vd):
     the step's start) plus the trapezoid over the ``ds`` [s] from the step's start to
     the sample, and the extremes of the step ends since the previous sample, which
     restart here."""
-    w = row[O_W]
-    ew = 1.0 - w / wd
-    ea = 1.0 - row[O_VA] / vd
-    eb = 1.0 - row[O_VBIT] / vd
-    gs[0] = ew * ew
-    gs[1] = ea * ea
-    gs[2] = eb * eb
-    gs[3] = row[O_TOB] * w
-    gs[4] = row[O_WOB] * row[O_VBIT]
-    gs[5] = 1.0 if w < STICK_THRESHOLD * wd else 0.0
-    gs[6] = 1.0 if row[O_PHASE] == 0.0 else 0.0
+    _integrand_of(row[O_W], row[O_VA], row[O_VBIT], row[O_WOB], row[O_TOB], row[O_PHASE],
+                  wd, vd, gs)
     for i in range(7):
         row[NOBS + i] = acc[i] + 0.5 * ds * (g0[i] + gs[i])
     row[NOBS + A_TIME] = acc[A_TIME] + ds
