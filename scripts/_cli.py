@@ -12,6 +12,11 @@ of a traceback for a user error.
   ``ValueError``), an ``OSError`` on a user-given path or a YAML error that escapes
   ``main`` prints ``<script>: error: <one line>`` and exits 2; Ctrl-C exits 130 with one
   line.  Other exceptions are bugs and keep their traceback.
+* :class:`HelpFormatter` / :class:`RawDescriptionHelpFormatter` -- every option's help
+  states its default: a help that does not mention one gets ``(default: VALUE)``
+  appended, or ``(off by default)`` for an on/off flag; an option whose default is
+  computed later (``None``) must say it in its own words (``tests/test_script_help.py``
+  checks every script).
 
 The scripts import it as ``_cli`` (their own folder is ``sys.path[0]``).
 """
@@ -20,13 +25,55 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
 
 from drill_env.params import OptionError, check_int, check_real
 
-__all__ = ["check_outputs", "check_number", "check_count", "run", "fail"]
+__all__ = ["check_outputs", "check_number", "check_count", "run", "fail", "HelpFormatter",
+           "RawDescriptionHelpFormatter", "states_default"]
+
+
+def states_default(help_text: str) -> bool:
+    """Whether a help text says what happens without the option ("default ...", "off by
+    default", "(default)")."""
+    return re.search(r"\bdefault", help_text, re.IGNORECASE) is not None
+
+
+def _show(value) -> str:
+    """A default as one would type it: ``120`` for 120.0, lists space-separated."""
+    if isinstance(value, (list, tuple)):
+        return " ".join(_show(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+class _StatesDefaults:
+    """Appends the default to a help text that does not state one (see the module
+    docstring); a text that mentions it (``(default 120)``, ``default: the config's``)
+    is left as written."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default is argparse.SUPPRESS or states_default(text) or action.required:
+            return text
+        if action.nargs == 0 and isinstance(action.default, bool):  # store_true/_false
+            return f"{text} ({'on' if action.default else 'off'} by default)".lstrip()
+        if action.default is not None and action.default != []:
+            return (f"{text} (default: " + _show(action.default).replace("%", "%%")
+                    + ")").lstrip()
+        return text
+
+
+class HelpFormatter(_StatesDefaults, argparse.HelpFormatter):
+    """argparse's formatter, every option's default stated."""
+
+
+class RawDescriptionHelpFormatter(_StatesDefaults, argparse.RawDescriptionHelpFormatter):
+    """argparse's raw-description formatter, every option's default stated."""
 
 
 def _writable_dir(d: Path) -> Path | None:

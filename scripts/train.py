@@ -100,7 +100,7 @@ def plot_curves(rows, path: Path, title: str) -> None:
 # -- main --------------------------------------------------------------------------------
 def build_parser():
     ap = argparse.ArgumentParser(prog="train.py", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+                                 formatter_class=_cli.RawDescriptionHelpFormatter)
     add_config_args(ap)
     ap.add_argument("--out", type=Path, metavar="DIR",
                     help="output folder (default runs/<algo>_seed<S>)")
