@@ -62,7 +62,8 @@ class _StatesDefaults:
             return text
         if action.nargs == 0 and isinstance(action.default, bool):  # store_true/_false
             return f"{text} ({'on' if action.default else 'off'} by default)".lstrip()
-        if action.default is not None and action.default != []:
+        if action.default is not None and not (isinstance(action.default, (list, tuple))
+                                               and len(action.default) == 0):
             return (f"{text} (default: " + _show(action.default).replace("%", "%%")
                     + ")").lstrip()
         return text

@@ -98,6 +98,7 @@ def _pct_list(text: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
+        formatter_class=_cli.HelpFormatter,
         description="Grid search of the smoothness index over the absorber stiffness "
                     "K_mr x damping C_mr (the paper's Fig. 8): one simulation of the paper's "
                     "scenario (hanging start, ramped feed) per point, run in parallel.")

@@ -152,10 +152,16 @@ def kernel_cost_us() -> float:
     return el / (_kernel_steps(env) - k0) * 1e6
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0,
                     help="timed seconds per measurement (default 3, in (0, 600])")
+    return ap
+
+
+def main(argv=None):
+    ap = build_parser()
     args = ap.parse_args(argv)
     s = args.seconds
     if not 0.0 < s <= 600.0:  # also refuses nan

@@ -19,11 +19,18 @@ import argparse
 import os
 import shutil
 import statistics
+import sys
 import tempfile
 import time
 import warnings
 
 import numpy as np
+
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 
 
 def bench_id(env_id: str, frames: int, seed: int = 0) -> dict | None:
@@ -92,13 +99,22 @@ def bench_record_video(steps: int = 40, seed: int = 0) -> float | None:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ids", nargs="+",
-                    default=["DrillString-v0", "DrillString-Absorber-v0", "DrillString-RGD-v0"])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--ids", nargs="+", metavar="ID",
+                    default=["DrillString-v0", "DrillString-Absorber-v0", "DrillString-RGD-v0"],
+                    help="env ids to time")
     ap.add_argument("--frames", type=int, default=40, help="timed frames per id")
-    ap.add_argument("--video-steps", type=int, default=40)
-    ap.add_argument("--no-video", action="store_true")
+    ap.add_argument("--video-steps", type=int, default=40, metavar="N",
+                    help="env steps of the timed RecordVideo run of DrillString-v0")
+    ap.add_argument("--no-video", action="store_true",
+                    help="skip the RecordVideo run (it needs moviepy)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
     print(f"NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', '(unset)')}  "
           f"load average {os.getloadavg()[0]:.1f}")

@@ -45,8 +45,9 @@ def run_ours(sc, t_end):
     return sim, rec, wall
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=150.0,
                     help=f"simulated seconds per case, in [1, {T_END_MAX:g}] (default 150)")
     ap.add_argument("--radau-window", type=float, default=None,
@@ -55,8 +56,15 @@ def main(argv=None) -> int:
                          f"<= {RADAU_WINDOW_MAX:g})")
     ap.add_argument("--radau-rtol", type=float, default=1e-6,
                     help=f"Radau's rtol, in [{RADAU_RTOL_MIN:g}, 1e-2] (default 1e-6)")
-    ap.add_argument("--no-radau", action="store_true")
-    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--no-radau", action="store_true",
+                    help="skip the scipy Radau reference (only the simulator is timed)")
+    ap.add_argument("--json", type=Path, default=None,
+                    help="also write the rows and the peak RSS as JSON (default: not written)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
     # bounds up front: Radau is ~1000x slower than the simulator, so its window and
     # tolerance bound the run (rtol 0 never finished)

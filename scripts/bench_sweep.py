@@ -110,16 +110,25 @@ def _same(a: list[dict], b: list[dict]) -> bool:
     return norm(a) == norm(b)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.split("\n\n")[0])
     ap.add_argument("--backends", type=_backends, default=list(BACKENDS),
-                    help="comma-separated, of " + ", ".join(BACKENDS) + " (default all)")
+                    help="comma-separated, of " + ", ".join(BACKENDS) + " (default: all, "
+                         + ",".join(BACKENDS) + ")")
     ap.add_argument("--spec", type=Path, help="the real sweep (default: 24 x 40 s absorber "
                                               "points)")
     ap.add_argument("--ray-cpus", type=int, default=2,
                     help="CPUs of the local Ray instance, 1 .. the machine's cores (default 2)")
-    ap.add_argument("--address", help="benchmark a Ray cluster instead of a local instance")
-    ap.add_argument("--json", type=Path, help="also write the figures as JSON")
+    ap.add_argument("--address", help="benchmark a Ray cluster instead of a local instance "
+                                      "(default: a local instance of --ray-cpus CPUs)")
+    ap.add_argument("--json", type=Path,
+                    help="also write the figures as JSON (default: not written)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     _cli.check_count(ap, "--ray-cpus", a.ray_cpus, 1, os.cpu_count() or 1)
     if a.address is not None and not a.address.strip():

@@ -125,6 +125,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 
+try:
+    import _cli  # noqa: E402
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
+    import _cli  # noqa: E402
 from agents import registry  # light: controllers are imported lazily
 from agents.bench import (COLUMNS, CRITICAL, DEFAULT_EPISODE_S, METRICS, RUN_COLUMNS,  # noqa: F401
                           ENVS, HELD_OUT, SCENARIO_KEYS, SUITE, _fmt, positive_float, positive_int,
@@ -151,6 +156,7 @@ def _controller_list(text: str) -> list[str]:
 def build_parser() -> argparse.ArgumentParser:
     suite = "; ".join(f"{k}: {d}" for k, (_, d) in SUITE.items())
     ap = argparse.ArgumentParser(
+        formatter_class=_cli.HelpFormatter,
         prog="benchmark.py",
         description="Benchmark every controller over the scenario suite (" + suite + ") "
                     "and write the leaderboard (CSV, Markdown) and the critical scenario's "
@@ -180,8 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "scenario); 0: every start is the plain steady start (the old "
                          "single-episode benchmark)")
     ap.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, metavar="N",
-                    help=f"worker processes over runs (default: the core count, "
-                         f"{os.cpu_count()} here; 1: in-process); results do not depend on it")
+                    help="worker processes over runs (default: the core count, %(default)s "
+                         "here; 1: in-process); results do not depend on it")
     ap.add_argument("--scenario", type=parse_scenario, action="append", default=[],
                     metavar="KEY=VAL,...",
                     help="extra held-out scenario (repeatable); keys: "
@@ -203,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--update-readme", type=Path, metavar="README",
                     help=f"replace the block between {MARK_START} and {MARK_END} in this "
                          "file with the generated leaderboard and the command (the markers "
-                         "must exist)")
+                         "must exist; default: no file is changed)")
     ap.add_argument("--keep-going", action="store_true",
                     help="record a run that raises as status=error and go on (exit 1 at "
                          "the end) instead of stopping at the first failure")
@@ -213,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also run the policy .zip PATH (repeatable) although it is not "
                          "listed with matching hashes in the policy directory's MANIFEST; "
                          "prints the files it will unpickle first. Policies are code: "
-                         "only for files you trust")
+                         "only for files you trust (default: none)")
     return ap
 
 

@@ -47,6 +47,11 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 from drill_env import docblocks
 from drill_env import dynamics as dyn
 from drill_env.simulator import DEFAULT_DT, DEFAULT_TOL, Scenario, Simulator, SimulationDiverged
@@ -293,8 +298,9 @@ def plot(results: dict, runs: dict, ladder, path: Path) -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results/convergence"),
                     help="output folder (default results/convergence)")
     ap.add_argument("--quick", action="store_true",
@@ -302,14 +308,21 @@ def main(argv=None) -> int:
     ap.add_argument("--points", nargs="+", default=None, metavar="NAME",
                     help="a subset of the validation set (default: all 28)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                    help="processes (default: the core count)")
+                    help="processes (default: the core count, %(default)s here)")
     ap.add_argument("--ref-window", type=float, default=2.0,
                     help="seconds of the scipy Radau/BDF comparison (default 2; 0: none)")
     ap.add_argument("--update-readme", type=Path, default=None, metavar="README",
-                    help="replace the convergence block of this README (full set only)")
+                    help="replace the convergence block of this README (full set only; default: no "
+                         "file is changed)")
     ap.add_argument("--from-json", type=Path, default=None, metavar="JSON",
                     help="judge and write the tables of a previous run's convergence.json "
-                         "instead of running (with --update-readme: its README block)")
+                         "instead of running (with --update-readme: its README block; "
+                         "default: run)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     names = list(a.points or (QUICK_POINTS if a.quick else POINTS))
     unknown = [n for n in names if n not in POINTS]

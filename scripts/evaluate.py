@@ -46,6 +46,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 
+try:
+    import _cli  # noqa: E402
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
+    import _cli  # noqa: E402
 from agents import bench  # noqa: E402  (light: the registry, lazily)
 from agents import registry  # noqa: E402
 
@@ -78,6 +83,7 @@ def _held_out(opts: dict):
 
 def build_parser():
     ap = argparse.ArgumentParser(
+        formatter_class=_cli.HelpFormatter,
         prog="evaluate.py",
         description="Run a saved SB3 policy through the benchmark's episode loop and "
                     "metrics. " + TRUST,
@@ -85,11 +91,13 @@ def build_parser():
                                                bench.SUITE.items()))
     ap.add_argument("model", type=Path, nargs="?", metavar="MODEL",
                     help="the SB3 model .zip to load (a pickle: only a policy listed in "
-                         "the policy directory's MANIFEST, or the --allow-untrusted one)")
+                         "the policy directory's MANIFEST, or the --allow-untrusted one; "
+                         "default: the --allow-untrusted PATH)")
     ap.add_argument("--allow-untrusted", type=Path, metavar="PATH",
                     help="load the model PATH (= MODEL, which may then be omitted) and "
                          "its statistics without the manifest check, after printing what "
-                         "will be unpickled: only for files you trust (your own runs)")
+                         "will be unpickled: only for files you trust (your own runs; "
+                         "default: none, the manifest is checked)")
     ap.add_argument("--vecnormalize", type=Path, metavar="PATH",
                     help="its VecNormalize statistics (a pickle: trusted files only; "
                          "default NAME.vecnormalize.pkl next to MODEL)")
@@ -114,7 +122,8 @@ def build_parser():
                     help="observation mode (default: the sidecar NAME.json's, else full)")
     ap.add_argument("--action-set", choices=("full", "absorber", "surface"),
                     help="action set (default: the sidecar's, else full)")
-    ap.add_argument("--csv", type=Path, metavar="PATH", help="also write the rows as CSV")
+    ap.add_argument("--csv", type=Path, metavar="PATH",
+                    help="also write the rows as CSV (default: not written)")
     return ap
 
 

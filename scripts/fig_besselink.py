@@ -63,11 +63,17 @@ def simulate_check(xi_bar, kappa2_bar, tau_bar, n_delays=12.0):
     return bool(dv[-q:].max() > first)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/fig_besselink.png", help="figure path (PNG)")
     ap.add_argument("--n-grid", type=int, default=80, help="chart points per axis")
     ap.add_argument("--no-check", action="store_true", help="skip the simulated markers")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if not 8 <= a.n_grid <= 400:
         ap.error("--n-grid must lie in [8, 400]")

@@ -45,11 +45,13 @@ SWEEP_RPM = (20, 40, 60, 90, 120, 150, 180, 220, 260, 300)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description="Liu 2013 8-DOF model: bit speed and whirl "
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description="Liu 2013 8-DOF model: bit speed and whirl "
                                  "orbits at a low and a high drive speed, sweep over speed.")
     ap.add_argument("--out", type=Path, default=Path("results/fig_liu8dof.png"),
                     help="output figure (default results/fig_liu8dof.png)")
-    ap.add_argument("--json", type=Path, default=None, help="also write the metrics as JSON")
+    ap.add_argument("--json", type=Path, default=None,
+                    help="also write the metrics as JSON (default: not written)")
     ap.add_argument("--low-rpm", type=float, default=40.0, help="low drive speed [rpm] (> 0)")
     ap.add_argument("--high-rpm", type=float, default=240.0,
                     help="high drive speed [rpm] (> 0)")

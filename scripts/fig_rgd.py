@@ -32,8 +32,9 @@ except ImportError:  # imported by path (tests): scripts/ is not on sys.path
     import _cli
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/fig_rgd.png", help="figure path (PNG)")
     ap.add_argument("--t-end", type=float, default=12000.0,
                     help="simulated time [t*] (default 12000: the small transient's end)")
@@ -41,7 +42,13 @@ def main(argv=None) -> int:
                     help="small perturbation of the bit speed, fraction of omega_0")
     ap.add_argument("--large", type=float, default=-1.0,
                     help="large perturbation, fraction of omega_0 (-1: the bit stopped)")
-    ap.add_argument("--beta", type=float, default=None, help="bit geometry number")
+    ap.add_argument("--beta", type=float, default=None,
+                    help="bit geometry number beta (default: the model's, 0.31)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     for name in ("t_end", "small", "large"):
         if not math.isfinite(getattr(a, name)):

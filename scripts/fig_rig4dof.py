@@ -45,12 +45,14 @@ BOUNCE_S = 2.0  #: the bit-bounce window of the convergence panel [s]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description="Rigid-bit 4-DOF rig vs the main model with a "
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description="Rigid-bit 4-DOF rig vs the main model with a "
                                  "stiff absorber at the critical point (bit speed, WOB).")
     ap.add_argument("--out", type=Path, default=Path("results/fig_rig4dof.png"),
                     help="output figure (default results/fig_rig4dof.png)")
     ap.add_argument("--json", type=Path, default=None,
-                    help="also write the metrics and the convergence errors as JSON")
+                    help="also write the metrics and the convergence errors as JSON "
+                         "(default: not written)")
     ap.add_argument("--t-end", type=float, default=150.0, help="simulated time [s] (> 70)")
     ap.add_argument("--wd-rpm", type=float, default=120.0, help="table speed [rpm] (> 0)")
     ap.add_argument("--vd-mm-s", type=float, default=7.0, help="feed [mm/s] (> 0)")

@@ -11,11 +11,17 @@ the ``results`` block of the README.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
+try:
+    import _cli
+except ImportError:  # imported by path (tests): scripts/ is not on sys.path
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _cli
 from drill_env import docblocks
 from drill_env.simulator import Scenario, Simulator, operating_point, summarize
 
@@ -65,10 +71,16 @@ def block(lines: list[str]) -> str:
             "| what | figure | command |\n|---|---|---|\n" + "\n".join(lines) + "\n")
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--update-readme", type=Path, default=None, metavar="README",
-                    help="replace the results block of this README")
+                    help="replace the results block of this README (default: print the rows)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.update_readme is not None:
         try:

@@ -73,18 +73,21 @@ def provenance(run: Path, best: dict) -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ship_policy.py", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 prog="ship_policy.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, nargs="?", metavar="RUN",
-                    help="a scripts/train.py output folder")
-    ap.add_argument("name", nargs="?", metavar="NAME", help="the policy's registry name")
-    ap.add_argument("--description", default=None, help="one line for the registry")
+                    help="a scripts/train.py output folder (no default: required unless --rehash)")
+    ap.add_argument("name", nargs="?", metavar="NAME",
+                    help="the policy's registry name (no default: required unless --rehash)")
+    ap.add_argument("--description", default=None, help="one line for the registry (default: none)")
     ap.add_argument("--dest", type=Path, default=None, metavar="DIR",
                     help=f"destination folder (default {POLICY_DIR.relative_to(ROOT)}, or "
                          "$DRILL_ENV_POLICY_DIR)")
     ap.add_argument("--force", action="store_true", help="replace an existing NAME")
     ap.add_argument("--rehash", action="append", default=[], metavar="NAME",
                     help="no RUN: record in DEST/MANIFEST the SHA-256 of the files of the "
-                         "policy NAME already in DEST (repeatable; review them first)")
+                         "policy NAME already in DEST (repeatable; review them first; "
+                         "default: none)")
     return ap
 
 

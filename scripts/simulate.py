@@ -44,6 +44,7 @@ UNITS = {
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
+        formatter_class=_cli.HelpFormatter,
         description="Simulate the paper's drilling scenario (hanging start, ramped feed) "
                     "and report the drilling metrics over [window-start, t-end].")
     ap.add_argument("--wd-rpm", type=float, default=120.0,
@@ -66,9 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sample-dt", type=float, default=0.01,
                     help="recording interval [s] (default 0.01)")
     ap.add_argument("--json", metavar="PATH", type=Path,
-                    help="write the metrics, run statistics and inputs as JSON")
+                    help="write the metrics, run statistics and inputs as JSON (default: not "
+                         "written)")
     ap.add_argument("--plot", metavar="PATH", type=Path,
-                    help="save the Fig. 4 style figure (PNG, PDF, SVG... by suffix)")
+                    help="save the Fig. 4 style figure (PNG, PDF, SVG... by suffix; default: no "
+                         "figure)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     return ap
 

@@ -54,12 +54,13 @@ MAX_GRID = 1000  #: points per axis of a map
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description="Plot linear stability maps (rightmost "
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description="Plot linear stability maps (rightmost "
                                  "characteristic root) over (w_d, V_d) and (K_mr, C_mr).")
     ap.add_argument("--out", type=Path, default=Path("results/stability_map.png"),
                     help="output figure (default results/stability_map.png)")
     ap.add_argument("--json", type=Path, default=None,
-                    help="also write the grids and maps as JSON")
+                    help="also write the grids and maps as JSON (default: not written)")
     ap.add_argument("--wd-range", type=float, nargs=2, default=(30.0, 250.0),
                     metavar=("LO", "HI"), help="table speed range [rpm] (default 30 250)")
     ap.add_argument("--vd-range", type=float, nargs=2, default=(1.0, 15.0),

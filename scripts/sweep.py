@@ -56,10 +56,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="sweep.py", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 formatter_class=_cli.RawDescriptionHelpFormatter,
                                  epilog="Spec format: see agents/sweep.py; --kinds lists "
                                         "the parameters of every kind.")
-    ap.add_argument("spec", nargs="?", type=Path, help="the sweep spec (.yml or .json)")
+    ap.add_argument("spec", nargs="?", type=Path,
+                    help="the sweep spec, .yml or .json (no default: required unless --kinds)")
     ap.add_argument("--out", type=Path, metavar="CSV",
                     help="the results table (default results/sweeps/<spec name>.csv)")
     sweep.add_backend_args(ap)

@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     from agents.bench import positive_float, positive_int
 
     ap = argparse.ArgumentParser(prog="tune.py", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+                                 formatter_class=_cli.RawDescriptionHelpFormatter)
     training.add_config_args(ap)  # --timesteps: of a trial that ASHA does not stop
     ap.add_argument("--space", type=Path, metavar="PATH",
                     help="search space YAML (default: the algorithm's, agents.tuning."
