@@ -10,7 +10,7 @@ env's normalised action space ``Box(-1, 1)``::
         obs, r, term, trunc, info = env.step(ctrl.act(obs, info))
         ...
 
-``info["signals"]`` carries the simulator's raw physical signals, downhole truth
+The flat ``info`` carries the simulator's raw physical signals by name, downhole truth
 included.  A controller reads them only through :class:`Measurements`, which hides
 the downhole ones when the controller runs in ``obs="surface"`` mode: a rig
 measures at the surface what :data:`SURFACE_SIGNALS` lists.
@@ -22,7 +22,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-#: what a rig measures at the surface (names of ``info["signals"]``), SI units:
+#: what a rig measures at the surface (keys of the flat ``info``), SI units:
 #: time, table speed, pipe torque at the table, table-motor torque and current,
 #: hook load, drum speed, block position and velocity, drawworks current
 SURFACE_SIGNALS = ("t", "w_rt", "surface_torque", "motor_torque", "I_m", "hook_load", "w_dw",
@@ -39,10 +39,9 @@ class Measurements:
         self.obs_mode = obs_mode
 
     def __call__(self, info: dict) -> dict:
-        sig = info["signals"]
         if self.obs_mode == "full":
-            return dict(sig)
-        return {k: sig[k] for k in SURFACE_SIGNALS}
+            return dict(info)
+        return {k: info[k] for k in SURFACE_SIGNALS}
 
 
 class Controller(ABC):

@@ -121,7 +121,7 @@ __all__ = ["LQRController", "LQGController", "LQRDesign", "design_lqr",
 SUBSTEPS = 16
 #: design-model state names
 STATES = ("phi", "w_rt", "w", "xi")
-#: surface signals the Kalman filter reads (names in ``info["signals"]``)
+#: surface signals the Kalman filter reads (keys of the flat ``info``)
 KF_SIGNALS = ("w_rt", "surface_torque")
 
 

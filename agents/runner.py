@@ -48,7 +48,7 @@ def run_episode(env, controller, seed: int | None = None, options: dict | None =
         obs, info = _reset_from(env, start, seed, options)
     controller.reset(seed=seed)
     u = env.unwrapped
-    rows = [[info["signals"][k] for k in TRACE_SIGNALS + ("x_bit",)]]
+    rows = [[info[k] for k in TRACE_SIGNALS + ("x_bit",)]]
     actions = []
     ret, steps, term_reason = 0.0, 0, None
     while True:
@@ -58,7 +58,7 @@ def run_episode(env, controller, seed: int | None = None, options: dict | None =
         obs, reward, terminated, truncated, info = env.step(action)
         ret += float(reward)
         steps += 1
-        rows.append([info["signals"][k] for k in TRACE_SIGNALS + ("x_bit",)])
+        rows.append([info[k] for k in TRACE_SIGNALS + ("x_bit",)])
         if terminated or truncated:
             if terminated:
                 term_reason = str(info.get("termination", "terminated"))

@@ -61,7 +61,7 @@ def _model_key(model) -> str:
 
 
 class ModelOpenLoop:
-    """The nominal inputs, held (action 0 on every channel of a ``ModelEnv``)."""
+    """The nominal inputs, held (action 0 on every channel of a variant env)."""
 
     name = "open_loop"
 
@@ -86,7 +86,7 @@ class TopDriveImpedance(ModelOpenLoop):
 
     Parameters
     ----------
-    env : ModelEnv
+    env : DrillStringEnv of a variant model
         A variant env whose first action input is the top speed.
     gain : float, optional
         ``g`` [top-speed units per radian of twist]; default ``sqrt(k / J)`` of
@@ -115,7 +115,7 @@ class TopDriveImpedance(ModelOpenLoop):
                                                 float(hi[k0]), float(lo[k0]))
 
     def act(self, obs, info):
-        s = info["signals"]
+        s = info
         dw = -self.gain * (s[self.twist[0]] - s[self.twist[1]] - self.twist_op)
         span = (self.span_up - self.nom) if dw > 0 else (self.nom - self.span_dn)
         a = np.zeros(self.shape, dtype=np.float32)

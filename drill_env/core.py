@@ -49,7 +49,8 @@ from .simulator import (DEFAULT_DT, DEFAULT_TOL, PAUSE_S, RPM, Scenario, SimStat
 
 __all__ = ["RigBatch", "ActionMap", "Observer", "SmoothnessReward", "Termination", "DrillCore",
            "TWIST_OFF_TORQUE", "ACTION_SETS", "OBS_SETS", "OBS_SPEC", "INPUT_NAMES",
-           "SCENARIO_OPTIONS", "RESET_OPTIONS", "INFO_KEYS", "PAPER_WD", "PAPER_VD"]
+           "SCENARIO_OPTIONS", "RESET_OPTIONS", "INFO_KEYS", "INPUT_INFO_KEYS", "PAPER_WD",
+           "PAPER_VD", "piecewise_action", "piecewise_inverse", "ACTION_ZERO"]
 
 PAPER_WD = 120.0 * RPM  #: the paper's table-speed set-point [rad/s] (observation reference)
 PAPER_VD = 7e-3  #: the paper's feed set-point [m/s] (observation reference)
@@ -116,6 +117,8 @@ START_MODES = ("steady", "equilibrium")
 INFO_KEYS = ("t", "si_bha", "si_bit", "ssi", "stick", "off_bottom", "stick_fraction",
              "off_bottom_fraction", "wob", "tob", "doc", "rop")
 INFO_BOOL_KEYS = ("stick", "off_bottom")
+#: the ``info`` keys of the held physical inputs (V, V, N/m, N s/m)
+INPUT_INFO_KEYS = tuple("input_" + k for k in INPUT_NAMES)
 
 
 def check_option(name: str, value, params: RigParams) -> float:
@@ -300,6 +303,28 @@ class RigBatch:
 
 
 # =====================================================================================
+def piecewise_action(a: np.ndarray, mid: np.ndarray, lo, hi) -> np.ndarray:
+    """The value ``a`` in ``[-1, 1]`` commands on a range ``[lo, hi]`` with ``a = 0`` at
+    ``mid``: ``mid + a (mid - lo)`` for ``a < 0``, ``mid + a (hi - mid)`` for ``a >= 0``
+    (elementwise IEEE arithmetic).  The variant models' action map (around their nominal
+    inputs) and the main rig's ``action_zero="start"`` map (around the episode-start
+    inputs, in its normalised coordinates) are this one function."""
+    return np.where(a < 0.0, mid + a * (mid - lo), mid + a * (hi - mid))
+
+
+def piecewise_inverse(x: np.ndarray, mid: np.ndarray, lo, hi) -> np.ndarray:
+    """The (unclipped) ``a`` of :func:`piecewise_action` that commands ``x`` (0 where the
+    side of the range it falls on is empty)."""
+    dn = mid - lo
+    up = hi - mid
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(x < mid, np.where(dn > 0, (x - mid) / np.where(dn > 0, dn, 1.0), 0.0),
+                        np.where(up > 0, (x - mid) / np.where(up > 0, up, 1.0), 0.0))
+
+
+ACTION_ZERO = ("absolute", "start")
+
+
 class ActionMap:
     """Normalised actions ``a`` in ``[-1, 1]`` to the physical inputs of each row.
 
@@ -322,6 +347,12 @@ class ActionMap:
     controls a subset of the channels, in this order; the others hold the value
     they had at the episode start (nominal voltages, the start absorber setting).
 
+    * ``zero="absolute"`` (default): the action of a channel is its ``z``.
+      ``zero="start"``: action 0 holds the episode-start input of every channel and
+      ``-1``/``+1`` reach the ends of its range,
+      ``z = piecewise_action(a, z_start, -1, 1)`` (:func:`piecewise_action`), so an
+      agent that starts near 0 keeps the scenario's start setting (e.g. a rigid
+      absorber) instead of commanding ``K_mr`` 0.316 %, ``C_mr`` 10 %.
     * Out-of-range actions are clipped to ``[-1, 1]`` (no error, no warning);
       NaN or inf raises ``ValueError``, as does a wrong shape.
     * Actuator realism, default OFF: per channel a first-order lag of time
@@ -338,10 +369,13 @@ class ActionMap:
     """
 
     def __init__(self, n: int, action_set: str = "full", dt: float = 0.05, tau=0.0,
-                 rate=None):
+                 rate=None, zero: str = "absolute"):
         if not isinstance(action_set, str) or action_set not in ACTION_SETS:
             raise ValueError(f"action_set must be one of {sorted(ACTION_SETS)}, got "
                              f"{action_set!r}")
+        if not isinstance(zero, str) or zero not in ACTION_ZERO:
+            raise ValueError(f"action_zero must be one of {ACTION_ZERO}, got {zero!r}")
+        self.zero = zero
         self.n = int(n)
         self.action_set = action_set
         self.channels = np.array(ACTION_SETS[action_set])
@@ -441,7 +475,18 @@ class ActionMap:
         for c, name in enumerate(INPUT_NAMES):
             if name in physical:
                 U[:, c] = physical[name]
-        return self._to_z(U, rows)[:, self.channels]
+        z = self._to_z(U, rows)[:, self.channels]
+        if self.zero == "start":
+            return piecewise_inverse(z, self.z_start[rows][:, self.channels], -1.0, 1.0)
+        return z
+
+    def command(self, actions: np.ndarray) -> np.ndarray:
+        """The commanded normalised inputs ``z`` of the action channels for clipped
+        ``actions (N, dim)`` (see ``zero``)."""
+        a = np.clip(actions, -1.0, 1.0)
+        if self.zero == "start":
+            return piecewise_action(a, self.z_start[:, self.channels], -1.0, 1.0)
+        return a
 
     @staticmethod
     def check(actions, shape) -> np.ndarray:
@@ -454,9 +499,8 @@ class ActionMap:
     def apply(self, actions: np.ndarray, rows=None) -> np.ndarray:
         """Clip ``actions (N, dim)``, update the held inputs of ``rows`` (default all;
         a bool mask) and return the physical inputs ``U (N, 4)`` of all rows."""
-        a = np.clip(actions, -1.0, 1.0)
         cmd = self.z.copy() if self.lagged else self.z_held.copy()
-        cmd[:, self.channels] = a
+        cmd[:, self.channels] = self.command(actions)
         if self.lagged:
             z_old = self.z
             z_new = self.lam * z_old + (1.0 - self.lam) * cmd
@@ -679,7 +723,8 @@ class DrillCore:
                  params: RigParams | None = None, actuator_tau=0.0, actuator_rate=None,
                  twist_off_torque: float | None = TWIST_OFF_TORQUE, charge_remaining: float = 1.0,
                  obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
-                 n_cells: int = DEFAULT_CELLS, history: int = 0, horizon: int = 1200):
+                 n_cells: int = DEFAULT_CELLS, history: int = 0, horizon: int = 1200,
+                 action_zero: str = "absolute"):
         self.n = check_int("num_envs", n, 1, MAX_ENVS)
         self.control_dt = check_real("control_dt", control_dt, *CONTROL_DT_RANGE, "s")
         if params is not None and not isinstance(params, RigParams):
@@ -687,7 +732,7 @@ class DrillCore:
         self.params = params or RigParams()
         self.batch = RigBatch(self.n, n_cells=n_cells, dt=dt, tol=tol)
         self.actions = ActionMap(self.n, action_set, self.control_dt, actuator_tau,
-                                 actuator_rate)
+                                 actuator_rate, action_zero)
         self.observer = Observer(self.n, obs, obs_clip)
         self.reward_fn = SmoothnessReward(alpha, reward_velocity, self.control_dt)
         self.termination = Termination(twist_off_torque)
@@ -721,6 +766,16 @@ class DrillCore:
     @property
     def obs_names(self) -> tuple:
         return self.observer.names
+
+    @property
+    def obs_low(self) -> np.ndarray:
+        return self.observer.low
+
+    @property
+    def obs_high(self) -> np.ndarray:
+        return self.observer.high
+
+    signal_names = dyn.OBS_NAMES  #: the physical signals in ``info`` (SI)
 
     @property
     def downhole_mask(self) -> np.ndarray:
@@ -907,27 +962,62 @@ class DrillCore:
         return out
 
     def info_row(self, i: int, table: np.ndarray | None = None) -> dict:
-        """Row ``i``'s ``info`` dict with Python scalars (the scalar env's info)."""
+        """Row ``i``'s flat ``info`` dict with Python scalars (the scalar env's info):
+        :data:`INFO_KEYS`, every physical signal of :data:`drill_env.dynamics.OBS_NAMES`
+        (``t``, ``wob``, ``tob``, ``doc`` are the same values in both) and
+        ``input_<name>`` for the inputs held over the last period."""
         table = self.info_table() if table is None else table
         info = dict(zip(INFO_KEYS, table[i].tolist()))
         for k in INFO_BOOL_KEYS:
             info[k] = info[k] > 0.5
-        info["signals"] = dict(zip(dyn.OBS_NAMES, self.batch.OBS[i].tolist()))
-        info["inputs"] = dict(zip(INPUT_NAMES, self.actions.U_held[i].tolist()))
+        info.update(zip(dyn.OBS_NAMES, self.batch.OBS[i].tolist()))
+        info.update(zip(INPUT_INFO_KEYS, self.actions.U_held[i].tolist()))
         return info
 
     def info_arrays(self, table: np.ndarray | None = None) -> dict:
-        """The ``info`` signals of all rows as ``(N,)`` arrays (no masks), the same
+        """The flat ``info`` of all rows as ``(N,)`` arrays (no masks), the same
         values as :meth:`info_row`."""
         table = self.info_table() if table is None else table
         info = {k: table[:, j] for j, k in enumerate(INFO_KEYS)}
         for k in INFO_BOOL_KEYS:
             info[k] = info[k] > 0.5
         O = self.batch.OBS.copy()
-        info["signals"] = {name: O[:, k] for k, name in enumerate(dyn.OBS_NAMES)}
+        info.update((name, O[:, k]) for k, name in enumerate(dyn.OBS_NAMES))
         U = self.actions.U_held.copy()
-        info["inputs"] = {name: U[:, c] for c, name in enumerate(INPUT_NAMES)}
+        info.update((name, U[:, c]) for c, name in enumerate(INPUT_INFO_KEYS))
         return info
+
+    # -- actions --------------------------------------------------------------------
+    def action_to_physical(self, action) -> dict:
+        """The physical inputs an action would command now in row 0 (no lag)."""
+        am = self.actions
+        a = am.check(action, (am.dim,))[None, :]
+        z = am.z_held.copy()
+        z[0, am.channels] = am.command(a)[0]
+        return dict(zip(INPUT_NAMES, am._from_z(z)[0].tolist()))
+
+    # -- rendering ------------------------------------------------------------------
+    def setpoints(self, i: int) -> tuple[float, float]:
+        """Row ``i``'s set-points ``(w_d, V_d)`` [rad/s, m/s]."""
+        return float(self.batch.WD[i]), float(self.batch.VD[i])
+
+    def title(self, i: int, label: str = "") -> str:
+        """A frame title with row ``i``'s *commanded* inputs: set-points, the held
+        ``V_CD``, ``V_c`` [V] and ``K_mr``, ``C_mr`` in % of their maxima (the
+        ``input_*`` entries of ``info``), and ``t``; ``label`` (e.g. ``"env 3"``)
+        first.  Before the first reset only ``label`` and ``t``."""
+        from .render import fmt_number as f
+
+        b, am = self.batch, self.actions
+        parts = [label] if label else []
+        if self.episodes[i] is not None:
+            U = am.U_held[i]
+            parts.append(f"{f(float(b.WD[i]) / RPM)} rpm, {f(float(b.VD[i]) * 1e3)} mm/s")
+            parts.append(f"V_CD {f(U[0])} V, V_c {f(U[1])} V, "
+                         f"K_mr {f(100.0 * U[2] / am.k_max[i])} %, "
+                         f"C_mr {f(100.0 * U[3] / am.c_max[i])} %")
+        parts.append(f"t = {float(b.T[i]):.2f} s")
+        return "  |  ".join(parts)
 
     # -- render history ---------------------------------------------------------------
     _HIST_COLS = (dyn.O_T, dyn.O_W, dyn.O_WRT, dyn.O_VBIT, dyn.O_VA, dyn.O_WOB, dyn.O_TOB)

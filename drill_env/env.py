@@ -1,13 +1,49 @@
-"""``DrillString-v0``: the Gymnasium environment over the drilling-rig simulator."""
+"""The Gymnasium environment over every drilling model: ``DrillStringEnv``.
+
+One environment layer serves every model (the vector env,
+:class:`drill_env.vector_env.DrillStringVectorEnv`, is the same layer over ``N`` rows).
+The layer composes a *core*: the control task over ``N`` rows of one model, with no
+Gymnasium in it.  The main rig's core is :class:`drill_env.core.DrillCore` (its
+specialised kernel, :mod:`drill_env.dynamics`); the literature's variants share
+:class:`drill_env.models.task.ModelCore` (the generic kernel, :mod:`drill_env.models`).
+
+The core contract (what the layer uses; both cores implement it):
+
+=========================================  ==============================================
+member                                     meaning
+=========================================  ==============================================
+``n``, ``control_dt``, ``horizon``         rows, control period, steps of an episode
+``steps``                                  ``(N,)`` control steps since each row's reset
+``actions.dim``, ``actions.names``,        the action box's size and names; the action
+``actions.check(a, shape)``                check (one-line ``OptionError``)
+``obs_low``, ``obs_high``, ``obs_names``,  the observation box, names, groups, downhole
+``obs_groups``, ``downhole_mask``          entries
+``resolve(options, rng)``                  reset options to an episode (draws from ``rng``)
+``reset_rows(rows, episodes)``             start episodes in rows
+``step(actions, active) -> (obs, reward,   one control period of the active rows
+terminated, reasons)``
+``observe()``, ``info_row(i)``,            observations ``(N, m)`` float32; flat ``info``
+``info_arrays()``                          of a row (Python scalars) or of all (arrays)
+``action_to_physical(a)``                  the physical inputs an action commands
+``history_of(i)``, ``setpoints(i)``,       the render history (t, w, w_top, v_bit, v_a,
+``title(i, label)``                        WOB, TOB), set-points and frame title
+=========================================  ==============================================
+
+Other public attributes of a core are readable on the environment
+(``env.unwrapped.scenario``, ``.batch``, ``.params`` of the main rig; ``.model``,
+``.sim`` of a variant), so agents see only the environment.
+"""
 
 from __future__ import annotations
+
+import inspect
 
 import numpy as np
 
 import gymnasium as gym
 from gymnasium import spaces
 
-from .core import CONTROL_DT_RANGE, INPUT_NAMES, TWIST_OFF_TORQUE, DrillCore
+from .core import CONTROL_DT_RANGE, TWIST_OFF_TORQUE, DrillCore
 from .params import check_real
 from .pickling import OwnsArrays
 from .profile import DEFAULT_CELLS
@@ -19,30 +55,80 @@ EPISODE_MAX_S = 86_400.0  #: longest episode [s]
 HISTORY_MAX_S = 3600.0  #: longest rendered history [s]
 SCENARIO_ARGS = ("wd_rpm", "vd_mm_s", "kmr_pct", "cmr_pct", "eps_mpa", "sigma_mpa", "kc_mn_m",
                  "ln_mm", "lp_m")
+MAIN_MODEL = "kamel2025"  #: the ``model`` key of the main rig (the default)
 
 
-def build_core(n: int, args: dict) -> DrillCore:
-    """A :class:`DrillCore` of ``n`` rigs from the constructor arguments ``args`` of
-    :class:`DrillStringEnv` (all of them, defaults applied); shared with the vector env."""
-    a = dict(args)
-    episode_s = check_real("episode_s", a["episode_s"], 0.0, EPISODE_MAX_S, "s", lo_open=True)
-    control_dt = check_real("control_dt", a["control_dt"], *CONTROL_DT_RANGE, "s")
-    history_s = check_real("history_s", a["history_s"], 0.0, HISTORY_MAX_S, "s")
-    render_mode = a["render_mode"]
+def rig_core(n: int, render_mode: str | None = None, action_set: str = "full",
+             obs: str = "full", control_dt: float = DEFAULT_CONTROL_DT, alpha: float = 0.5,
+             reward_velocity: str = "bha", wd_rpm: float = 120.0, vd_mm_s: float = 7.0,
+             kmr_pct: float = 100.0, cmr_pct: float = 100.0, eps_mpa: float | None = None,
+             sigma_mpa: float | None = None, kc_mn_m: float | None = None,
+             ln_mm: float | None = None, lp_m: float | None = None,
+             randomize: dict | None = None, start: str = "steady", settle_s: float = 5.0,
+             params=None, actuator_tau=0.0, actuator_rate=None,
+             twist_off_torque: float | None = TWIST_OFF_TORQUE,
+             charge_remaining: float = 1.0, episode_s: float = DEFAULT_EPISODE_S,
+             obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
+             n_cells: int = DEFAULT_CELLS, history_s: float = 10.0,
+             action_zero: str = "absolute") -> DrillCore:
+    """The main rig's :class:`DrillCore` of ``n`` rows from the environment's keyword
+    arguments (documented in :class:`DrillStringEnv`)."""
+    episode_s = check_real("episode_s", episode_s, 0.0, EPISODE_MAX_S, "s", lo_open=True)
+    control_dt = check_real("control_dt", control_dt, *CONTROL_DT_RANGE, "s")
+    history_s = check_real("history_s", history_s, 0.0, HISTORY_MAX_S, "s")
     history = int(round(history_s / control_dt)) + 1 if render_mode is not None else 0
-    defaults = {k: a[k] for k in SCENARIO_ARGS}
-    return DrillCore(n=n, action_set=a["action_set"], obs=a["obs"], control_dt=a["control_dt"],
-                     alpha=a["alpha"], reward_velocity=a["reward_velocity"], defaults=defaults,
-                     randomize=a["randomize"], start=a["start"], settle_s=a["settle_s"],
-                     params=a["params"], actuator_tau=a["actuator_tau"],
-                     actuator_rate=a["actuator_rate"], twist_off_torque=a["twist_off_torque"],
-                     charge_remaining=a["charge_remaining"], obs_clip=a["obs_clip"], dt=a["dt"],
-                     tol=a["tol"], n_cells=a["n_cells"], history=history,
-                     horizon=max(1, int(round(episode_s / control_dt))))
+    scope = locals()
+    defaults = {k: scope[k] for k in SCENARIO_ARGS}
+    core = DrillCore(n=n, action_set=action_set, obs=obs, control_dt=control_dt, alpha=alpha,
+                     reward_velocity=reward_velocity, defaults=defaults, randomize=randomize,
+                     start=start, settle_s=settle_s, params=params, actuator_tau=actuator_tau,
+                     actuator_rate=actuator_rate, twist_off_torque=twist_off_torque,
+                     charge_remaining=charge_remaining, obs_clip=obs_clip, dt=dt, tol=tol,
+                     n_cells=n_cells, history=history,
+                     horizon=max(1, int(round(episode_s / control_dt))),
+                     action_zero=action_zero)
+    core.episode_s = float(episode_s)
+    core.action_set, core.obs_set = action_set, obs
+    return core
+
+
+def variant_core(n: int, render_mode: str | None = None, model="rgd", history_s: float = 10.0,
+                 **kwargs):
+    """A variant model's :class:`~drill_env.models.task.ModelCore` of ``n`` rows
+    (keyword arguments as documented in :class:`DrillStringEnv`, *Variant models*)."""
+    from .models.task import ModelCore
+
+    history_s = check_real("history_s", history_s, 0.0, HISTORY_MAX_S, "time units")
+    return ModelCore(n, model=model, history_s=history_s if render_mode is not None else 0.0,
+                     **kwargs)
+
+
+def make_core(n: int, render_mode: str | None, kwargs: dict, where: str):
+    """The core of ``n`` rows for the environment's keyword arguments ``kwargs``
+    (``model`` selects it: :data:`MAIN_MODEL`, a key of :data:`drill_env.models.MODELS`
+    or a :class:`~drill_env.models.base.Model`); an unknown argument raises a
+    ``TypeError`` naming it and ``where``."""
+    kwargs = dict(kwargs)
+    model = kwargs.pop("model", MAIN_MODEL)
+    if isinstance(model, str) and model == MAIN_MODEL:
+        fn, extra = rig_core, {}
+    else:
+        from .models import MODELS
+        from .models.base import Model
+
+        if not isinstance(model, Model) and not (isinstance(model, str) and model in MODELS):
+            raise ValueError(f"unknown model {model!r}: model must be {MAIN_MODEL!r}, a key of "
+                             f"drill_env.models.MODELS {sorted(MODELS)} or a Model")
+        fn, extra = variant_core, {"model": model}
+    try:
+        inspect.signature(fn).bind(n, render_mode=render_mode, **extra, **kwargs)
+    except TypeError as exc:
+        raise TypeError(f"{where}(model={getattr(model, 'name', model)!r}): {exc}") from None
+    return fn(n, render_mode=render_mode, **extra, **kwargs)
 
 
 class CoreViews:
-    """Read-only views of the composed parts, shared by the scalar and vector envs."""
+    """Read-only views of the composed core, shared by the scalar and vector envs."""
 
     @property
     def obs_names(self) -> tuple:
@@ -52,7 +138,7 @@ class CoreViews:
     @property
     def downhole_mask(self) -> np.ndarray:
         """True for the downhole observation entries (measured at the bit/BHA)."""
-        return self.core.downhole_mask
+        return np.array(self.core.downhole_mask, dtype=bool)
 
     @property
     def obs_groups(self) -> tuple:
@@ -63,6 +149,17 @@ class CoreViews:
     def action_names(self) -> tuple:
         """Names of the action entries (physical inputs), in order."""
         return self.core.actions.names
+
+    def __getattr__(self, name: str):
+        # public attributes of the core (scenario, batch, params; model, sim, ...)
+        if name.startswith("_") or name == "core" or "core" not in self.__dict__:
+            raise AttributeError(name)
+        try:
+            return getattr(self.__dict__["core"], name)
+        except AttributeError:
+            raise AttributeError(f"{type(self).__name__!r} object (model core "
+                                 f"{type(self.__dict__['core']).__name__}) has no attribute "
+                                 f"{name!r}") from None
 
 
 class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
@@ -209,10 +306,49 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     bit angle); ``stick`` (``w < 1 % w_d`` now), ``off_bottom`` (bit off the rock
     now); ``stick_fraction``, ``off_bottom_fraction`` (episode time fractions);
     ``wob`` [N], ``tob`` [N m], ``doc`` [m] (now); ``rop`` (episode-mean rate of
-    penetration [m/s]); ``signals`` (all raw physical signals of
-    :data:`drill_env.dynamics.OBS_NAMES`, SI); ``inputs`` (the physical inputs held
-    over the last period: ``v_cd``, ``v_c`` [V], ``k_mr`` [N/m], ``c_mr`` [N s/m]);
-    ``termination`` (only when terminated).
+    penetration [m/s]); every raw physical signal of
+    :data:`drill_env.dynamics.OBS_NAMES` under its own name (SI: ``w``, ``w_rt``,
+    ``v_bit``, ``v_a``, ``hook_load``, ``surface_torque``, ... ; ``t``, ``wob``,
+    ``tob``, ``doc`` are the same values as above); ``input_v_cd``, ``input_v_c``
+    [V], ``input_k_mr`` [N/m], ``input_c_mr`` [N s/m] (the physical inputs held over
+    the last period); ``termination`` (only when terminated).  The ``info`` is
+    *flat* (no nested dicts), so Gymnasium's vector envs and TorchRL batch it.
+
+    ## Variant models
+
+    ``model=`` selects the model: ``"kamel2025"`` (the main rig above, the default)
+    or a key of :data:`drill_env.models.MODELS` (``"rgd"``, ``"besselink"``,
+    ``"liu8dof"``; registered as ``DrillString-RGD-v0`` etc.) or a
+    :class:`~drill_env.models.base.Model`.  A variant is the control task of
+    :class:`drill_env.models.task.ModelCore` on the shared generic kernel, in the
+    model's own units (``model.time_unit``: ``t*`` for the dimensionless RGD and
+    Besselink models):
+
+    * Actions: ``Box(-1, 1, (k,))`` over ``action_inputs`` (default: the model's);
+      ``u = u_nom + a (u_nom - u_low)`` for ``a < 0``, ``u_nom + a (u_high - u_nom)``
+      for ``a >= 0`` (:func:`drill_env.core.piecewise_action`): ``a = 0`` holds the
+      nominal inputs of the stationary motion, ``+-1`` the model's input bounds.
+    * Observations: the model's :meth:`~drill_env.models.base.Model.observe`
+      (``bit_speed``, ``bit_velocity``, ``wob``, ``tob``, ``doc``, ``in_<input>``
+      relative to the stationary motion, a model may add entries), clipped to
+      ``obs_clip``.
+    * Reward: the same smoothness-index reward; on divergence the failing step and
+      the steps left are charged ``-charge_remaining`` each.
+    * Start: ``start="stationary"`` (the stationary motion, bit speed kicked by
+      ``perturb w_op U(-1, 1)``) or ``"developed"`` (the state ``settle`` time units
+      after a 50 % kick, advanced a further ``U(0, 2 pi)``); reset options
+      ``start``, ``perturb``, ``settle``.
+    * End: truncation after ``episode_steps`` (600, the registered limit);
+      termination on divergence.
+    * Info: ``t``, ``si_bha``, ``si_bit``, ``stick``, ``off_bottom``,
+      ``stick_fraction``, ``off_bottom_fraction``, ``wob``, ``tob``, ``doc``, every
+      state by its name, ``phase``, ``input_<name>``, and the model's own entries.
+    * Arguments: ``model``, ``params`` (the model's params dataclass), ``control_dt``
+      (default ``model.control_dt``), ``episode_steps``, ``action_inputs``, ``alpha``,
+      ``reward_velocity``, ``start``, ``perturb`` (0.05), ``settle`` (default
+      ``model.settle_time``), ``charge_remaining``, ``obs_clip``, ``h_max``, ``tol``,
+      ``n_cells``, ``history_s``.  The rendered chart shows the model's signals in
+      its own units (the axis labels are the main rig's SI units).
 
     ## Rendering
 
@@ -242,8 +378,15 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     ``params`` (a :class:`~drill_env.params.RigParams` base), ``actuator_tau``,
     ``actuator_rate``, ``twist_off_torque`` [N m] (None: off), ``charge_remaining``,
     ``episode_s`` (60 s: the horizon of the termination charge; the registered
-    ``max_episode_steps`` = 1200 matches it -- change both together), ``obs_clip``, the integrator's ``dt`` (largest step,
-    1e-3 s) and ``tol`` (1e-4), ``n_cells`` (profile cells), ``history_s``.
+    ``max_episode_steps`` = 1200 matches it -- change both together), ``obs_clip``,
+    the integrator's ``dt`` (largest step, :data:`drill_env.simulator.DEFAULT_DT` =
+    2e-3 s) and ``tol`` (:data:`~drill_env.simulator.DEFAULT_TOL` = 1e-5), ``n_cells``
+    (profile cells), ``history_s``, ``action_zero`` (``"absolute"``, the default: the
+    fixed maps of the action table, ``a = 0`` is ``K_mr`` 0.316 %, ``C_mr`` 10 % at
+    the nominal voltages; ``"start"``: ``a = 0`` holds the episode-start inputs --
+    the nominal voltages and the ``kmr_pct``/``cmr_pct`` start setting -- and ``+-1``
+    reach the ends of each range, :class:`drill_env.core.ActionMap`), and ``model``
+    (see *Variant models*).
 
     ## Bounds
 
@@ -288,30 +431,16 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
 
-    def __init__(self, render_mode: str | None = None, action_set: str = "full",
-                 obs: str = "full", control_dt: float = DEFAULT_CONTROL_DT, alpha: float = 0.5,
-                 reward_velocity: str = "bha", wd_rpm: float = 120.0, vd_mm_s: float = 7.0,
-                 kmr_pct: float = 100.0, cmr_pct: float = 100.0, eps_mpa: float | None = None,
-                 sigma_mpa: float | None = None, kc_mn_m: float | None = None,
-                 ln_mm: float | None = None, lp_m: float | None = None,
-                 randomize: dict | None = None, start: str = "steady", settle_s: float = 5.0,
-                 params=None, actuator_tau=0.0, actuator_rate=None,
-                 twist_off_torque: float | None = TWIST_OFF_TORQUE,
-                 charge_remaining: float = 1.0, episode_s: float = DEFAULT_EPISODE_S,
-                 obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
-                 n_cells: int = DEFAULT_CELLS, history_s: float = 10.0):
-        args = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+    def __init__(self, render_mode: str | None = None, **kwargs):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
                              f"None, got {render_mode!r}")
         self.render_mode = render_mode
-        self.core = build_core(1, args)
-        self.episode_s = float(episode_s)
-        self.action_set, self.obs_set = action_set, obs
+        self.core = make_core(1, render_mode, kwargs, "DrillStringEnv")
         self.control_dt = self.core.control_dt
         self.metadata = dict(self.metadata, render_fps=max(1, int(round(1.0 / self.control_dt))))
         self.action_space = spaces.Box(-1.0, 1.0, (self.core.actions.dim,), np.float32)
-        self.observation_space = spaces.Box(self.core.observer.low, self.core.observer.high,
+        self.observation_space = spaces.Box(self.core.obs_low, self.core.obs_high,
                                             dtype=np.float32)
         self._ashape = (self.core.actions.dim,)
         self._chart = None
@@ -321,26 +450,18 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     # -- introspection (obs_names, downhole_mask, obs_groups, action_names: CoreViews)
     @property
     def scenario(self):
-        """The scenario of the current episode."""
-        return self.core.episodes[0].scenario if self.core.episodes[0] is not None else None
-
-    @property
-    def batch(self):
-        """The underlying :class:`~drill_env.core.RigBatch` (one row)."""
-        return self.core.batch
+        """The scenario of the current episode (main rig; None before the first reset)."""
+        ep = self.core.episodes[0]
+        return getattr(ep, "scenario", None)
 
     def action_to_physical(self, action) -> dict:
-        """The physical inputs an action would command now (no lag), as a dict."""
-        a = self.core.actions.check(action, self._ashape)[None, :]
-        am = self.core.actions
-        z = am.z_held.copy()
-        z[:, am.channels] = np.clip(a, -1.0, 1.0)
-        U = am._from_z(z)[0]
-        return dict(zip(INPUT_NAMES, U.tolist()))
+        """The physical inputs an action would command now (no lag), by input name."""
+        return self.core.action_to_physical(action)
 
     def physical_to_action(self, **inputs) -> np.ndarray:
         """The action commanding the physical inputs ``v_cd, v_c`` [V], ``k_mr`` [N/m],
-        ``c_mr`` [N s/m] (omitted: the episode-start value), float32, unclipped."""
+        ``c_mr`` [N s/m] (omitted: the episode-start value), float32, unclipped (main
+        rig)."""
         return self.core.actions.to_action(**inputs)[0].astype(np.float32)
 
     # -- API ------------------------------------------------------------------------
@@ -358,17 +479,18 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
 
     def step(self, action):
         if not self._started:
-            raise RuntimeError("call reset() before step()")
+            raise RuntimeError("call reset() before step() (and after a termination)")
         self._own_arrays()
         a = self.core.actions.check(action, self._ashape)[None, :]
         obs, reward, term, reasons = self.core.step(a)
         info = self.core.info_row(0)
         terminated = bool(term[0])
-        if terminated:
+        if terminated:  # a real failure: the next step needs a reset
             info["termination"] = reasons[0]
-        # the episode ends at episode_s of drilling (the registered TimeLimit of 1200
-        # steps is the same limit at the defaults; for episode_s > 60 s pass
-        # max_episode_steps to gymnasium.make as well)
+            self._started = False
+        # the episode ends after the core's horizon (episode_s / control_dt of the main
+        # rig, episode_steps of a variant); the registered TimeLimit is the same limit at
+        # the defaults (for longer episodes pass max_episode_steps to gymnasium.make too)
         truncated = not terminated and bool(self.core.steps[0] >= self.core.horizon)
         if self.render_mode == "human":
             self.render()
@@ -394,11 +516,7 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
 
         if self._chart is None:
             self._chart = StripChart()
-        b = self.core.batch
-        hist = self.core.history_of(0) if self._started else np.zeros((0, 7))
-        # the title shows the commanded inputs (held now), not the scenario's start setting
-        title = self._chart.title_for(self.core, 0) if self._started else ""
-        return self._chart.draw(hist, float(b.WD[0]), float(b.VD[0]), title)
+        return draw_row(self._chart, self.core, 0, self._started)
 
     def close(self):
         if self._viewer is not None:
@@ -408,3 +526,12 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
             self._chart.close()
             self._chart = None
         super().close()
+
+
+def draw_row(chart, core, i: int, started: bool, label: str = "") -> np.ndarray:
+    """Row ``i`` of ``core`` drawn by a :class:`~drill_env.render.StripChart`; the title
+    shows the commanded inputs (held now), not the scenario's start setting."""
+    hist = core.history_of(i) if started else np.zeros((0, 7))
+    title = core.title(i, label) if started else label
+    wd, vd = core.setpoints(i) if started else (float("nan"), float("nan"))
+    return chart.draw(hist, wd, vd, title)

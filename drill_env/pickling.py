@@ -7,7 +7,7 @@ on its first step (a numba ``TypingError``: ``setitem(readonly array ...)``).
 
 :class:`OwnsArrays` is the mixin of the classes that hold such arrays
 (:class:`~drill_env.env.DrillStringEnv`, :class:`~drill_env.vector_env.DrillStringVectorEnv`,
-:class:`~drill_env.models.env.ModelEnv`, :class:`~drill_env.models.base.ModelSimulator`):
+:class:`~drill_env.models.task.ModelCore`, :class:`~drill_env.models.base.ModelSimulator`):
 on unpickling (``__setstate__``) every read-only array reachable from the object
 (through the package's own objects, dicts, lists and tuples) is replaced by a
 writable copy, and the check runs once more before the first write

@@ -16,12 +16,19 @@ id                         configuration
                              their actions have no effect; the observation's ``k_mr``,
                              ``c_mr`` entries show the held commands);
                              ``params=RigParams.thesis()`` is the thesis's parameter set
+``DrillString-RGD-v0``       ``model="rgd"``: Richard-Germay-Detournay (seed 002)
+``DrillString-Besselink-v0``  ``model="besselink"``: Besselink et al. 2011 (seed 000)
+``DrillString-Liu8DOF-v0``   ``model="liu8dof"``: Liu et al. 2013 (seed 001), when its
+                             module exists
 =========================  =================================================================
 
-Every id has ``max_episode_steps=1200`` (60 s at the default 0.05 s control period)
-and a ``vector_entry_point``, so ``gym.make_vec(id, num_envs=N)`` builds the native
-:class:`~drill_env.vector_env.DrillStringVectorEnv` (one batched kernel call per
-step); ``vectorization_mode="sync"``/``"async"`` wrap scalar envs instead.
+Every id is the one environment layer, :class:`~drill_env.env.DrillStringEnv`
+(``entry_point``), and has a ``vector_entry_point``, so ``gym.make_vec(id, num_envs=N)``
+builds the native :class:`~drill_env.vector_env.DrillStringVectorEnv` (one core of
+``N`` rows: one batched kernel call per step for the main rig);
+``vectorization_mode="sync"``/``"async"`` wrap scalar envs instead.  The main rig's ids
+have ``max_episode_steps=1200`` (60 s at the default 0.05 s control period), the
+variants' the model task's ``episode_steps`` (600).
 """
 
 from __future__ import annotations
@@ -40,14 +47,20 @@ ENV_IDS = {
 
 
 def register_envs() -> None:
-    """Register the ids of :data:`ENV_IDS` (idempotent)."""
-    for env_id, kwargs in ENV_IDS.items():
+    """Register the ids of :data:`ENV_IDS` and of :data:`drill_env.models.ENV_IDS`
+    (those whose model module exists; idempotent)."""
+    from .models import ENV_IDS as MODEL_IDS, model_available
+    from .models.task import DEFAULT_EPISODE_STEPS
+
+    ids = [(k, dict(v), MAX_EPISODE_STEPS) for k, v in ENV_IDS.items()]
+    ids += [(k, {"model": key}, DEFAULT_EPISODE_STEPS) for k, key in MODEL_IDS.items()
+            if model_available(key)]
+    for env_id, kwargs, steps in ids:
         if env_id in gym.registry:
             continue
         gym.register(id=env_id, entry_point="drill_env.env:DrillStringEnv",
                      vector_entry_point="drill_env.vector_env:DrillStringVectorEnv",
-                     max_episode_steps=MAX_EPISODE_STEPS, kwargs=dict(kwargs))
+                     max_episode_steps=steps, kwargs=kwargs)
 
 
 register_envs()
-from . import models as _models  # noqa: E402,F401  (registers drill_env.models.ENV_IDS)

@@ -16,7 +16,7 @@ grow at once when the data leave them and shrink with hysteresis, so during a
 steady or periodic (stick-slip) episode the background is rarely redrawn.
 
 The title shows the *commanded* inputs when the caller passes them
-(:meth:`StripChart.title_for` builds such a title from a
+(:meth:`drill_env.core.DrillCore.title` builds such a title from a
 :class:`~drill_env.core.EnvCore` row: set-points, the held ``V_CD``, ``V_c`` and the
 absorber setting ``K_mr``, ``C_mr`` in % of their maxima, and ``t``).
 """
@@ -50,7 +50,7 @@ def _nice_ceil(x: float) -> float:
     return 10.0 * e
 
 
-def _fmt(x: float) -> str:
+def fmt_number(x: float) -> str:
     return f"{x:.3g}"
 
 
@@ -202,26 +202,6 @@ class StripChart:
         self.last_title = title
         frame = np.asarray(canvas.buffer_rgba())[..., :3]
         return np.ascontiguousarray(frame, dtype=np.uint8)
-
-    # -- titles ---------------------------------------------------------------------
-    @staticmethod
-    def title_for(core, i: int = 0, label: str = "") -> str:
-        """A frame title with row ``i``'s *commanded* inputs from an
-        :class:`~drill_env.core.EnvCore` ``core``: set-points, the held ``V_CD``,
-        ``V_c`` [V] and ``K_mr``, ``C_mr`` in % of their maxima (the inputs held over
-        the last control period, as ``info["inputs"]``), and ``t``; ``label`` (e.g.
-        ``"env 3"``) goes first.  Before the first reset only ``label`` and ``t``."""
-        b, am = core.batch, core.actions
-        parts = [label] if label else []
-        eps = getattr(core, "episodes", None)
-        if eps is None or eps[i] is not None:
-            U = am.U_held[i]
-            parts.append(f"{_fmt(float(b.WD[i]) / RPM)} rpm, {_fmt(float(b.VD[i]) * 1e3)} mm/s")
-            parts.append(f"V_CD {_fmt(U[0])} V, V_c {_fmt(U[1])} V, "
-                         f"K_mr {_fmt(100.0 * U[2] / am.k_max[i])} %, "
-                         f"C_mr {_fmt(100.0 * U[3] / am.c_max[i])} %")
-        parts.append(f"t = {float(b.T[i]):.2f} s")
-        return "  |  ".join(parts)
 
     def close(self) -> None:
         self._fig = None

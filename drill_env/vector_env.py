@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
 
 import gymnasium as gym
@@ -13,20 +11,23 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .core import MAX_ENVS, MAX_HORIZON
-from .env import CoreViews, DrillStringEnv, build_core
+from .env import CoreViews, draw_row, make_core
 from .params import check_int
 from .pickling import OwnsArrays
 
 
 class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
-    """``num_envs`` independent :class:`~drill_env.env.DrillStringEnv` rigs, batched.
+    """``num_envs`` independent :class:`~drill_env.env.DrillStringEnv` rows of any model,
+    batched in one core (see :mod:`drill_env.env` for the core contract).
 
-    All rigs live in one :class:`~drill_env.core.RigBatch` and are advanced by one
-    :func:`drill_env.dynamics.advance_batch` call per step (plus one for the
-    ``settle_s`` of rows that autoreset with ``start="equilibrium"``); every row runs
-    the scalar code path, so the trajectories equal ``num_envs`` scalar envs bit
-    for bit.  Made by ``gymnasium.make_vec("DrillString-v0", num_envs=N)`` (the
-    registered ``vector_entry_point``), or directly.
+    Main rig: all rigs live in one :class:`~drill_env.core.RigBatch` and are advanced
+    by one :func:`drill_env.dynamics.advance_batch` call per step (plus one for the
+    ``settle_s`` of rows that autoreset with ``start="equilibrium"``).  Variant models
+    (``model="rgd"`` etc.): the rows of :class:`~drill_env.models.task.ModelCore` are
+    advanced one after the other.  Every row runs the scalar code path, so the
+    trajectories equal ``num_envs`` scalar envs bit for bit.  Made by
+    ``gymnasium.make_vec(id, num_envs=N)`` for every registered id (the registered
+    ``vector_entry_point``), or directly.
 
     * Arguments: ``num_envs``, ``max_episode_steps`` (truncation; default
       ``episode_s / control_dt`` = 1200, ``make_vec`` passes the spec's) and every
@@ -35,8 +36,8 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
     * Spaces: ``single_observation_space``/``single_action_space`` are the scalar
       env's; ``observation_space``/``action_space`` are batched (``(N, m)``,
       ``(N, n)`` float32 boxes).
-    * Autoreset: ``AutoresetMode.NEXT_STEP`` (Gymnasium's default,
-      ``metadata["autoreset_mode"]``): the step after a row terminated or truncated
+    * Autoreset: ``AutoresetMode.NEXT_STEP`` (Gymnasium's default; the
+      ``autoreset_mode`` attribute and ``metadata["autoreset_mode"]``): the step after a row terminated or truncated
       resets it (its action is ignored; reward 0, ``terminated = truncated =
       False``, the reset observation and info).  Autoresets use the constructor's
       scenario defaults and ``randomize``, drawn from the row's own RNG.
@@ -47,11 +48,12 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
       only those rows.
     * Info: the vector convention of Gymnasium 1.x: ``info[key]`` is an ``(N,)``
       array and ``info["_" + key]`` a bool mask of the rows that have it
-      (``termination`` only where terminated); nested dicts (``signals``,
-      ``inputs``) likewise.  It equals what ``SyncVectorEnv`` builds from scalar
+      (``termination`` only where terminated); the scalar env's ``info`` is flat,
+      so no nested dicts.  It equals what ``SyncVectorEnv`` builds from scalar
       envs.
     * Rendering: ``render_mode="rgb_array"``; :meth:`render` returns a tuple of
       the ``N`` strip-chart frames.
+    * Attributes of the core are readable on the env (``batch``, ``model``, ...).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20,
@@ -59,31 +61,25 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
                  render_mode: str | None = None, **kwargs):
-        sig = inspect.signature(DrillStringEnv.__init__)
-        try:
-            bound = sig.bind(None, render_mode=render_mode, **kwargs)
-        except TypeError as exc:
-            raise TypeError(f"DrillStringVectorEnv: {exc}") from None
-        bound.apply_defaults()
-        args = dict(bound.arguments)
-        args.pop("self")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
                              f"None, got {render_mode!r}")
         n = check_int("num_envs", num_envs, 1, MAX_ENVS)
         self.num_envs = n
         self.render_mode = render_mode
-        self.core = build_core(n, args)
+        self.core = make_core(n, render_mode, kwargs, "DrillStringVectorEnv")
         self.control_dt = self.core.control_dt
         if max_episode_steps is None:
-            max_episode_steps = int(round(float(args["episode_s"]) / self.control_dt))
+            max_episode_steps = self.core.horizon
         self.max_episode_steps = check_int("max_episode_steps", max_episode_steps, 1,
                                            MAX_HORIZON, "steps")
+        #: Gymnasium's vector-env attribute (as ``metadata["autoreset_mode"]``)
+        self.autoreset_mode = AutoresetMode.NEXT_STEP
         self.metadata = dict(self.metadata,
                              render_fps=max(1, int(round(1.0 / self.control_dt))))
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.core.actions.dim,), np.float32)
-        self.single_observation_space = spaces.Box(self.core.observer.low,
-                                                   self.core.observer.high, dtype=np.float32)
+        self.single_observation_space = spaces.Box(self.core.obs_low, self.core.obs_high,
+                                                   dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, n)
         self.observation_space = batch_space(self.single_observation_space, n)
         self._ashape = (n, self.core.actions.dim)
@@ -106,10 +102,6 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
     def np_random_seed(self) -> tuple:
         self.np_random
         return tuple(self._seeds)
-
-    @property
-    def batch(self):
-        return self.core.batch
 
     # -- API --------------------------------------------------------------------------
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
@@ -181,14 +173,7 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
 
         info = {}
         for k, v in flat.items():
-            if isinstance(v, dict):
-                sub = {}
-                for kk, vv in v.items():
-                    sub[kk] = masked(vv)
-                    sub["_" + kk] = m.copy()
-                info[k] = sub
-            else:
-                info[k] = masked(v)
+            info[k] = masked(v)
             info["_" + k] = m.copy()
         if term is not None and term.any():
             txt = np.full(n, None, dtype=object)
@@ -207,14 +192,8 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
 
         if self._charts is None:
             self._charts = StripChart()
-        b = self.core.batch
-        frames = []
-        for i in range(self.num_envs):
-            hist = self.core.history_of(i) if self._started else np.zeros((0, 7))
-            title = (self._charts.title_for(self.core, i, label=f"env {i}") if self._started
-                     else f"env {i}   t = {b.T[i]:.2f} s")
-            frames.append(self._charts.draw(hist, float(b.WD[i]), float(b.VD[i]), title))
-        return tuple(frames)
+        return tuple(draw_row(self._charts, self.core, i, self._started, label=f"env {i}")
+                     for i in range(self.num_envs))
 
     def close_extras(self, **kwargs):
         if self._charts is not None:

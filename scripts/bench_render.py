@@ -9,7 +9,7 @@ out.  Then, if moviepy is importable, the wall time of a 40-step
     NUMBA_NUM_THREADS=1 python scripts/bench_render.py
     python scripts/bench_render.py --ids DrillString-v0 DrillString-Absorber-v0 --frames 60
 
-Ids that do not render (e.g. ``DrillString-RGD-v0``: ModelEnv has no render modes)
+Ids that do not render (none today: every id renders)
 are reported and skipped.
 """
 

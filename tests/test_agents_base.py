@@ -29,7 +29,7 @@ class Peeker(Controller):
 
 
 def test_measurements_hide_downhole_signals_in_surface_mode():
-    info = {"signals": {k: 1.0 for k in SURFACE_SIGNALS + ("w", "v_bit", "wob", "tob", "doc")}}
+    info = {k: 1.0 for k in SURFACE_SIGNALS + ("w", "v_bit", "wob", "tob", "doc")}
     assert set(Measurements("surface")(info)) == set(SURFACE_SIGNALS)
     assert "w" in Measurements("full")(info)
     with pytest.raises(ValueError):

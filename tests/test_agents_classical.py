@@ -81,7 +81,7 @@ def test_surface_controllers_read_only_surface_signals(cls):
     obs, info = env.reset(seed=0)
     ctrl.reset(0)
     for _ in range(5):
-        surf = dict(info, signals={k: info["signals"][k] for k in SURFACE_SIGNALS})
+        surf = {k: info[k] for k in SURFACE_SIGNALS}
         a = ctrl.act(obs, surf)
         obs, _, _, _, info = env.step(a)
 
@@ -150,8 +150,8 @@ def test_given_absorber_is_held():
     obs, info = env.reset(seed=0)
     obs, _, _, _, info = env.step(fa.act(obs, info))
     p = env.unwrapped.scenario.params
-    assert info["inputs"]["k_mr"] == pytest.approx(p.k_mr(0.004), rel=1e-5)
-    assert info["inputs"]["c_mr"] == pytest.approx(p.c_mr(0.5), rel=1e-5)
+    assert info["input_k_mr"] == pytest.approx(p.k_mr(0.004), rel=1e-5)
+    assert info["input_c_mr"] == pytest.approx(p.c_mr(0.5), rel=1e-5)
 
 
 def test_open_loop_holds_the_nominal_inputs():

@@ -13,7 +13,7 @@ import gymnasium as gym
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env import dynamics as dyn
 from drill_env.core import (ActionMap, RigBatch, SmoothnessReward, Termination, TWIST_OFF_TORQUE,
-                            INFO_KEYS)
+                            INFO_KEYS, INPUT_INFO_KEYS)
 from drill_env.env import DrillStringEnv
 from drill_env.registration import ENV_IDS, MAX_EPISODE_STEPS
 from drill_env.simulator import RPM, Scenario, steady_start
@@ -157,9 +157,9 @@ def test_action_mapping_and_clipping():
     s1 = e1.step(np.array([5.0, -7.0, 2.0, 1.5], np.float32))
     s2 = e2.step(np.array([1.0, -1.0, 1.0, 1.0], np.float32))
     assert np.array_equal(s1[0], s2[0]) and s1[1] == s2[1]
-    assert s1[4]["inputs"] == s2[4]["inputs"]
-    assert s1[4]["inputs"]["v_cd"] == pytest.approx(1.5 * sc.v_cd)
-    assert s1[4]["inputs"]["v_c"] == 0.0
+    assert all(s1[4][k] == s2[4][k] for k in INPUT_INFO_KEYS)
+    assert s1[4]["input_v_cd"] == pytest.approx(1.5 * sc.v_cd)
+    assert s1[4]["input_v_c"] == 0.0
 
 
 @pytest.mark.parametrize("bad", [[np.nan, 0, 0, 0], [0, np.inf, 0, 0], [0, 0, -np.inf, 0]])
@@ -185,15 +185,15 @@ def test_action_sets_hold_the_other_inputs():
     _, _, _, _, info = env.step(np.array([0.0, 1.0], np.float32))
     sc = env.scenario
     assert sc.wd == pytest.approx(100 * RPM)
-    assert info["inputs"]["v_cd"] == pytest.approx(sc.v_cd)
-    assert info["inputs"]["v_c"] == pytest.approx(sc.v_c)
+    assert info["input_v_cd"] == pytest.approx(sc.v_cd)
+    assert info["input_v_c"] == pytest.approx(sc.v_c)
     env = DrillStringEnv(action_set="surface", kmr_pct=0.4, cmr_pct=50.0)
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([0.2, -0.1], np.float32))
-    assert info["inputs"]["k_mr"] == pytest.approx(0.004 * 7.54e9)
-    assert info["inputs"]["c_mr"] == pytest.approx(0.5 * 5.13e4)
-    assert info["inputs"]["v_cd"] == pytest.approx(1.1 * env.scenario.v_cd)
-    assert info["inputs"]["v_c"] == pytest.approx(0.9 * env.scenario.v_c)
+    assert info["input_k_mr"] == pytest.approx(0.004 * 7.54e9)
+    assert info["input_c_mr"] == pytest.approx(0.5 * 5.13e4)
+    assert info["input_v_cd"] == pytest.approx(1.1 * env.scenario.v_cd)
+    assert info["input_v_c"] == pytest.approx(0.9 * env.scenario.v_c)
 
 
 def test_actuator_lag_and_rate_limit_exact():
@@ -238,7 +238,7 @@ def test_lagged_env_moves_gradually():
     ks = []
     for _ in range(6):
         _, _, _, _, info = env.step(np.array([-1.0, 1.0], np.float32))
-        ks.append(info["inputs"]["k_mr"])
+        ks.append(info["input_k_mr"])
     assert ks[0] < k_prev and all(b < a for a, b in zip(ks, ks[1:]))
     assert ks[-1] > 1e-5 * 7.54e9 * 1.01  # still on the way down
 
@@ -333,14 +333,19 @@ def test_info_contents():
     env = DrillStringEnv()
     _, info0 = env.reset(seed=0)
     _, _, _, _, info = env.step(env.physical_to_action())
-    for key in INFO_KEYS + ("signals", "inputs"):
+    for key in INFO_KEYS + dyn.OBS_NAMES + INPUT_INFO_KEYS:
         assert key in info and key in info0
-    assert set(info["signals"]) == set(dyn.OBS_NAMES)
-    assert set(info["inputs"]) == {"v_cd", "v_c", "k_mr", "c_mr"}
+    # flat: every value a Python scalar (no nested dicts), the keys exactly these
+    assert set(info) == set(INFO_KEYS) | set(dyn.OBS_NAMES) | set(INPUT_INFO_KEYS)
+    assert all(isinstance(v, (bool, float)) for v in info.values())
+    assert INPUT_INFO_KEYS == ("input_v_cd", "input_v_c", "input_k_mr", "input_c_mr")
+    # the held inputs are what the kernel holds
+    for k in ("v_cd", "v_c", "k_mr", "c_mr"):
+        assert info["input_" + k] == pytest.approx(info[k], rel=1e-12)
     assert isinstance(info["stick"], bool) and isinstance(info["off_bottom"], bool)
     assert all(isinstance(info[k], float) for k in INFO_KEYS if k not in ("stick", "off_bottom"))
     assert info["t"] == pytest.approx(0.05)
-    assert info["wob"] == info["signals"]["wob"] > 0
+    assert info["wob"] == info["wob"] > 0
 
 
 def test_reward_integrates_exactly():
@@ -363,13 +368,13 @@ def test_rigid_absorber_shows_stick_slip():
         _, _, term, trunc, info = env.step(a)
         assert not term and not trunc
         sticks.append(info["stick"])
-        w.append(info["signals"]["w"])
+        w.append(info["w"])
     wd = 120 * RPM
     assert any(sticks) and not all(sticks)
     assert min(w) < 0.01 * wd and max(w) > 1.5 * wd
     assert info["ssi"] > 0.8 and info["stick_fraction"] > 0.02
     assert info["si_bha"] > 0.3
-    assert info["inputs"]["k_mr"] == pytest.approx(7.54e9)
+    assert info["input_k_mr"] == pytest.approx(7.54e9)
 
 
 def test_soft_absorber_drills_smoothly_return_is_minus_n_si2():
@@ -401,7 +406,7 @@ def test_termination_twist_off_and_charge():
         if term:
             break
     assert term and "twist-off" in info["termination"]
-    assert abs(info["signals"]["surface_torque"]) > 6e3
+    assert abs(info["surface_torque"]) > 6e3
     assert r <= -(1200 - k) + 1e-9  # the remaining steps are charged as a stopped rig
     env0 = DrillStringEnv(twist_off_torque=6e3, charge_remaining=0.0)
     env0.reset(seed=0)
@@ -461,6 +466,6 @@ def test_random_actions_never_nonfinite(action_set, seed, actions):
         obs, r, term, trunc, info = env.step(np.array(a[:dim], dtype=np.float32))
         assert obs in env.observation_space
         assert np.all(np.isfinite(obs)) and math.isfinite(r)
-        assert all(math.isfinite(v) for v in info["signals"].values())
+        assert all(math.isfinite(info[k]) for k in dyn.OBS_NAMES)
         if term:
             break

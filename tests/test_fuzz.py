@@ -217,13 +217,13 @@ MODEL_ARGS = {"control_dt": value, "episode_steps": value, "alpha": value, "star
 @settings(FAST, max_examples=60 * SCALE)
 @given(model=st.sampled_from(["rgd", "besselink", "liu8dof"]), data=st.data())
 def test_model_env(model, data):
-    from drill_env.models.env import ModelEnv
+    from drill_env.env import DrillStringEnv
 
     key = data.draw(st.sampled_from(sorted(MODEL_ARGS)))
     v = data.draw(MODEL_ARGS[key])
-    e = _accept_or_named(lambda: ModelEnv(model, **{key: v}), [key])
+    e = _accept_or_named(lambda: DrillStringEnv(model=model, **{key: v}), [key])
     if e is None:
-        e = ModelEnv(model)
+        e = DrillStringEnv(model=model)
     opt = data.draw(st.sampled_from(["start", "perturb", "settle", "nope"]))
     ov = data.draw(MODEL_ARGS["settle"] if opt == "settle" else value)
     if opt == "start" and ov == "developed":

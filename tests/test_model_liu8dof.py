@@ -389,7 +389,7 @@ def test_contact_and_whirl_are_reported_by_the_environment():
     # the BHA rests on the low side of the inclined hole: in contact, not whirling
     assert obs[names.index("whirl_r2")] > 1.0
     m = env.unwrapped.model
-    ws = m.whirl_state([info["signals"][s] for s in L.STATE_NAMES])
+    ws = m.whirl_state([info[s] for s in L.STATE_NAMES])
     assert bool(ws["contact2"]) and int(ws["direction2"]) == 0 and not bool(ws["contact1"])
     env.close()
 

@@ -1,4 +1,4 @@
-"""The generic variant-model environment (drill_env.models.env.ModelEnv): registration,
+"""The variant models in the one environment layer (DrillStringEnv(model=...)): registration,
 both environment checkers, determinism, action mapping, reward, episode end."""
 
 import numpy as np
@@ -7,7 +7,8 @@ import pytest
 import gymnasium as gym
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.models import ENV_IDS
-from drill_env.models.env import DEFAULT_EPISODE_STEPS, ModelEnv
+from drill_env.env import DrillStringEnv
+from drill_env.models.task import DEFAULT_EPISODE_STEPS
 
 IDS = ["DrillString-RGD-v0", "DrillString-Besselink-v0"]
 
@@ -49,30 +50,35 @@ def test_deterministic_bit_for_bit(env_id):
 
 
 def test_actions_clipped_mapped_and_checked():
-    env = ModelEnv("rgd")
+    env = DrillStringEnv(model="rgd")
     env.reset(seed=0)
     nom = env.u_nom
-    np.testing.assert_array_equal(env.action_to_physical([0.0, 0.0]), nom)
-    hi = env.action_to_physical([1.0, 1.0])
+
+    def phys(a):  # the dict by input name, as an array in the model's input order
+        d = env.action_to_physical(a)
+        assert tuple(d) == env.model.input_names
+        return np.array(list(d.values()))
+
+    np.testing.assert_array_equal(phys([0.0, 0.0]), nom)
+    hi = phys([1.0, 1.0])
     assert hi[0] == pytest.approx(2 * nom[0]) and hi[2] == pytest.approx(2 * nom[2])
-    lo = env.action_to_physical([-1.0, -1.0])
+    lo = phys([-1.0, -1.0])
     assert lo[0] == 0.0 and lo[2] == 0.0 and lo[1] == nom[1]  # v_top not controlled
-    np.testing.assert_array_equal(env.action_to_physical([5.0, -7.0]),
-                                  env.action_to_physical([1.0, -1.0]))
+    np.testing.assert_array_equal(phys([5.0, -7.0]), phys([1.0, -1.0]))
     for bad in ([np.nan, 0.0], [0.0, np.inf]):
         with pytest.raises(ValueError, match="finite"):
             env.step(bad)
     with pytest.raises(ValueError, match="shape"):
         env.step([0.0, 0.0, 0.0])
     assert env.action_names == ("w_top", "w_hook")
-    b = ModelEnv("besselink", action_inputs=("v_top",))
+    b = DrillStringEnv(model="besselink", action_inputs=("v_top",))
     assert b.action_space.shape == (1,) and b.action_names == ("v_top",)
     with pytest.raises(ValueError, match="unknown input"):
-        ModelEnv("besselink", action_inputs=("nope",))
+        DrillStringEnv(model="besselink", action_inputs=("nope",))
 
 
 def test_return_is_minus_n_si_squared_and_truncation():
-    env = ModelEnv("besselink", episode_steps=8)
+    env = DrillStringEnv(model="besselink", episode_steps=8)
     env.reset(seed=1)
     total, n = 0.0, 0
     while True:
@@ -88,7 +94,7 @@ def test_return_is_minus_n_si_squared_and_truncation():
 
 
 def test_stationary_start_without_perturbation_drills_smoothly():
-    env = ModelEnv("rgd", perturb=0.0)
+    env = DrillStringEnv(model="rgd", perturb=0.0)
     obs, _ = env.reset(seed=0)
     assert np.max(np.abs(obs)) < 1e-6
     _, r, _, _, info = env.step(np.zeros(2))
@@ -96,7 +102,7 @@ def test_stationary_start_without_perturbation_drills_smoothly():
 
 
 def test_divergence_terminates_with_the_reason():
-    env = ModelEnv("rgd")
+    env = DrillStringEnv(model="rgd")
     env.reset(seed=0)
     env.sim._bound[3] = 1.0  # a bit-speed bound below the operating speed
     _, r, te, tr, info = env.step(np.zeros(2))
@@ -108,7 +114,7 @@ def test_divergence_terminates_with_the_reason():
 
 
 def test_developed_start_and_options():
-    env = ModelEnv("rgd", settle=30.0)
+    env = DrillStringEnv(model="rgd", settle=30.0)
     o1, i1 = env.reset(seed=2, options={"start": "developed"})
     o2, _ = env.reset(seed=2, options={"start": "developed"})
     np.testing.assert_array_equal(o1, o2)
@@ -117,11 +123,11 @@ def test_developed_start_and_options():
         with pytest.raises(ValueError):
             env.reset(options=bad)
     with pytest.raises(ValueError):
-        ModelEnv("rgd", control_dt=0.0)
+        DrillStringEnv(model="rgd", control_dt=0.0)
     with pytest.raises(ValueError):
-        ModelEnv("rgd", episode_steps=0)
+        DrillStringEnv(model="rgd", episode_steps=0)
     with pytest.raises(ValueError, match="unknown model"):
-        ModelEnv("nope")
+        DrillStringEnv(model="nope")
 
 
 def _load_script(name):

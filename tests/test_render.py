@@ -66,11 +66,11 @@ def test_wob_and_tob_are_on_different_axes():
 
 def test_title_shows_the_commanded_inputs(env):
     env.reset(seed=1)  # start setting 100 % / 100 %
-    title0 = StripChart.title_for(env.core, 0)
+    title0 = env.core.title(0)
     assert "K_mr 100 %" in title0 and "C_mr 100 %" in title0
     # the zero action commands K_mr 0.316 %, C_mr 10 % (log scales) at nominal voltages
     env.step(np.zeros(env.action_space.shape, dtype=np.float32))
-    title = StripChart.title_for(env.core, 0, label="env 0")
+    title = env.core.title(0, label="env 0")
     assert "K_mr 0.316 %" in title and "C_mr 10 %" in title and title.startswith("env 0")
     vcd = env.core.actions.U_held[0, 0]
     assert f"V_CD {vcd:.3g} V" in title

@@ -180,7 +180,7 @@ def _per_step_functions():
     import drill_env.core
     import drill_env.env
     import drill_env.fixedla
-    import drill_env.models.env
+    import drill_env.models.task
     import drill_env.models.kernel
     import drill_env.vector_env
     import drill_env.wrappers
@@ -195,9 +195,10 @@ def _per_step_functions():
                     getattr(f.py_func, "__module__", None) == mod.__name__:
                 out.append((f"{mod.__name__}.{name}", f))
     per_step = ("act", "command", "state", "_command", "voltage", "step", "_observe",
-                "_info", "observe", "__call__", "combine")
+                "_info", "observe", "__call__", "combine", "info_row", "info_arrays",
+                "to_physical", "reset_rows", "_observe_row", "_record")
     for mod in (agents.lqr, agents.pid, agents.softtorque, agents.fixed, agents.composite,
-                agents.variants, agents.residual, drill_env.env, drill_env.models.env,
+                agents.variants, agents.residual, drill_env.env, drill_env.models.task,
                 drill_env.vector_env, drill_env.wrappers, drill_env.core):
         for cname, cls in vars(mod).items():
             if inspect.isclass(cls) and cls.__module__ == mod.__name__:

@@ -360,7 +360,7 @@ def test_env_is_deterministic_and_ignores_absorber_actions():
     for a, b, c in zip(f_lo[1:], f_hi[1:], r1[1:]):
         assert np.array_equal(a[0][:14], b[0][:14]) and np.array_equal(a[0][:14], c[0][:14])
         assert a[1] == b[1] == c[1]
-        assert a[4]["signals"]["w"] == b[4]["signals"]["w"]
+        assert a[4]["w"] == b[4]["w"]
     # a state of the absorber model (bit moving on the BHA) is refused
     st = equilibrium_state(Scenario.paper())
     st.y[dyn.V_BIT] += 1e-3

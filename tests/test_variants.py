@@ -12,7 +12,7 @@ from agents.variants import CONTROLLERS, VARIANT_IDS, TopDriveImpedance, run_var
 
 
 #: seeded developed starts per controller (each a different phase of the stick-slip
-#: cycle, ``ModelEnv``'s ``U(0, 2 pi)`` extra settling): one chaotic episode's figures
+#: cycle, the variant task's ``U(0, 2 pi)`` extra settling): one chaotic episode's figures
 #: depend on the machine's last bits, their distribution over starts does not
 K_SEEDS = 5
 #: starts of the Liu impedance loop, whose outcome is bimodal (see the test)
@@ -74,9 +74,9 @@ def test_impedance_action_and_validation():
     obs, info = env.reset(seed=0)
     a = ctrl.act(obs, info)
     assert a.dtype == np.float32 and a.shape == env.action_space.shape and a[1] == 0.0
-    s = dict(info["signals"])
+    s = dict(info)
     s["theta_top"] += 0.1  # more twist than the stationary: the top slows down
-    assert ctrl.act(obs, {"signals": s})[0] < a[0]
+    assert ctrl.act(obs, s)[0] < a[0]
     with pytest.raises(ValueError, match="gain"):
         TopDriveImpedance.from_env(env, gain=-1.0)
     with pytest.raises(ValueError, match="unknown variant controller"):

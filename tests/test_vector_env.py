@@ -65,7 +65,8 @@ def test_make_vec_gives_native_vector_env():
     obs, rew, term, trunc, info = envs.step(envs.action_space.sample())
     assert rew.shape == term.shape == trunc.shape == (4,) and rew.dtype == np.float64
     assert info["si_bha"].shape == (4,) and info["_si_bha"].all()
-    assert info["signals"]["w"].shape == (4,) and info["_signals"].all()
+    assert info["w"].shape == (4,) and info["_w"].all()
+    assert not any(isinstance(v, dict) for v in info.values())  # flat
     with pytest.raises(ValueError, match="finite"):
         envs.step(np.full((4, 4), np.nan, np.float32))
     with pytest.raises(ValueError, match="shape"):

@@ -4,8 +4,10 @@ Each variant reuses the main model's machinery -- the bit-rock law
 (:func:`drill_env.bitrock.bit_forces`), the angle-domain regenerative delay
 (:mod:`drill_env.profile`), the ROS34PW2 integrator (:mod:`drill_env.models.kernel`,
 built from the pieces of :func:`drill_env.dynamics.advance`) and one Gymnasium
-environment (:class:`drill_env.models.env.ModelEnv`) -- and adds only its equations
-and parameters (the contract: :mod:`drill_env.models.base`).
+environment layer (:class:`drill_env.env.DrillStringEnv` with ``model=key``, over the
+task :class:`drill_env.models.task.ModelCore`) -- and adds only its equations and
+parameters (the contract: :mod:`drill_env.models.base`).  The ids are registered by
+:func:`drill_env.registration.register_envs`.
 
 ==============  ==========================================  ===============================
 key             model                                       Gymnasium id
@@ -51,27 +53,10 @@ def make_model(key: str, params=None, **changes):
     return model_class(key)(params, **changes)
 
 
-def _available(key: str) -> bool:
+def model_available(key: str) -> bool:
+    """Whether model ``key``'s module exists (its Gymnasium id is then registered)."""
     mod = MODELS[key].split(":")[0]
     try:
         return importlib.util.find_spec(mod) is not None
     except (ImportError, ValueError):
         return False
-
-
-def register_model_envs() -> None:
-    """Register the ids of :data:`ENV_IDS` whose model module exists (idempotent); each
-    is :class:`drill_env.models.env.ModelEnv` with ``model=key`` and the model's episode
-    length as ``max_episode_steps``."""
-    import gymnasium as gym
-
-    from .env import DEFAULT_EPISODE_STEPS
-
-    for env_id, key in ENV_IDS.items():
-        if env_id in gym.registry or not _available(key):
-            continue
-        gym.register(id=env_id, entry_point="drill_env.models.env:ModelEnv",
-                     max_episode_steps=DEFAULT_EPISODE_STEPS, kwargs={"model": key})
-
-
-register_model_envs()

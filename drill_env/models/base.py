@@ -5,7 +5,7 @@ run on the main rig's machinery: the bit-rock law :func:`drill_env.bitrock.bit_f
 the angle-domain bottom-hole profile :mod:`drill_env.profile` (the regenerative,
 state-dependent delay), the ROS34PW2 integrator (:func:`drill_env.models.kernel.advance`,
 built from the same step pieces as :func:`drill_env.dynamics.advance`) and one generic
-Gymnasium environment (:mod:`drill_env.models.env`).  A model contributes only its
+Gymnasium environment (:class:`drill_env.env.DrillStringEnv` over :class:`drill_env.models.task.ModelCore`).  A model contributes only its
 equations and its parameters.
 
 The contract (what a model module provides)

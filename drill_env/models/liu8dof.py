@@ -225,11 +225,11 @@ Use
 ---
 ``Liu8DOFModel(**changes)`` takes any field of any group (:meth:`Liu8DOFParams.replace`);
 ``ModelSimulator(model)`` integrates it on the shared kernel; ``DrillString-Liu8DOF-v0``
-(:class:`drill_env.models.env.ModelEnv`, actions: ``Omega_0`` 0..4 ``omega_0`` and the
+(:class:`drill_env.env.DrillStringEnv` with ``model="liu8dof"``, actions: ``Omega_0`` 0..4 ``omega_0`` and the
 hook load ``H_0`` from twice the WOB set-point to the whole weight) observes, beside the
 default entries, the pipe speed, the whirl radii over the clearances (> 1: contact) and
 the whirl rates; :meth:`Liu8DOFModel.whirl_state` (contact flag, whirl radius, rate,
-direction forward/backward per disk) reads any state (e.g. ``info["signals"]``),
+direction forward/backward per disk) reads any state (e.g. the flat ``info``),
 :meth:`Liu8DOFModel.signals` a recording, :func:`whirl_summary` counts contact events and
 whirl turns over a record.
 
