@@ -668,4 +668,26 @@ register("soft_torque_absorber", "agents.composite:Composite",
                  "closed_loop_grid": ((0.1, 0.2, 0.3, 0.4, 0.6, 1.0, 100.0),
                                       (25.0, 50.0, 100.0))},
          quick_kwargs={"quick": True, "closed_loop_grid": ((0.3, 100.0), (25.0,))},
-         description="SoftTorque on the table + an absorber tuned with it in the loop")
+         description="ORACLE: SoftTorque on the table + an absorber grid-searched per scenario "
+                     "by simulating that scenario with SoftTorque in the loop")
+# the semi-active classics (agents/semiactive.py): SoftTorque on the table, the absorber
+# from downhole-local signals, constants tuned once on the training box (no per-scenario
+# search); soft_torque_fixed is their non-oracle reference (the absorber held, tuned alike)
+register("soft_torque_fixed", "agents.semiactive:SoftTorqueSemiActive",
+         kwargs={"law": "fixed"},
+         description="SoftTorque + absorber held at K 0.2 % / C 100 % (tuned once on the "
+                     "training box, no per-scenario search)")
+register("soft_torque_skyhook", "agents.semiactive:SoftTorqueSemiActive",
+         kwargs={"law": "skyhook"},
+         description="SoftTorque + on-off skyhook damping of the BHA (downhole signals)")
+register("soft_torque_groundhook", "agents.semiactive:SoftTorqueSemiActive",
+         kwargs={"law": "groundhook"},
+         description="SoftTorque + on-off groundhook damping of the bit (downhole signals)")
+register("soft_torque_onoff", "agents.semiactive:SoftTorqueSemiActive",
+         kwargs={"law": "onoff"},
+         description="SoftTorque + relative displacement-velocity on-off absorber "
+                     "(Rakheja & Sankar; downhole signals)")
+register("soft_torque_clipped_optimal", "agents.semiactive:SoftTorqueSemiActive",
+         kwargs={"law": "clipped_optimal"},
+         description="SoftTorque + clipped-optimal absorber (LQG active force clipped to "
+                     "passivity, Dyke et al. 1996; downhole signals)")
