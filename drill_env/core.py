@@ -121,6 +121,19 @@ INFO_BOOL_KEYS = ("stick", "off_bottom")
 INPUT_INFO_KEYS = tuple("input_" + k for k in INPUT_NAMES)
 
 
+def check_reset_options(options, known) -> dict:
+    """``options`` of a reset (``None``: none) as a dict whose keys are all in ``known``;
+    a one-line ``OptionError``/``ValueError`` otherwise (every core's reset)."""
+    options = {} if options is None else options
+    if not isinstance(options, dict):
+        raise ValueError(f"options must be a dict, got {type(options).__name__}")
+    unknown = set(options) - set(known)
+    if unknown:
+        raise OptionError(f"unknown reset option(s) {sorted(unknown, key=str)}; known: "
+                          f"{list(known)}")
+    return options
+
+
 def check_option(name: str, value, params: RigParams) -> float:
     """Validate one scenario option value (a real number within its range, see the
     ``DrillStringEnv`` docstring); return it as float.  The operating point's ranges
@@ -838,13 +851,7 @@ class DrillCore:
         options or the constructor); ranges are drawn in sorted-name order,
         uniformly (or log-uniformly for ``(lo, hi, "log")``).
         """
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options must be a dict, got {type(options).__name__}")
-        unknown = set(options) - set(RESET_OPTIONS)
-        if unknown:
-            raise OptionError(f"unknown reset option(s) {sorted(unknown, key=str)}; known: "
-                             f"{list(RESET_OPTIONS)}")
+        options = check_reset_options(options, RESET_OPTIONS)
         explicit = self._check_values({k: v for k, v in options.items()
                                        if k in SCENARIO_OPTIONS}, "option")
         rnd = (self._check_randomize(options["randomize"]) if "randomize" in options

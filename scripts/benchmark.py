@@ -396,6 +396,59 @@ def _stats(cells: dict, names: list[str], key: str = "si_bha") -> dict:
             "iqm_lo": qlo, "iqm_hi": qhi, "n": sum(map(len, strata)), "strata": strata}
 
 
+def _sidecar(entry) -> dict:
+    path = entry.kwargs.get("path") if entry is not None else None
+    if not path:
+        return {}
+    try:
+        meta = json.loads(Path(path).with_suffix(".json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return meta if isinstance(meta, dict) else {}
+
+
+def seed_group(entry) -> str | None:
+    """The training configuration an RL policy is one seed of: its sidecar's
+    ``seed_group`` if set, else the stem of its ``config`` file (what
+    ``scripts/ship_policy.py`` records: policies trained by the same config file with
+    different seeds share it), or None."""
+    if entry is None or entry.kind != "rl":
+        return None
+    meta = _sidecar(entry)
+    g = meta.get("seed_group")
+    if not (isinstance(g, str) and g) and isinstance(meta.get("config"), str):
+        g = Path(meta["config"]).stem
+    return g if isinstance(g, str) and g else None
+
+
+def pooled_rows(rows: list[dict], runs: list[dict], group_of=None
+                ) -> tuple[list[dict], list[dict], dict]:
+    """The seed groups of two or more policies (``group_of(controller name)``, default
+    :func:`seed_group` of its registry entry) as one more controller each,
+    ``<group> (N seeds)``, whose cells pool the members' runs (seeds x starts per
+    scenario): ``(rows, runs, {pooled name: member names})`` to append."""
+    if group_of is None:
+        group_of = lambda c: seed_group(registry.REGISTRY.get(c))  # noqa: E731
+    members: dict[str, list[str]] = {}
+    for ctrl in dict.fromkeys(r["controller"] for r in rows):
+        g = group_of(ctrl)
+        if g is not None:
+            members.setdefault(g, []).append(ctrl)
+    new_rows, new_runs, groups = [], [], {}
+    for g, ms in members.items():
+        if len(ms) < 2:
+            continue
+        name = f"{g} ({len(ms)} seeds)"
+        groups[name] = ms
+        pooled = [dict(r, controller=name) for m in ms for r in runs if r["controller"] == m]
+        # seeds x starts: a start index that stays unique within the pooled cell
+        for k, r in enumerate(pooled):
+            r["seed"] = k
+        new_runs += pooled
+        new_rows += aggregate(pooled)
+    return new_rows, new_runs, groups
+
+
 def training_seeds(entry) -> int | None:
     """How many training runs (seeds) stand behind an RL policy: the sidecar's
     ``training_seeds`` (a list) if it has one, else 1 (one run, its ``seed``); None for
@@ -415,17 +468,24 @@ def training_seeds(entry) -> int | None:
     return 1
 
 
-def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | None = None
-                ) -> dict:
+def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | None = None,
+                group_of=None) -> dict:
     """The ranking: per controller its critical-scenario row (means over the starts),
     its cells' per-start values, and the suite and held-out statistics of SI (BHA)
     (:func:`_stats`: mean and IQM over scenarios x starts with 95 % bootstrap
     intervals).  Ranked by the suite mean, controllers whose suite intervals overlap
-    sharing a rank (:func:`agents.bench.overlap_ranks`); the held-out ranks likewise."""
+    sharing a rank (:func:`agents.bench.overlap_ranks`); the held-out ranks likewise.
+    RL policies that are seeds of one training configuration (``group_of``, see
+    :func:`pooled_rows`) get a pooled row as well (seeds x starts), which the claims
+    use."""
+    runs = rows if runs is None else runs
+    p_rows, p_runs, groups = pooled_rows(rows, runs, group_of)
+    rows, runs = rows + p_rows, runs + p_runs
+    in_group = {m: g for g, ms in groups.items() for m in ms}
     by = {}
     for r in rows:
         by.setdefault(r["controller"], {})[r["scenario"]] = r
-    cells_all = _per_start(runs if runs is not None else rows)
+    cells_all = _per_start(runs)
     suite = [n for n, _, held in scenarios if not held]
     held = [n for n, _, h in scenarios if h]
     ranking = []
@@ -437,7 +497,9 @@ def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | Non
              "crit": rs.get("critical"), "rows": rs, "cells": cells,
              "suite": _stats(cells, suite), "held": _stats(cells, held),
              "suite_si_bit": _stats(cells, suite, "si_bit")["mean"],
-             "training_seeds": training_seeds(entry) if entry is not None else None}
+             "training_seeds": (len(groups[ctrl]) if ctrl in groups else
+                                training_seeds(entry) if entry is not None else None),
+             "members": groups.get(ctrl), "seed_of": in_group.get(ctrl)}
         d["suite_si_bha"], d["held_si_bha"] = d["suite"]["mean"], d["held"]["mean"]
         ranking.append(d)
     for part in ("suite", "held"):
@@ -446,7 +508,7 @@ def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | Non
             d[f"{part}_rank"], d[f"{part}_tie"] = r, tie
     ranking.sort(key=lambda d: (d["suite_rank"], d["suite"]["mean"]
                                 if math.isfinite(d["suite"]["mean"]) else math.inf))
-    return {"ranking": ranking, "suite": suite, "held": held}
+    return {"ranking": ranking, "suite": suite, "held": held, "groups": groups}
 
 
 def _rank(d: dict, part: str) -> str:
@@ -619,9 +681,17 @@ def claims(board: dict) -> list[str]:
     best of each kind is the lowest, the critical point's ROP and energy, and which
     controllers beat open loop there."""
     r0 = board["ranking"]
-    rl = [d for d in r0 if d["kind"] == "rl"]
+    # an RL configuration trained with several seeds is judged by its pooled row (seeds
+    # x starts), not by its luckiest seed; its members are reported one by one below
+    rl = [d for d in r0 if d["kind"] == "rl" and not d.get("seed_of")]
     cl = [d for d in r0 if d["kind"] != "rl"]
     out = []
+    for d in r0:
+        if d.get("members"):
+            out.append(f"`{d['controller']}` pools the runs of the {len(d['members'])} "
+                       f"training seeds " + ", ".join(f"`{m}`" for m in d["members"])
+                       + " (seeds x starts per scenario); its members are ranked too, but "
+                       "the RL claims use the pooled row.")
     parts = [("held", "Held-out set")] if board["held"] else []
     parts.append(("suite", "Suite"))
     best_rl = _best(rl, parts[0][0])

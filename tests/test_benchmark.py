@@ -496,3 +496,41 @@ def test_claims_are_computed_from_the_tables():
     assert "Held-out set, best RL against best classical: `rl_a`" in text
     assert "is 49 % below" in text and "intervals are separated" in text
     assert "Aim (30 % below" in text and "met: the whole interval" in text
+
+
+def test_seeds_of_one_config_are_pooled_and_the_claim_uses_the_pool():
+    """Three seeds of one RL config (one lucky): the pooled row holds seeds x starts per
+    scenario, its IQM and interval come from all of them, and the RL claim is made with
+    the pooled row, not with the luckiest seed."""
+    def rows_of(ctrl, kind, vals):
+        out = []
+        for scen, held in (("critical", False), ("h1", True)):
+            for k, v in enumerate(vals):
+                out.append(dict(controller=ctrl, kind=kind, scenario=scen, held_out=held,
+                                obs="full", si_bha=v, seed=k, si_bit=v, ssi=0.5,
+                                stick_fraction=0.0, off_bottom_fraction=0.0, rop_mm_s=7.0,
+                                energy_per_m_mj=9.0, mse_mpa=60.0, wall_s=1.0,
+                                terminated=False, status="ok", error="", start_extra_s=0.1,
+                                **{k_: 1.0 for k_ in agents_bench.SCENARIO_KEYS},
+                                **{"return": -1.0}))
+        return out
+
+    runs = (rows_of("rl_s0", "rl", (0.10, 0.11, 0.12)) + rows_of("rl_s1", "rl", (0.50, 0.52, 0.51))
+            + rows_of("rl_s2", "rl", (0.55, 0.56, 0.54))
+            + rows_of("cl", "classical", (0.40, 0.42, 0.41)))
+    rows = agents_bench.aggregate(runs)
+    scen = [("critical", {}, False), ("h1", {}, True)]
+    group = {"rl_s0": "rl_cfg", "rl_s1": "rl_cfg", "rl_s2": "rl_cfg"}
+    board = bench.leaderboard(rows, scen, runs, group_of=group.get)
+    pooled = next(d for d in board["ranking"] if d["controller"] == "rl_cfg (3 seeds)")
+    assert pooled["members"] == ["rl_s0", "rl_s1", "rl_s2"] and pooled["training_seeds"] == 3
+    assert pooled["held"]["n"] == 9
+    vals = sorted([0.10, 0.11, 0.12, 0.50, 0.52, 0.51, 0.55, 0.56, 0.54])
+    assert pooled["held"]["mean"] == pytest.approx(np.mean(vals))
+    assert pooled["held"]["iqm"] == pytest.approx(agents_bench.iqm(vals))
+    assert pooled["held"]["lo"] < pooled["held"]["mean"] < pooled["held"]["hi"]
+    text = "\n".join(bench.claims(board))
+    # the lucky seed alone would beat the classical; the pool does not
+    assert "best RL against best classical: `rl_cfg (3 seeds)`" in text
+    assert "`rl_s0`" in text and "pools the runs of the 3 training seeds" in text
+    assert "Aim (30 % below" in text and "not met" in text

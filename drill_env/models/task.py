@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import dynamics as dyn
-from ..core import MAX_ENVS, MAX_HORIZON, ActionMap, SmoothnessReward, piecewise_action
+from ..core import (MAX_ENVS, MAX_HORIZON, ActionMap, SmoothnessReward, check_reset_options,
+                    piecewise_action)
 from ..params import OptionError, check_int, check_real
 from ..profile import DEFAULT_CELLS
 from ..simulator import SimulationDiverged
@@ -194,13 +195,7 @@ class ModelCore:
     # -- contract: options and episodes --------------------------------------------------
     def resolve(self, options: dict | None, rng: np.random.Generator) -> ModelEpisode:
         """Validate reset ``options`` and draw the start's random number from ``rng``."""
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options must be a dict, got {type(options).__name__}")
-        unknown = set(options) - set(RESET_OPTIONS)
-        if unknown:
-            raise OptionError(f"unknown reset option(s) {sorted(unknown, key=str)}; known: "
-                              f"{list(RESET_OPTIONS)}")
+        options = check_reset_options(options, RESET_OPTIONS)
         start = check_option("start", options.get("start", self.default_start))
         perturb = check_option("perturb", options.get("perturb", self.default_perturb))
         settle = check_option("settle", options.get("settle", self.default_settle))
