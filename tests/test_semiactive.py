@@ -34,7 +34,21 @@ def _sig(env, **over):
          "wob": 6.0e4, "tob": 5.0e3, "w": sc.wd}
     d.update(over)
     assert set(d) == set(sa.DOWNHOLE_SIGNALS)
-    return {"signals": d}
+    return _info(d)
+
+
+def _info(signals: dict) -> dict:
+    """An ``info`` holding only ``signals``, in the layout the controllers'
+    ``self.measure(info)`` reads (flat signals by name; the former layout nested them
+    under ``info["signals"]``)."""
+    from agents.base import Measurements
+
+    flat = dict(signals)
+    try:
+        Measurements("full")(flat)["v_a"]
+        return flat
+    except (KeyError, TypeError):
+        return {"signals": flat}
 
 
 def _law(env, name, **kw):
