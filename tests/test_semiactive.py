@@ -245,24 +245,30 @@ def test_composite_matches_fixed_absorber_when_smooth(name):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", COMPOSITES)
-def test_composite_not_worse_than_fixed_absorber_critical(name):
-    """The critical point from developed stick-slip (chaotic): over 3 seeded starts
-    (agents.bench.perturbed_start), the composite's mean SI is below the nominal-voltage
-    fixed absorber's (``fixed_absorber`` at its documented 60 s tuning K 0.3 % / C 25 %,
-    SI ~0.57) by more than the start-to-start spread."""
+def test_composite_beats_fixed_absorber_critical(name):
+    """The critical point from developed stick-slip (chaotic), 20 s, the benchmark's
+    first 5 seeded starts (agents.bench.perturbed_start, paired: the same start state
+    for both): each composite is below the nominal-voltage fixed absorber
+    (``fixed_absorber`` at its documented 60 s tuning K 0.3 % / C 25 %) on every start,
+    and on average by more than 0.05.  Measured: fixed 0.73-0.82 (mean 0.764);
+    skyhook 0.54-0.74 (0.616), groundhook 0.640, on-off 0.636, clipped-optimal 0.620
+    (``soft_torque_fixed``, the same SoftTorque with the absorber held at K 0.2 % /
+    C 100 %: 0.611)."""
     from agents.bench import perturbed_start, start_extra_s
     from agents.fixed import FixedAbsorber
 
-    def mean_si(make):
+    def si(make):
         out = []
-        for k in range(3):
+        for k in range(5):
             env = registry.make_env(name, episode_s=20.0)
             ctrl = make(env)
             res = run_episode(env, ctrl, seed=k, start=perturbed_start(start_extra_s(k)))
+            assert not res.metrics["terminated"]
             out.append(res.metrics["si_bha"])
             env.close()
         return np.array(out)
 
-    fixed = mean_si(lambda e: FixedAbsorber.from_env(e, k_pct=0.3, c_pct=25.0))
-    comp = mean_si(lambda e: registry.make(name, e))
-    assert comp.mean() + 2 * comp.std() < fixed.mean(), (comp, fixed)
+    fixed = si(lambda e: FixedAbsorber.from_env(e, k_pct=0.3, c_pct=25.0))
+    comp = si(lambda e: registry.make(name, e))
+    d = comp - fixed
+    assert np.all(d < 0) and d.mean() < -0.05, (comp, fixed)
