@@ -104,12 +104,12 @@ clipped_optimal     K 0.3 % x r {0.01, 1, 100}; K 0.2 % x r 1  0.2/1   5.81 (6.5
 ==================  =========================================  ======  ==============
 
 (An earlier pass of the skyhook grid at K 0.1 % scored 6.1-9.2; clipped-optimal at
-K 0.2 % / r 100 scored 9.2, one twist-off.)  The stiffness decides most of it: K 0.2 %
-beats K 0.3 % under every law, and on the box the held K 0.2 % / C 100 % absorber
-(4.84) beats every switching law at the same stiffness (5.3-5.8): the classic laws,
-designed for a sprung mass on a road, do not add to a soft, fully damped absorber
-here.  Everything is chaotic: one episode per
-scenario and point, so differences of ~10 % in the score are within the noise.
+K 0.2 % / r 100 scored 9.2, one episode terminated.)  The stiffness decides most of
+it: K 0.2 % beats K 0.3 % under every law, and on the box the held K 0.2 % / C 100 %
+absorber (4.84) beats every switching law at the same stiffness (5.3-5.8): the
+classic laws, designed for a sprung mass on a road, add nothing to a soft, fully
+damped absorber here.  Everything is chaotic: one episode per scenario and point, so
+differences of ~10 % in the score are within the noise.
 
 Per-step code is Python float arithmetic and :mod:`drill_env.fixedla` fixed-order
 products (no BLAS/LAPACK): the same action bits on every CPU.  The clipped-optimal
@@ -132,9 +132,10 @@ from .base import Controller
 from .composite import Composite
 
 __all__ = ["DOWNHOLE_SIGNALS", "SkyhookTuning", "GroundhookTuning", "OnOffTuning",
-           "ClippedOptimalTuning", "FixedTuning", "SemiActiveAbsorber", "Skyhook", "Groundhook", "OnOff",
-           "ClippedOptimal", "ClippedOptimalDesign", "design_clipped_optimal",
-           "SoftTorqueSemiActive", "LAWS", "TUNING_SCENARIOS", "TUNING_GRIDS", "tune"]
+           "ClippedOptimalTuning", "FixedTuning", "SemiActiveAbsorber", "Skyhook",
+           "Groundhook", "OnOff", "ClippedOptimal", "ClippedOptimalDesign",
+           "design_clipped_optimal", "SoftTorqueSemiActive", "LAWS", "TRAINING_BOX",
+           "TUNING_SCENARIOS", "TUNING_GRIDS", "evaluate", "score", "tune"]
 
 #: the physical signals (names of ``info["signals"]``) a downhole tool at the absorber
 #: measures; the absorber laws read nothing else (module docstring: how each is measured)
