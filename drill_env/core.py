@@ -43,6 +43,7 @@ from .fixedla import exp10_each, log10_each
 from .params import (PARAM_RANGES, OptionError, RigParams, _short, check_array, check_int,
                      check_real)
 from .profile import DEFAULT_CELLS
+from .sensing import SensingLayer, resolve_sensing
 from .simulator import (DEFAULT_DT, DEFAULT_TOL, PAUSE_S, RPM, Scenario, SimState, check_cells,
                         check_dt, check_scenario_option, check_settle, check_tol,
                         equilibrium_state, operating_point, steady_start)
@@ -717,6 +718,7 @@ class Episode:
     start: str
     settle_s: float
     values: dict
+    sensing_seed: int | None = None  #: seed of the field preset's noise (drill_env.sensing)
 
 
 class DrillCore:
@@ -733,20 +735,28 @@ class DrillCore:
                  control_dt: float = 0.05, alpha: float = 0.5, reward_velocity: str = "bha",
                  defaults: dict | None = None, randomize: dict | None = None,
                  start: str = "steady", settle_s: float = 5.0,
-                 params: RigParams | None = None, actuator_tau=0.0, actuator_rate=None,
+                 params: RigParams | None = None, actuator_tau=None, actuator_rate=None,
                  twist_off_torque: float | None = TWIST_OFF_TORQUE, charge_remaining: float = 1.0,
                  obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
                  n_cells: int = DEFAULT_CELLS, history: int = 0, horizon: int = 1200,
-                 action_zero: str = "absolute"):
+                 action_zero: str = "absolute", sensing=None):
         self.n = check_int("num_envs", n, 1, MAX_ENVS)
         self.control_dt = check_real("control_dt", control_dt, *CONTROL_DT_RANGE, "s")
         if params is not None and not isinstance(params, RigParams):
             raise OptionError(f"params must be a RigParams, got {type(params).__name__}")
         self.params = params or RigParams()
         self.batch = RigBatch(self.n, n_cells=n_cells, dt=dt, tol=tol)
+        # the information structure (drill_env.sensing): the observer's set, the field
+        # preset's actuator defaults (explicit actuator_tau/actuator_rate win)
+        sname, sspec, obs = resolve_sensing(sensing, obs)
+        if sspec is not None:
+            actuator_tau = sspec.actuator_tau if actuator_tau is None else actuator_tau
+            actuator_rate = sspec.actuator_rate if actuator_rate is None else actuator_rate
         self.actions = ActionMap(self.n, action_set, self.control_dt, actuator_tau,
                                  actuator_rate, action_zero)
         self.observer = Observer(self.n, obs, obs_clip)
+        self.sensing = SensingLayer(self.n, sname, sspec, self.observer, self.control_dt)
+        self.sensing_preset = sname
         self.reward_fn = SmoothnessReward(alpha, reward_velocity, self.control_dt)
         self.termination = Termination(twist_off_torque)
         self.charge_remaining = check_real("charge_remaining", charge_remaining, 0.0, 1e6,
@@ -778,25 +788,30 @@ class DrillCore:
     # -- spaces ---------------------------------------------------------------------
     @property
     def obs_names(self) -> tuple:
-        return self.observer.names
+        return self.sensing.names
 
     @property
     def obs_low(self) -> np.ndarray:
-        return self.observer.low
+        return self.sensing.low
 
     @property
     def obs_high(self) -> np.ndarray:
-        return self.observer.high
+        return self.sensing.high
 
     signal_names = dyn.OBS_NAMES  #: the physical signals in ``info`` (SI)
 
     @property
     def downhole_mask(self) -> np.ndarray:
-        return self.observer.downhole_mask.copy()
+        return self.sensing.downhole_mask.copy()
 
     @property
     def obs_groups(self) -> tuple:
-        return self.observer.groups
+        return self.sensing.groups
+
+    def local_obs(self) -> np.ndarray:
+        """The downhole-local observations ``(N, len(drill_env.sensing.LOCAL_SPEC))``
+        float32 (what a tool at the absorber measures now, no telemetry)."""
+        return self.sensing.local_obs()
 
     # -- options --------------------------------------------------------------------
     def _check_values(self, values: dict, what: str) -> dict:
@@ -874,7 +889,7 @@ class DrillCore:
         params = self.params.replace(**changes) if changes else self.params
         sc = Scenario.paper(values["wd_rpm"], values["vd_mm_s"], values["kmr_pct"],
                             values["cmr_pct"], params=params)
-        return Episode(sc, start, settle, values)
+        return Episode(sc, start, settle, values, self.sensing.draw_seed(rng))
 
     # -- episodes -------------------------------------------------------------------
     def reset_rows(self, rows, episodes: list[Episode]) -> None:
@@ -923,8 +938,13 @@ class DrillCore:
                 self.hist[i] = np.nan
                 self.hist_pos[i] = 0
                 self._record(np.array([i]))
+        sn = self.sensing
+        sn.reset_rows(rows, [self.episodes[i].sensing_seed for i in rows],
+                      self.observer(b, b.T) if sn.field else None, b)
 
     def observe(self) -> np.ndarray:
+        if self.sensing.field:
+            return self.sensing.last.copy()
         return self.observer(self.batch, self.batch.T)
 
     def step(self, actions: np.ndarray, active=None):
@@ -956,7 +976,10 @@ class DrillCore:
         self.done |= term
         if self.history > 0:
             self._record(np.flatnonzero(active) if active is not None else np.arange(self.n))
-        return self.observe(), reward, term, reasons
+        clean = self.observer(b, b.T)
+        sn = self.sensing
+        sn.step(clean if sn.field else None, b, active)
+        return (sn.last.copy() if sn.field else clean), reward, term, reasons
 
     # -- info -----------------------------------------------------------------------
     def info_table(self) -> np.ndarray:

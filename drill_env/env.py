@@ -59,18 +59,18 @@ MAIN_MODEL = "kamel2025"  #: the ``model`` key of the main rig (the default)
 
 
 def rig_core(n: int, render_mode: str | None = None, action_set: str = "full",
-             obs: str = "full", control_dt: float = DEFAULT_CONTROL_DT, alpha: float = 0.5,
+             obs: str | None = None, control_dt: float = DEFAULT_CONTROL_DT, alpha: float = 0.5,
              reward_velocity: str = "bha", wd_rpm: float = 120.0, vd_mm_s: float = 7.0,
              kmr_pct: float = 100.0, cmr_pct: float = 100.0, eps_mpa: float | None = None,
              sigma_mpa: float | None = None, kc_mn_m: float | None = None,
              ln_mm: float | None = None, lp_m: float | None = None,
              randomize: dict | None = None, start: str = "steady", settle_s: float = 5.0,
-             params=None, actuator_tau=0.0, actuator_rate=None,
+             params=None, actuator_tau=None, actuator_rate=None,
              twist_off_torque: float | None = TWIST_OFF_TORQUE,
              charge_remaining: float = 1.0, episode_s: float = DEFAULT_EPISODE_S,
              obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
              n_cells: int = DEFAULT_CELLS, history_s: float = 10.0,
-             action_zero: str = "absolute") -> DrillCore:
+             action_zero: str = "absolute", sensing=None) -> DrillCore:
     """The main rig's :class:`DrillCore` of ``n`` rows from the environment's keyword
     arguments (documented in :class:`DrillStringEnv`)."""
     episode_s = check_real("episode_s", episode_s, 0.0, EPISODE_MAX_S, "s", lo_open=True)
@@ -86,9 +86,9 @@ def rig_core(n: int, render_mode: str | None = None, action_set: str = "full",
                      charge_remaining=charge_remaining, obs_clip=obs_clip, dt=dt, tol=tol,
                      n_cells=n_cells, history=history,
                      horizon=max(1, int(round(episode_s / control_dt))),
-                     action_zero=action_zero)
+                     action_zero=action_zero, sensing=sensing)
     core.episode_s = float(episode_s)
-    core.action_set, core.obs_set = action_set, obs
+    core.action_set, core.obs_set = action_set, core.sensing_preset
     return core
 
 
@@ -243,6 +243,35 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     At the paper's point (120 rpm, 7 mm/s): ``w_op = 12.56 rad/s``, ``v_op =
     7.06 mm/s``, ``WOB_op = 63.6 kN``, ``TOB_op = 5.37 kN m``, ``d_op = 3.53 mm``.
 
+    ## Information structures (``sensing``)
+
+    Named presets of what the controller observes and how the actuators respond
+    (:mod:`drill_env.sensing` has the details, the defaults and their sources); the
+    scalar and the native vector env alike, row by row (the vector env stays equal to
+    ``N`` scalar envs bit for bit):
+
+    | `sensing` | observation | noise | telemetry (downhole entries) | actuators |
+    |---|---|---|---|---|
+    | `"full"` (default) | the 18 entries above, exact, at the control rate | - | - | ideal (unless `actuator_tau`/`actuator_rate`) |
+    | `"surface"` | the 12 surface/actuator/set-point entries (= `obs="surface"`) | - | - (no downhole entries) | ideal (idem) |
+    | `"field"` | the 18 entries + `mwd_age` (19) | surface 1 %, downhole 2 % of the operating value (std) | mud-pulse MWD: a frame every 6 s, 7 s late, 8 bit on [-1, 3], 5 % of frames lost (the last frame held) | `K_mr`, `C_mr` lag 30 ms; `V_CD`, `V_c` rate-limited to the full range in 1 s |
+
+    ``sensing=None`` (the default) follows ``obs``, so ``obs="surface"`` alone is the
+    ``surface`` preset as before; with a preset, ``obs`` is omitted (or agrees).
+    ``sensing=drill_env.sensing.FieldSensing(...)`` is a ``field`` preset with other
+    figures (``update_s``, ``delay_s``, ``bits``, ``lo``, ``hi``, ``dropout``,
+    ``noise_surface``, ``noise_downhole``, ``actuator_tau``, ``actuator_rate``);
+    explicit ``actuator_tau``/``actuator_rate`` arguments win over the preset's.  The
+    ``field`` noise and frame losses come from generators seeded per episode by a draw
+    from the env's RNG (the vector row's), so ``reset(seed=s)`` repeats an episode bit
+    for bit; ``full``/``surface`` draw nothing.  ``info`` (and the reward) is the
+    physical truth in every preset.  ``env.unwrapped.core.local_obs()`` gives the
+    downhole-local signals a tool at the absorber measures (every preset; noisy under
+    ``field``): the ``downhole`` agent's observation in
+    :class:`drill_env.multiagent.DrillStringParallelEnv` (the PettingZoo two-agent
+    env: ``surface`` commands ``V_CD, V_c``, ``downhole`` ``K_mr, C_mr``, shared
+    reward).  Presets are for the main rig (a variant model refuses ``sensing``).
+
     ## Rewards
 
     Minus the control-period mean of the smoothness-index integrand (MODEL.md):
@@ -369,6 +398,8 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     ```
 
     ``action_set`` ("full" | "absorber" | "surface"), ``obs`` ("full" | "surface"),
+    ``sensing`` (None | "full" | "surface" | "field" | a ``FieldSensing``, see
+    *Information structures*),
     ``control_dt`` (0.05 s: the torsional stick-slip mode is at 0.4 Hz and the
     lightly damped drawworks and table-motor loops ring at 2-3 Hz; 20 Hz resolves
     all of them with a margin of ~7 samples per period of the fastest, and is a

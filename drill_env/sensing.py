@@ -1,0 +1,382 @@
+"""Information structures of the main rig as named presets: ``sensing="full" | "surface" |
+"field"`` (an argument of :class:`~drill_env.env.DrillStringEnv` and of the native vector
+env, implemented here over the ``N`` rows of a :class:`~drill_env.core.DrillCore`).
+
+=========  ===========================================================================
+preset     what the controller observes (and how the actuators respond)
+=========  ===========================================================================
+``full``   every entry of :data:`drill_env.core.OBS_SPEC`, exact, at the control rate
+           (the default; today's ``obs="full"``, bit for bit)
+``surface`` the entries a rig measures or knows at the surface, exact (today's
+           ``obs="surface"``, bit for bit)
+``field``  the surface entries at the control rate with sensor noise; the downhole
+           entries only through mud-pulse MWD telemetry (sampled once per frame with
+           sensor noise, quantised, late, frames lost at random: the last frame that
+           arrived is held); one extra entry ``mwd_age``; actuator dynamics on
+           (:class:`FieldSensing`)
+=========  ===========================================================================
+
+The ``field`` defaults (:class:`FieldSensing`; every field can be changed by passing
+``sensing=FieldSensing(...)`` or ``FieldSensing().replace(...)``):
+
+=====================  ==========  ===================================================
+field                  default     source / derivation
+=====================  ==========  ===================================================
+``update_s``           6.0 s       one telemetry frame of the six downhole channels:
+                                   6 x 8 bit + 12 bit sync/parity = 60 bit at 10
+                                   bit/s.  Conventional mud-pulse telemetry carries
+                                   1 .. 12 bit/s depending on depth, mud and pulser
+                                   (industry glossaries, e.g. the SLB Oilfield
+                                   Glossary "mud pulse telemetry", oilauthority.com
+                                   "data rate"); 10 bit/s is a modern pulser at this
+                                   well's 1 km depth
+``delay_s``            7.0 s       a value sampled at the frame start is decoded at
+                                   the surface after the frame (6 s) plus the pressure
+                                   wave's travel up 1 km of mud (~0.8 s at 1200-1500
+                                   m/s, the speed of sound in drilling mud) plus
+                                   decoding (~0.2 s)
+``bits``               8           bits per channel (the frame above); encoded range
+``lo``, ``hi``         -1, 3       in observation units (0 .. 4 x the operating value:
+                                   stick-slip swings the bit speed 0 .. 2 x): a step
+                                   of 4/255 = 1.6 % of the operating value
+``dropout``            0.05        probability that a frame fails to decode (pump
+                                   noise, desurger, pulser faults); an assumption of
+                                   this benchmark, no published rate is used
+``noise_surface``      0.01        std of the surface measurements in observation
+                                   units (1 % of the operating value: rig-floor
+                                   sensors -- deadline-anchor hook load, drive torque
+                                   and current, encoders -- are specified at about
+                                   1-2 % of full scale; an assumption at the better end)
+``noise_downhole``     0.02        std of the downhole sensors (strain-gauge WOB/TOB
+                                   sub, magnetometer, accelerometer) per sample, 2 %
+                                   of the operating value (assumption)
+``actuator_tau``       (0, 0,      first-order lag [s] of ``V_CD, V_c, K_mr, C_mr``:
+                       0.03, 0.03) the MR fluid itself responds in about a millisecond,
+                                   a large MR device's field in tens of ms (coil
+                                   inductance and eddy currents; Yang, Spencer, Carlson
+                                   & Sain 2002, "Large-scale MR fluid dampers: modeling
+                                   and dynamic performance considerations", Eng.
+                                   Struct. 24, 309-323, measured tens of ms with a
+                                   current-feedback driver); 30 ms here.  The motors'
+                                   own current dynamics are in the model (armature
+                                   inductance), so their voltages have no extra lag
+``actuator_rate``      (2, 2,      rate limit [normalised units/s] of the same
+                       inf, inf)   channels: the drive voltages cross their whole
+                                   range (2 units) in no less than 1 s -- the
+                                   acceleration ramp of a rig's SCR/VFD drive, which
+                                   protects the motor and the gearbox (assumption
+                                   within the 0.5-5 s ramps drives are set to); the
+                                   absorber is limited by its lag only
+=====================  ==========  ===================================================
+
+Observation of ``field``: the 18 entries of ``obs="full"`` (same names, order and
+normalisation) plus ``mwd_age`` (group ``telemetry``): the age of the downhole values
+shown, ``(t - t_sample) / 10 s``.  Surface entries (group ``surface``) carry
+``noise_surface``, drawn every control step; the downhole entries (group ``downhole``)
+are the telemetry: at the control steps ``k = 0, U, 2U, ...`` (``U = update_s /
+control_dt``, counted from the reset) the tool samples them with ``noise_downhole``,
+quantises each to ``bits`` bits on ``[lo, hi]`` and draws whether the frame will be
+lost; frame ``j`` arrives at step ``j U + D`` (``D = delay_s / control_dt``) and, unless
+lost, replaces the held values.  Until the first frame arrives the observation shows
+frame 0 (the reading at the reset, as though the last frame before the episode had
+just come in).  Actuator and set-point entries are exact (the controller knows what it
+commanded).  Every value is clipped to ``[-obs_clip, obs_clip]``.  Both times are
+rounded to whole control periods (``update_s`` at least one).
+
+Randomness: row ``i``'s noise and dropouts come from its own generators, seeded at each
+reset by a 63-bit integer drawn from the row's episode RNG (the env's ``np_random``, a
+vector row's own RNG) after the ``randomize`` draws, so ``reset(seed=s)`` gives the same
+episode bit for bit in a scalar env and in row ``i`` of a vector env reset with ``s - i``
+(``full`` and ``surface`` draw nothing: their RNG streams are unchanged).
+
+``info`` stays the physical truth (as with :mod:`drill_env.wrappers`): the preset acts on
+the observation and the actuators only.
+
+Downhole-local signals (:data:`LOCAL_SPEC`, every preset): what a tool at the absorber
+measures at the control rate without telemetry -- the input of a downhole absorber
+controller (the ``downhole`` agent of :mod:`drill_env.multiagent`):
+:meth:`SensingLayer.local_obs` (normalised, with ``noise_downhole`` under ``field``,
+drawn from a third per-row generator every step) and :func:`local_signals` (physical,
+exact, from ``info``).
+
+Per-step cost: numpy elementwise arithmetic over the rows plus one ``standard_normal``
+call per row and generator (no BLAS).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import dynamics as dyn
+from .fixedla import log10_each
+from .params import OptionError, check_int, check_real
+
+__all__ = ["SENSING_PRESETS", "FieldSensing", "SensingLayer", "LOCAL_SPEC", "LOCAL_NAMES",
+           "LOCAL_SIGNALS", "SURFACE_SIGNALS", "local_signals", "check_sensing", "resolve_sensing", "AGE_SCALE_S"]
+
+SENSING_PRESETS = ("full", "surface", "field")
+AGE_SCALE_S = 10.0  #: unit of the ``mwd_age`` entry [s]
+
+#: the downhole-local observation (name, description); see :meth:`SensingLayer.local_obs`
+LOCAL_SPEC = (
+    ("bha_accel", "BHA axial acceleration, period mean (v_a(t_k) - v_a(t_k-1)) / dt, in g"),
+    ("bha_velocity", "v_a / v_op - 1 (the tool's accelerometer, integrated)"),
+    ("stroke", "(x_a - x_bit) / 1 cm (relative displacement across the absorber)"),
+    ("stroke_rate", "(v_a - v_bit) / v_op (relative velocity across the absorber)"),
+    ("wob", "WOB / WOB_op - 1 (strain-gauge sub)"),
+    ("tob", "TOB / TOB_op - 1 (strain-gauge sub)"),
+    ("bit_speed", "w / w_op - 1 (magnetometer)"),
+    ("k_mr", "K_mr held, on the action's log scale (the tool's own command)"),
+    ("c_mr", "C_mr held, on the action's log scale"),
+    ("wd", "w_d / (120 rpm) - 1 (programmed)"),
+    ("vd", "V_d / (7 mm/s) - 1 (programmed)"),
+)
+LOCAL_NAMES = tuple(s[0] for s in LOCAL_SPEC)
+_LOCAL_MEASURED = 7  # the first 7 entries are measured (noisy under field)
+#: what a rig measures at the surface (keys of the flat ``info``, SI): the same tuple as
+#: ``agents.base.SURFACE_SIGNALS`` (tested)
+SURFACE_SIGNALS = ("t", "w_rt", "surface_torque", "motor_torque", "I_m", "hook_load", "w_dw",
+                   "x_top", "v_top", "I")
+#: the physical signals (keys of the flat ``info``) a downhole tool at the absorber reads
+LOCAL_SIGNALS = ("t", "v_a", "x_a", "x_bit", "v_bit", "wob", "tob", "w", "k_mr", "c_mr")
+_G = 9.80665
+_STROKE_UNIT = 0.01  # m
+
+
+def local_signals(info: dict) -> dict:
+    """The downhole-local physical signals of a flat ``info`` (:data:`LOCAL_SIGNALS`)."""
+    return {k: info[k] for k in LOCAL_SIGNALS}
+
+
+@dataclass(frozen=True)
+class FieldSensing:
+    """The ``field`` preset's parameters (module docstring: defaults and sources)."""
+
+    update_s: float = 6.0
+    delay_s: float = 7.0
+    bits: int = 8
+    lo: float = -1.0
+    hi: float = 3.0
+    dropout: float = 0.05
+    noise_surface: float = 0.01
+    noise_downhole: float = 0.02
+    actuator_tau: tuple = (0.0, 0.0, 0.03, 0.03)
+    actuator_rate: tuple = (2.0, 2.0, math.inf, math.inf)
+
+    def replace(self, **changes) -> "FieldSensing":
+        return dataclasses.replace(self, **changes)
+
+    def checked(self) -> "FieldSensing":
+        """Validated copy (one-line :class:`~drill_env.params.OptionError` naming the field)."""
+        lo = check_real("sensing.lo", self.lo, -1e6, 1e6)
+        hi = check_real("sensing.hi", self.hi, -1e6, 1e6)
+        if not hi > lo:
+            raise OptionError(f"sensing.hi ({hi}) must exceed sensing.lo ({lo})")
+        return FieldSensing(
+            update_s=check_real("sensing.update_s", self.update_s, 0.0, 3600.0, "s",
+                                lo_open=True),
+            delay_s=check_real("sensing.delay_s", self.delay_s, 0.0, 3600.0, "s"),
+            bits=check_int("sensing.bits", self.bits, 1, 32),
+            lo=lo, hi=hi,
+            dropout=check_real("sensing.dropout", self.dropout, 0.0, 1.0, hi_open=True),
+            noise_surface=check_real("sensing.noise_surface", self.noise_surface, 0.0, 1e3),
+            noise_downhole=check_real("sensing.noise_downhole", self.noise_downhole, 0.0, 1e3),
+            actuator_tau=self.actuator_tau, actuator_rate=self.actuator_rate)
+
+
+def check_sensing(sensing):
+    """``(name, FieldSensing or None)`` for a ``sensing`` argument: a preset name or a
+    :class:`FieldSensing` (a custom ``field``)."""
+    if isinstance(sensing, FieldSensing):
+        return "field", sensing.checked()
+    if not isinstance(sensing, str) or sensing not in SENSING_PRESETS:
+        raise OptionError(f"sensing must be one of {SENSING_PRESETS} or a FieldSensing, got "
+                          f"{sensing!r}")
+    return sensing, (FieldSensing() if sensing == "field" else None)
+
+
+def resolve_sensing(sensing, obs):
+    """``(preset name, FieldSensing or None, the observer's set)`` for the environment's
+    ``sensing`` and ``obs`` arguments.  ``sensing=None`` is ``obs`` (default ``"full"``):
+    ``obs="surface"`` alone is the ``surface`` preset, as before presets existed; with a
+    preset, ``obs`` may be omitted or must agree (``field`` has its own layout)."""
+    if sensing is None:
+        obs = "full" if obs is None else obs
+        if not isinstance(obs, str) or obs not in ("full", "surface"):
+            raise OptionError(f"obs must be one of ['full', 'surface'], got {obs!r}")
+        return obs, None, obs
+    name, spec = check_sensing(sensing)
+    want = "surface" if name == "surface" else "full"
+    if obs is not None and (name == "field" or obs != want):
+        raise OptionError(f"obs={obs!r} contradicts sensing={name!r}: omit obs (the preset "
+                          f"sets the observation{'' if name == 'field' else ': ' + repr(want)})")
+    return name, spec, want
+
+
+def _seed_rng(seed: int, stream: int) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), stream])))
+
+
+class SensingLayer:
+    """The preset over ``N`` rows: the observation the controller gets and the
+    downhole-local signals (module docstring).
+
+    ``base`` is the core's :class:`~drill_env.core.Observer` (``obs="full"`` under
+    ``field``).  The core calls :meth:`reset_rows` after a reset of rows and
+    :meth:`step` after every control step with the observer's exact observation;
+    :meth:`observe` returns the preset's (``full``/``surface``: the exact one)."""
+
+    def __init__(self, n: int, name: str, spec: FieldSensing | None, base, control_dt: float):
+        self.n = int(n)
+        self.name = name
+        self.spec = spec
+        self.base = base
+        self.dt = float(control_dt)
+        self.field = spec is not None
+        names, groups = base.names, base.groups
+        self.clip = float(base.clip)
+        if self.field:
+            names = names + ("mwd_age",)
+            groups = groups + ("telemetry",)
+            g = np.array(base.groups)
+            self.surf = np.flatnonzero(g == "surface")
+            self.down = np.flatnonzero(g == "downhole")
+            self.U = max(1, int(round(spec.update_s / self.dt)))
+            self.D = int(round(spec.delay_s / self.dt))
+            self.update_s, self.delay_s = self.U * self.dt, self.D * self.dt
+            self.R = self.D // self.U + 2  # frames in flight (ring buffer)
+            self.q = (spec.hi - spec.lo) / (2.0 ** spec.bits - 1.0)
+            m = len(self.down)
+            self.frames = np.zeros((self.n, self.R, m))
+            self.lost = np.zeros((self.n, self.R), dtype=bool)
+            self.held = np.zeros((self.n, m))
+            self.held_k = np.zeros(self.n, dtype=np.int64)
+            self.last = np.zeros((self.n, len(names)), dtype=np.float32)
+        self.names, self.groups = names, groups
+        self.downhole_mask = np.array([gr == "downhole" for gr in groups])
+        self.dim = len(names)
+        self.k = np.zeros(self.n, dtype=np.int64)
+        self.rngs: list = [None] * self.n
+        self.local_rngs: list = [None] * self.n
+        self.va_prev = np.zeros(self.n)
+        self.local = np.zeros((self.n, len(LOCAL_SPEC)), dtype=np.float32)
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.full(self.dim, -self.clip, dtype=np.float32)
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.full(self.dim, self.clip, dtype=np.float32)
+
+    # -- seeds ----------------------------------------------------------------------
+    def draw_seed(self, rng: np.random.Generator):
+        """The episode's sensing seed from the row's episode RNG (None: no draw)."""
+        return int(rng.integers(0, 2 ** 63 - 1)) if self.field else None
+
+    # -- the core's hooks -------------------------------------------------------------
+    def reset_rows(self, rows, seeds, clean: np.ndarray, batch) -> None:
+        rows = np.asarray(rows, dtype=np.int64)
+        for i, s in zip(rows.tolist(), seeds):
+            if self.field:
+                self.rngs[i] = _seed_rng(s, 1)
+                self.local_rngs[i] = _seed_rng(s, 2)
+        self.k[rows] = 0
+        self.va_prev[rows] = batch.OBS[rows, dyn.O_VA]
+        self._local(batch, rows)
+        if self.field:
+            self._sense(clean, rows)
+
+    def step(self, clean: np.ndarray, batch, active=None) -> None:
+        rows = np.arange(self.n) if active is None else np.flatnonzero(active)
+        self.k[rows] += 1
+        self._local(batch, rows)
+        self.va_prev[rows] = batch.OBS[rows, dyn.O_VA]
+        if self.field:
+            self._sense(clean, rows)
+
+    def observe(self, clean: np.ndarray) -> np.ndarray:
+        return self.last.copy() if self.field else clean
+
+    def local_obs(self) -> np.ndarray:
+        """The ``(N, len(LOCAL_SPEC))`` float32 downhole-local observations now."""
+        return self.local.copy()
+
+    # -- internals ------------------------------------------------------------------
+    def _sense(self, clean: np.ndarray, rows: np.ndarray) -> None:
+        sp = self.spec
+        ns, nd = len(self.surf), len(self.down)
+        if len(rows) == 0:
+            return
+        k = self.k[rows]
+        sample = (k % self.U) == 0
+        z_s = np.empty((len(rows), ns))
+        z_d = np.zeros((len(rows), nd))
+        u = np.ones(len(rows))
+        for r, i in enumerate(rows.tolist()):
+            g = self.rngs[i]
+            z_s[r] = g.standard_normal(ns)
+            if sample[r]:
+                z_d[r] = g.standard_normal(nd)
+                u[r] = g.random()
+        x = clean[rows].astype(np.float64)
+        out = x.copy()
+        out[:, self.surf] = np.clip(x[:, self.surf] + sp.noise_surface * z_s,
+                                    -self.clip, self.clip)
+        # the frames sampled now: noisy, quantised on [lo, hi], lost with prob. dropout
+        srows = rows[sample]
+        if len(srows):
+            d = x[sample][:, self.down] + sp.noise_downhole * z_d[sample]
+            d = sp.lo + np.round((np.clip(d, sp.lo, sp.hi) - sp.lo) / self.q) * self.q
+            slot = (k[sample] // self.U) % self.R
+            self.frames[srows, slot] = d
+            self.lost[srows, slot] = u[sample] < sp.dropout
+            first = k[sample] == 0
+            if first.any():  # frame 0 is shown from the reset on
+                f = srows[first]
+                self.held[f] = d[first]
+                self.held_k[f] = 0
+        # the frames arriving now (frame j at step j U + D), unless lost
+        arrive = (k >= self.D) & ((k - self.D) % self.U == 0) & (k > 0)
+        if arrive.any():
+            j = (k[arrive] - self.D) // self.U
+            arows = rows[arrive]
+            slot = j % self.R
+            ok = ~self.lost[arows, slot]
+            self.held[arows[ok]] = self.frames[arows[ok], slot[ok]]
+            self.held_k[arows[ok]] = j[ok] * self.U
+        out[:, self.down] = np.clip(self.held[rows], -self.clip, self.clip)
+        age = (k - self.held_k[rows]) * self.dt / AGE_SCALE_S
+        self.last[rows, :-1] = out.astype(np.float32)
+        self.last[rows, -1] = np.clip(age, -self.clip, self.clip).astype(np.float32)
+
+    def _local(self, batch, rows: np.ndarray) -> None:
+        if len(rows) == 0:
+            return
+        ob = self.base
+        O = batch.OBS[rows]
+        c, s = ob.center[rows], ob.scale[rows]
+        raw = np.empty((len(rows), len(LOCAL_SPEC)))
+        raw[:, 0] = (O[:, dyn.O_VA] - self.va_prev[rows]) / self.dt / _G
+        raw[:, 1] = (O[:, dyn.O_VA] - c[:, 8]) / s[:, 8]
+        raw[:, 2] = (O[:, dyn.O_XA] - O[:, dyn.O_XBIT]) / _STROKE_UNIT
+        raw[:, 3] = (O[:, dyn.O_VA] - O[:, dyn.O_VBIT]) / s[:, 8]
+        raw[:, 4] = (O[:, dyn.O_WOB] - c[:, 9]) / s[:, 9]
+        raw[:, 5] = (O[:, dyn.O_TOB] - c[:, 10]) / s[:, 10]
+        raw[:, 6] = (O[:, dyn.O_W] - c[:, 6]) / s[:, 6]
+        # the held inputs and set-points, exact, normalised as the observer's entries
+        raw[:, 7] = (log10_each(O[:, dyn.O_KMR]) - c[:, 14]) / s[:, 14]
+        raw[:, 8] = (log10_each(O[:, dyn.O_CMR]) - c[:, 15]) / s[:, 15]
+        raw[:, 9] = (batch.WD[rows] - c[:, 16]) / s[:, 16]
+        raw[:, 10] = (batch.VD[rows] - c[:, 17]) / s[:, 17]
+        if self.field and self.spec.noise_downhole > 0:
+            z = np.empty((len(rows), _LOCAL_MEASURED))
+            for r, i in enumerate(rows.tolist()):
+                z[r] = self.local_rngs[i].standard_normal(_LOCAL_MEASURED)
+            raw[:, :_LOCAL_MEASURED] += self.spec.noise_downhole * z
+        self.local[rows] = np.clip(raw, -self.clip, self.clip).astype(np.float32)
+
