@@ -755,7 +755,8 @@ class DrillCore:
         self.actions = ActionMap(self.n, action_set, self.control_dt, actuator_tau,
                                  actuator_rate, action_zero)
         self.observer = Observer(self.n, obs, obs_clip)
-        self.sensing = SensingLayer(self.n, sname, sspec, self.observer, self.control_dt)
+        self.sensing = SensingLayer(self.n, sname, sspec, self.observer, self.control_dt,
+                                    self.batch)
         self.sensing_preset = sname
         self.reward_fn = SmoothnessReward(alpha, reward_velocity, self.control_dt)
         self.termination = Termination(twist_off_torque)

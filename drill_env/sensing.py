@@ -230,8 +230,10 @@ class SensingLayer:
     :meth:`step` after every control step with the observer's exact observation;
     :meth:`observe` returns the preset's (``full``/``surface``: the exact one)."""
 
-    def __init__(self, n: int, name: str, spec: FieldSensing | None, base, control_dt: float):
+    def __init__(self, n: int, name: str, spec: FieldSensing | None, base, control_dt: float,
+                 batch=None):
         self.n = int(n)
+        self.batch = batch
         self.name = name
         self.spec = spec
         self.base = base
@@ -262,8 +264,9 @@ class SensingLayer:
         self.k = np.zeros(self.n, dtype=np.int64)
         self.rngs: list = [None] * self.n
         self.local_rngs: list = [None] * self.n
-        self.va_prev = np.zeros(self.n)
-        self.local = np.zeros((self.n, len(LOCAL_SPEC)), dtype=np.float32)
+        self.va_before = np.zeros(self.n)  # v_a at the control instant before the last
+        self.va_last = np.zeros(self.n)  # v_a at the last control instant
+        self.z_local = np.zeros((self.n, _LOCAL_MEASURED))  # field: this period's noise
 
     @property
     def low(self) -> np.ndarray:
@@ -286,25 +289,29 @@ class SensingLayer:
                 self.rngs[i] = _seed_rng(s, 1)
                 self.local_rngs[i] = _seed_rng(s, 2)
         self.k[rows] = 0
-        self.va_prev[rows] = batch.OBS[rows, dyn.O_VA]
-        self._local(batch, rows)
+        self.batch = batch
+        self.va_before[rows] = self.va_last[rows] = batch.OBS[rows, dyn.O_VA]
         if self.field:
+            self._draw_local(rows)
             self._sense(clean, rows)
 
     def step(self, clean: np.ndarray, batch, active=None) -> None:
         rows = np.arange(self.n) if active is None else np.flatnonzero(active)
         self.k[rows] += 1
-        self._local(batch, rows)
-        self.va_prev[rows] = batch.OBS[rows, dyn.O_VA]
+        self.batch = batch
+        self.va_before[rows] = self.va_last[rows]
+        self.va_last[rows] = batch.OBS[rows, dyn.O_VA]
         if self.field:
+            self._draw_local(rows)
             self._sense(clean, rows)
 
     def observe(self, clean: np.ndarray) -> np.ndarray:
         return self.last.copy() if self.field else clean
 
     def local_obs(self) -> np.ndarray:
-        """The ``(N, len(LOCAL_SPEC))`` float32 downhole-local observations now."""
-        return self.local.copy()
+        """The ``(N, len(LOCAL_SPEC))`` float32 downhole-local observations now (computed
+        on demand; the field noise of the period was drawn at the step)."""
+        return self._local(self.batch, np.arange(self.n))
 
     # -- internals ------------------------------------------------------------------
     def _sense(self, clean: np.ndarray, rows: np.ndarray) -> None:
@@ -354,14 +361,17 @@ class SensingLayer:
         self.last[rows, :-1] = out.astype(np.float32)
         self.last[rows, -1] = np.clip(age, -self.clip, self.clip).astype(np.float32)
 
-    def _local(self, batch, rows: np.ndarray) -> None:
-        if len(rows) == 0:
-            return
+    def _draw_local(self, rows: np.ndarray) -> None:
+        if self.spec.noise_downhole > 0:
+            for i in rows.tolist():
+                self.z_local[i] = self.local_rngs[i].standard_normal(_LOCAL_MEASURED)
+
+    def _local(self, batch, rows: np.ndarray) -> np.ndarray:
         ob = self.base
         O = batch.OBS[rows]
         c, s = ob.center[rows], ob.scale[rows]
         raw = np.empty((len(rows), len(LOCAL_SPEC)))
-        raw[:, 0] = (O[:, dyn.O_VA] - self.va_prev[rows]) / self.dt / _G
+        raw[:, 0] = (self.va_last[rows] - self.va_before[rows]) / self.dt / _G
         raw[:, 1] = (O[:, dyn.O_VA] - c[:, 8]) / s[:, 8]
         raw[:, 2] = (O[:, dyn.O_XA] - O[:, dyn.O_XBIT]) / _STROKE_UNIT
         raw[:, 3] = (O[:, dyn.O_VA] - O[:, dyn.O_VBIT]) / s[:, 8]
@@ -374,9 +384,6 @@ class SensingLayer:
         raw[:, 9] = (batch.WD[rows] - c[:, 16]) / s[:, 16]
         raw[:, 10] = (batch.VD[rows] - c[:, 17]) / s[:, 17]
         if self.field and self.spec.noise_downhole > 0:
-            z = np.empty((len(rows), _LOCAL_MEASURED))
-            for r, i in enumerate(rows.tolist()):
-                z[r] = self.local_rngs[i].standard_normal(_LOCAL_MEASURED)
-            raw[:, :_LOCAL_MEASURED] += self.spec.noise_downhole * z
-        self.local[rows] = np.clip(raw, -self.clip, self.clip).astype(np.float32)
+            raw[:, :_LOCAL_MEASURED] += self.spec.noise_downhole * self.z_local[rows]
+        return np.clip(raw, -self.clip, self.clip).astype(np.float32)
 
