@@ -125,7 +125,7 @@ ENV_ARGS = {"action_set": value, "obs": value, "control_dt": value, "alpha": val
             "twist_off_torque": value, "charge_remaining": value, "episode_s": value,
             "obs_clip": value, "dt": value, "tol": value,
             "n_cells": st.one_of(wild, st.sampled_from([0, 8, 15, 16, 64, 100_001, 10**9])),
-            "history_s": value, "render_mode": value}
+            "history_s": value, "render_mode": value, "sensing": value}
 
 
 @pytest.mark.timeout(120 * SCALE)
