@@ -2,8 +2,13 @@
 style configs, the training env, the model, the evaluation callback (SI on the eval
 scenarios) and one whole training run (:func:`train`).
 
-A config is the ``DrillString-v0`` mapping of a YAML file like
-``agents/hyperparams/ppo.yml``: the algorithm's keyword arguments plus the
+A config file like ``agents/hyperparams/ppo.yml`` is an RL Baselines3 Zoo
+hyperparameter file (``rl_zoo3.train`` trains with it unchanged): its ``DrillString-v0``
+mapping holds the zoo's keys, the ``residual`` base and the ``reward_floor`` are
+``env_wrapper`` entries (:mod:`agents.zoo`), ``randomize`` is one of the ``env_kwargs``,
+and the keys only this module reads (``eval``, ``checkpoint_freq``) sit in the
+top-level ``project`` mapping, which the zoo ignores.  :func:`load_config` turns it into
+the config this module works on: the algorithm's keyword arguments plus the
 :data:`META_KEYS` (``n_envs``, ``policy``, ``normalize``, ``env_kwargs``,
 ``randomize``, ``eval``, ...).  The training env is :class:`agents.sb3.DrillVecEnv`
 over the native batched env, in ``VecMonitor`` and (``normalize``) ``VecNormalize``;
@@ -27,6 +32,8 @@ from typing import Callable
 import numpy as np
 
 __all__ = ["ENV_ID", "META_KEYS", "ALGO_CHOICES", "DEFAULT_EVAL", "load_config",
+           "from_file_layout", "to_file_layout", "parse_policy_kwargs", "policy_kwargs_text",
+           "PROJECT_SECTION", "PROJECT_KEYS", "ZOO_WRAPPERS",
            "resolve_config", "eval_scenarios", "algo_kwargs", "env_kwargs",
            "check_held_out", "add_config_args", "config_from_args", "make_callbacks",
            "save_model", "train", "TrainResult", "reward_floor", "RewardFloor", "ConfigError",
@@ -86,21 +93,211 @@ class ConfigError(ValueError):
     """A bad training config (file, key or value); the message names it, one line."""
 
 
+#: the top-level mapping of a config file with the keys only ``scripts/train.py`` (and
+#: ``tune.py``) read; RL Zoo reads only the env id's mapping and never sees it
+PROJECT_SECTION = "project"
+#: the keys the :data:`PROJECT_SECTION` may hold
+PROJECT_KEYS = ("eval", "checkpoint_freq")
+#: the ``env_wrapper`` entries (:mod:`agents.zoo`) that stand for a config key
+ZOO_WRAPPERS = {"agents.zoo.ResidualWrapper": "residual",
+                "agents.zoo.RewardFloorWrapper": "reward_floor"}
+#: ``policy_kwargs`` activation classes (as the zoo writes them, ``nn.Tanh``) and the
+#: names the config holds
+ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu"}
+
+
 def load_config(path) -> dict:
-    """The ``DrillString-v0`` mapping of an RL-Zoo style YAML file, read by
+    """The config of an RL Zoo hyperparameter file, read by
     :func:`agents.sweep.read_document` (size cap, UTF-8, no YAML anchors/aliases,
-    nesting depth); :class:`ConfigError` otherwise."""
+    nesting depth); :class:`ConfigError` otherwise.
+
+    The file is ``{DrillString-v0: {...}, project: {...}}`` (:func:`from_file_layout`:
+    the zoo's keys, and the project-only ones in the ``project`` mapping, which the zoo
+    never reads); the returned config is the flat mapping of :data:`META_KEYS` and
+    algorithm keyword arguments the rest of this module takes.  A file with the flat
+    mapping under ``DrillString-v0`` (the former layout, ``runs/*/config.yml``) reads
+    the same."""
     from agents.sweep import read_document
 
     doc = read_document(path, "config", error=ConfigError)
     if not isinstance(doc, dict) or ENV_ID not in doc:
         raise ConfigError(f"{path}: expected a top-level {ENV_ID!r} mapping")
-    if not isinstance(doc[ENV_ID], dict):
+    return from_file_layout(doc, path)
+
+
+def from_file_layout(doc: dict, path="config") -> dict:
+    """The flat config of a parsed config file ``doc`` (see :func:`load_config`):
+
+    * ``env_kwargs.randomize`` -> ``randomize`` (the env's constructor takes it);
+    * ``env_wrapper`` entries :data:`ZOO_WRAPPERS` -> ``residual`` (the wrapper's
+      keyword arguments ``base``, ``base_kw``, ``scale``) and ``reward_floor``
+      (``floor``); other wrappers are refused (``train.py`` builds its env itself);
+    * ``policy_kwargs`` given as the zoo's Python expression (``"dict(net_arch=[64,
+      64], activation_fn=nn.Tanh)"``) -> a mapping (activation by name, ``tanh``),
+      read by :func:`parse_policy_kwargs`, never evaluated;
+    * the :data:`PROJECT_SECTION` mapping's :data:`PROJECT_KEYS` merged in.
+
+    A key given twice (e.g. ``randomize`` both top level and in ``env_kwargs``) is a
+    :class:`ConfigError`.  :func:`to_file_layout` is the inverse."""
+    zoo = doc.get(ENV_ID)
+    if not isinstance(zoo, dict):
         raise ConfigError(f"{path}: {ENV_ID} must be a mapping of config keys")
-    cfg = dict(doc[ENV_ID])
+    cfg = dict(zoo)
+
+    def put(key, value, where):
+        if key in cfg:
+            raise ConfigError(f"{path}: {key} given twice ({where} and {ENV_ID}.{key})")
+        cfg[key] = value
+
+    ek = cfg.get("env_kwargs")
+    if isinstance(ek, dict) and "randomize" in ek:
+        ek = dict(ek)
+        rnd = ek.pop("randomize")
+        cfg["env_kwargs"] = ek
+        put("randomize", rnd, f"{ENV_ID}.env_kwargs.randomize")
+    if "env_wrapper" in cfg:
+        wrappers = cfg.pop("env_wrapper")
+        for entry in (wrappers if isinstance(wrappers, list) else [wrappers]):
+            if isinstance(entry, str):
+                name, kw = entry, None
+            elif isinstance(entry, dict) and len(entry) == 1:
+                (name, kw), = entry.items()
+            else:
+                raise ConfigError(f"{path}: env_wrapper entries must be a class name or "
+                                  f"{{name: {{kwargs}}}}, got {entry!r}")
+            if name not in ZOO_WRAPPERS:
+                raise ConfigError(f"{path}: env_wrapper {name!r}: scripts/train.py applies "
+                                  f"only {', '.join(ZOO_WRAPPERS)}")
+            kw = {} if kw is None else kw
+            if not isinstance(kw, dict):
+                raise ConfigError(f"{path}: env_wrapper {name}: keyword arguments must be a "
+                                  f"mapping, got {kw!r}")
+            key = ZOO_WRAPPERS[name]
+            if key == "reward_floor":
+                if set(kw) != {"floor"}:
+                    raise ConfigError(f"{path}: env_wrapper {name} takes floor: F, got "
+                                      f"{kw!r}")
+                kw = kw["floor"]
+            else:
+                kw = dict(kw)
+            put(key, kw, f"env_wrapper {name}")
+    if isinstance(cfg.get("policy_kwargs"), str):
+        try:
+            cfg["policy_kwargs"] = parse_policy_kwargs(cfg["policy_kwargs"])
+        except ValueError as exc:
+            raise ConfigError(f"{path}: policy_kwargs: {exc}") from None
+    project = doc.get(PROJECT_SECTION)
+    if project is not None:
+        if not isinstance(project, dict):
+            raise ConfigError(f"{path}: {PROJECT_SECTION} must be a mapping, got {project!r}")
+        bad = sorted(str(k) for k in project if k not in PROJECT_KEYS)
+        if bad:
+            raise ConfigError(f"{path}: unknown {PROJECT_SECTION} key(s) {', '.join(bad)}; "
+                              f"known: {', '.join(PROJECT_KEYS)} (the others belong in "
+                              f"{ENV_ID})")
+        for k, v in project.items():
+            put(k, v, f"{PROJECT_SECTION}.{k}")
     if "policy" not in cfg:
         raise ConfigError(f"{path}: {ENV_ID}.policy is required")
     return cfg
+
+
+def to_file_layout(cfg: dict) -> dict:
+    """The config file (``{DrillString-v0: ..., project: ...}``, loadable by RL Zoo)
+    of the flat config ``cfg``: the inverse of :func:`from_file_layout`."""
+    cfg = dict(cfg)
+    project = {k: cfg.pop(k) for k in PROJECT_KEYS if k in cfg}
+    rnd, res, floor = cfg.pop("randomize", None), cfg.pop("residual", None), \
+        cfg.pop("reward_floor", None)
+    if rnd:
+        cfg["env_kwargs"] = dict(cfg.get("env_kwargs") or {}, randomize=rnd)
+    wrappers = []
+    if res is not None:
+        wrappers.append({"agents.zoo.ResidualWrapper": dict(res)})
+    if floor is not None:
+        wrappers.append({"agents.zoo.RewardFloorWrapper": {"floor": floor}})
+    if wrappers:
+        cfg["env_wrapper"] = wrappers
+    if isinstance(cfg.get("policy_kwargs"), dict):
+        cfg["policy_kwargs"] = policy_kwargs_text(cfg["policy_kwargs"])
+    return {ENV_ID: cfg, **({PROJECT_SECTION: project} if project else {})}
+
+
+def parse_policy_kwargs(text: str) -> dict:
+    """The mapping of a zoo-style ``policy_kwargs`` expression, ``dict(k=v, ...)`` or
+    ``{"k": v, ...}``, with literal values (numbers, strings, booleans, ``None``,
+    lists, tuples, nested ``dict(...)``/``{...}``) and activation classes
+    ``nn.Tanh``/``nn.ReLU``/``nn.ELU``/``nn.LeakyReLU`` (-> ``"tanh"``, ...).  Read
+    from the syntax tree; nothing is evaluated (``ValueError`` for anything else)."""
+    import ast
+
+    acts = {f"{m}.{c}": n for c, n in ACTIVATIONS.items() for m in ("nn", "th.nn", "torch.nn")}
+
+    def value(node):
+        if isinstance(node, ast.Constant) and not isinstance(node.value, (bytes, complex)):
+            return node.value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)) \
+                and isinstance(node.operand, ast.Constant) \
+                and isinstance(node.operand.value, (int, float)) \
+                and not isinstance(node.operand.value, bool):
+            v = node.operand.value
+            return -v if isinstance(node.op, ast.USub) else v
+        if isinstance(node, ast.List):
+            return [value(e) for e in node.elts]
+        if isinstance(node, ast.Tuple):
+            return tuple(value(e) for e in node.elts)
+        if isinstance(node, (ast.Dict, ast.Call)):
+            return mapping(node)
+        if isinstance(node, ast.Attribute):
+            name = ast.unparse(node)
+            if name in acts:
+                return acts[name]
+            raise ValueError(f"{name} is not one of the activations "
+                             f"{', '.join('nn.' + c for c in ACTIVATIONS)}")
+        raise ValueError(f"{ast.unparse(node)!r} is not a literal or an nn activation")
+
+    def mapping(node):
+        if isinstance(node, ast.Call):
+            if not (isinstance(node.func, ast.Name) and node.func.id == "dict") or node.args \
+                    or any(k.arg is None for k in node.keywords):
+                raise ValueError(f"expected dict(key=value, ...), got {ast.unparse(node)!r}")
+            return {k.arg: value(k.value) for k in node.keywords}
+        if isinstance(node, ast.Dict):
+            if not all(isinstance(k, ast.Constant) and isinstance(k.value, str)
+                       for k in node.keys):
+                raise ValueError(f"expected string keys, got {ast.unparse(node)!r}")
+            return {k.value: value(v) for k, v in zip(node.keys, node.values)}
+        raise ValueError(f"expected dict(key=value, ...), got {ast.unparse(node)!r}")
+
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except (SyntaxError, RecursionError, MemoryError) as exc:
+        raise ValueError(f"not a Python expression: {text!r} ({exc})") from None
+    try:
+        return mapping(tree.body)
+    except RecursionError:
+        raise ValueError(f"nested too deeply: {text[:60]!r}...") from None
+
+
+def policy_kwargs_text(pk: dict) -> str:
+    """The zoo-style expression of a ``policy_kwargs`` mapping (activation names as
+    ``nn.<Class>``): the inverse of :func:`parse_policy_kwargs`."""
+    names = {n: c for c, n in ACTIVATIONS.items()}
+
+    def text(v, key=None):
+        if key == "activation_fn" and str(v).lower() in names:
+            return "nn." + names[str(v).lower()]
+        if isinstance(v, dict):
+            if all(isinstance(k, str) and k.isidentifier() for k in v):
+                return "dict(" + ", ".join(f"{k}={text(x, k)}" for k, x in v.items()) + ")"
+            return "{" + ", ".join(f"{k!r}: {text(x, k)}" for k, x in v.items()) + "}"
+        if isinstance(v, list):
+            return "[" + ", ".join(text(x) for x in v) + "]"
+        if isinstance(v, tuple):
+            return "(" + ", ".join(text(x) for x in v) + ("," if len(v) == 1 else "") + ")"
+        return repr(v)
+
+    return text(pk)
 
 
 #: ranges of the numeric hyperparameters every algorithm shares (others: a finite number)

@@ -254,11 +254,12 @@ def tune(base: dict, algo: str, space: dict, timesteps: int, seed: int = 0,
 
 def write_best_yaml(summary: TuneSummary, path: Path, algo: str, argv: list[str],
                     seed: int) -> Path:
-    """The best trial's config as RL-Zoo style YAML (``{DrillString-v0: config}``),
-    with the command, the trial's SI and how to retrain it in a comment header."""
+    """The best trial's config as an RL Zoo hyperparameter file (the layout of
+    ``agents/hyperparams/``: :func:`agents.training.to_file_layout`), with the command,
+    the trial's SI and how to retrain it in a comment header."""
     import yaml
 
-    from agents.training import ENV_ID
+    from agents.training import ENV_ID, to_file_layout
 
     b = summary.best
     head = [f"# {algo.upper()} on {ENV_ID}: the best of {len(summary.trials)} Ray Tune "
@@ -271,7 +272,7 @@ def write_best_yaml(summary: TuneSummary, path: Path, algo: str, argv: list[str]
             f"# retrain: python scripts/train.py --algo {algo} --config {path} --seed {seed}"]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(head) + "\n" + yaml.safe_dump(
-        {ENV_ID: summary.best_config}, sort_keys=False, default_flow_style=None))
+        to_file_layout(summary.best_config), sort_keys=False, default_flow_style=None))
     return path
 
 

@@ -157,10 +157,10 @@ OBS = {"ppo": "full", "sac": "full", "td3": "full", "recurrent_ppo": "surface"}
 
 def _small_config(algo: str, tmp: Path) -> Path:
     doc = yaml.safe_load((HYPER / f"{algo}.yml").read_text())
-    cfg = doc["DrillString-v0"]
-    cfg.update(SMALL[algo])
-    cfg["checkpoint_freq"] = 400
-    cfg["eval"] = dict(cfg["eval"], scenarios=["critical", "wd_rpm=100,ln_mm=1.5"])
+    doc["DrillString-v0"].update(SMALL[algo])
+    project = doc["project"]  # the keys only train.py reads (agents.training.load_config)
+    project["checkpoint_freq"] = 400
+    project["eval"] = dict(project["eval"], scenarios=["critical", "wd_rpm=100,ln_mm=1.5"])
     p = tmp / f"{algo}.yml"
     p.write_text(yaml.safe_dump(doc))
     return p

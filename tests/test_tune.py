@@ -21,9 +21,8 @@ HYPER = ROOT / "agents" / "hyperparams"
 TIMESTEPS, EVAL_FREQ = 256, 128
 #: a PPO that updates within a few hundred env steps; the eval scenarios of test_sb3
 #: (their steady starts are cached by then)
-SMALL = {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 2, "checkpoint_freq": 0,
-         "policy_kwargs": {"net_arch": [32, 32], "activation_fn": "tanh",
-                           "log_std_init": -1.0}}
+SMALL = {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 2,
+         "policy_kwargs": "dict(net_arch=[32, 32], activation_fn=nn.Tanh, log_std_init=-1.0)"}
 SPACE = {"learning_rate": {"grid": [3e-4, 3e-3]}}
 
 
@@ -37,7 +36,8 @@ def _load(name: str):
 def _small_config(tmp: Path) -> Path:
     doc = yaml.safe_load((HYPER / "ppo.yml").read_text())
     doc["DrillString-v0"].update(SMALL)
-    doc["DrillString-v0"]["eval"]["scenarios"] = ["critical", "wd_rpm=100,ln_mm=1.5"]
+    doc["project"]["checkpoint_freq"] = 0  # the keys only train.py reads
+    doc["project"]["eval"]["scenarios"] = ["critical", "wd_rpm=100,ln_mm=1.5"]
     p = tmp / "ppo_small.yml"
     p.write_text(yaml.safe_dump(doc))
     return p

@@ -1,6 +1,7 @@
-# Residual PPO over the whole operating box, hard rock included (RL-Zoo style; keys as
-# documented in ppo.yml, plus ``residual``).  The policy's action is a correction added
-# to a classical controller's, a = clip(a_base + scale * a_rl, -1, 1)
+# Residual PPO over the whole operating box, hard rock included (an RL Zoo file; keys
+# as documented in ppo.yml, plus the residual base, env_wrapper
+# agents.zoo.ResidualWrapper).  The policy's action is a correction added to a
+# classical controller's, a = clip(a_base + scale * a_rl, -1, 1)
 # (agents/residual.py): SoftTorque on the table + the absorber held at K 0.3 % / C 100 %.
 # Why this base: the composite's closed-loop grids (60 s) pick C 100 % in every scenario
 # measured (critical, 90 rpm / 5 mm/s, eps = sigma = 60 and 85 MPa) and K 0.2-0.4 %;
@@ -17,10 +18,11 @@ DrillString-v0:
   n_timesteps: !!float 1e6
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
-  residual:
-    base: soft_torque_absorber
-    base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 100.0}}
-    scale: 0.3
+  env_wrapper:
+    - agents.zoo.ResidualWrapper:
+        base: soft_torque_absorber
+        base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 100.0}}
+        scale: 0.3
   learning_rate: lin_3e-4
   n_steps: 256
   batch_size: 256
@@ -31,18 +33,19 @@ DrillString-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -1.0}
+  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh, log_std_init=-1.0)"
   env_kwargs:
     obs: full
     action_set: full
     episode_s: 20.0
     start: steady
-  randomize:
-    wd_rpm: [80.0, 170.0]
-    vd_mm_s: [4.0, 10.0]
-    eps_mpa: [30.0, 90.0]
-    sigma_mpa: [30.0, 90.0]
-    ln_mm: [0.5, 2.6]
+    randomize:
+      wd_rpm: [80.0, 170.0]
+      vd_mm_s: [4.0, 10.0]
+      eps_mpa: [30.0, 90.0]
+      sigma_mpa: [30.0, 90.0]
+      ln_mm: [0.5, 2.6]
+project:
   eval:
     freq: 25000
     episode_s: 20.0

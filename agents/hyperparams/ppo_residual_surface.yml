@@ -1,5 +1,5 @@
-# Residual PPO, surface-only observations, on DrillString-v0 (RL-Zoo style; keys as documented in ppo.yml, plus
-# ``residual``): the policy's action is a correction added to a classical controller's,
+# Residual PPO, surface-only observations, on DrillString-v0 (an RL Zoo file; keys as documented in ppo.yml, plus
+# the residual base, env_wrapper agents.zoo.ResidualWrapper): the policy's action is a correction added to a classical controller's,
 # a = clip(a_base + scale * a_rl, -1, 1) (agents/residual.py), here SoftTorque on the
 # table + the absorber held at K 0.3 % / C 25 % (the composite's closed-loop choice at
 # the critical point; no per-episode grid search).  Training starts from the cached
@@ -15,10 +15,11 @@ DrillString-v0:
   n_timesteps: !!float 3e5
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
-  residual:
-    base: soft_torque_absorber
-    base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 25.0}}
-    scale: 0.3
+  env_wrapper:
+    - agents.zoo.ResidualWrapper:
+        base: soft_torque_absorber
+        base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 25.0}}
+        scale: 0.3
   learning_rate: lin_3e-4
   n_steps: 256
   batch_size: 256
@@ -29,18 +30,19 @@ DrillString-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -1.0}
+  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh, log_std_init=-1.0)"
   env_kwargs:
     obs: surface
     action_set: full
     episode_s: 20.0
     start: steady
-  randomize:
-    wd_rpm: [90.0, 150.0]
-    vd_mm_s: [5.0, 9.0]
-    eps_mpa: [35.0, 65.0]
-    sigma_mpa: [35.0, 65.0]
-    ln_mm: [0.6, 2.4]
+    randomize:
+      wd_rpm: [90.0, 150.0]
+      vd_mm_s: [5.0, 9.0]
+      eps_mpa: [35.0, 65.0]
+      sigma_mpa: [35.0, 65.0]
+      ln_mm: [0.6, 2.4]
+project:
   eval:
     freq: 25000
     episode_s: 20.0

@@ -16,20 +16,20 @@ DrillString-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: {net_arch: [64], lstm_hidden_size: 64, n_lstm_layers: 1,
-                  activation_fn: tanh, log_std_init: -1.0}
+  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64, n_lstm_layers=1, activation_fn=nn.Tanh, log_std_init=-1.0)"
   env_kwargs:
     obs: surface
     action_set: full
     episode_s: 20.0
     start: equilibrium
     settle_s: 5.0
-  randomize:
-    wd_rpm: [90.0, 150.0]
-    vd_mm_s: [5.0, 9.0]
-    eps_mpa: [35.0, 65.0]
-    sigma_mpa: [35.0, 65.0]
-    ln_mm: [0.6, 2.4]
+    randomize:
+      wd_rpm: [90.0, 150.0]
+      vd_mm_s: [5.0, 9.0]
+      eps_mpa: [35.0, 65.0]
+      sigma_mpa: [35.0, 65.0]
+      ln_mm: [0.6, 2.4]
+project:
   eval:
     freq: 50000
     episode_s: 20.0

@@ -8,11 +8,12 @@ DrillString-v0:
   n_timesteps: !!float 1e6
   policy: MlpLstmPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
-  reward_floor: -4.0
-  residual:
-    base: soft_torque_absorber
-    base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 100.0}}
-    scale: 0.3
+  env_wrapper:
+    - agents.zoo.ResidualWrapper:
+        base: soft_torque_absorber
+        base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 100.0}}
+        scale: 0.3
+    - agents.zoo.RewardFloorWrapper: {floor: -4.0}
   learning_rate: lin_3e-4
   n_steps: 512
   batch_size: 512
@@ -23,19 +24,19 @@ DrillString-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: {net_arch: [64], lstm_hidden_size: 64, n_lstm_layers: 1,
-                  activation_fn: tanh, log_std_init: -1.0}
+  policy_kwargs: "dict(net_arch=[64], lstm_hidden_size=64, n_lstm_layers=1, activation_fn=nn.Tanh, log_std_init=-1.0)"
   env_kwargs:
     obs: surface
     action_set: full
     episode_s: 20.0
     start: steady
-  randomize:
-    wd_rpm: [80.0, 170.0]
-    vd_mm_s: [4.0, 10.0]
-    eps_mpa: [30.0, 90.0]
-    sigma_mpa: [30.0, 90.0]
-    ln_mm: [0.5, 2.6]
+    randomize:
+      wd_rpm: [80.0, 170.0]
+      vd_mm_s: [4.0, 10.0]
+      eps_mpa: [30.0, 90.0]
+      sigma_mpa: [30.0, 90.0]
+      ln_mm: [0.5, 2.6]
+project:
   eval:
     freq: 25000
     episode_s: 20.0

@@ -1,4 +1,4 @@
-# SAC on DrillString-v0 (RL-Zoo style); keys as documented in ppo.yml.
+# SAC on DrillString-v0 (an RL Zoo file); keys as documented in ppo.yml.
 #   python scripts/train.py --algo sac --config agents/hyperparams/sac.yml
 DrillString-v0:
   n_envs: 4
@@ -14,19 +14,20 @@ DrillString-v0:
   train_freq: 1
   gradient_steps: 1
   ent_coef: auto
-  policy_kwargs: {net_arch: [256, 256]}
+  policy_kwargs: "dict(net_arch=[256, 256])"
   env_kwargs:
     obs: full
     action_set: full
     episode_s: 20.0
     start: equilibrium
     settle_s: 5.0
-  randomize:
-    wd_rpm: [90.0, 150.0]
-    vd_mm_s: [5.0, 9.0]
-    eps_mpa: [35.0, 65.0]
-    sigma_mpa: [35.0, 65.0]
-    ln_mm: [0.6, 2.4]
+    randomize:
+      wd_rpm: [90.0, 150.0]
+      vd_mm_s: [5.0, 9.0]
+      eps_mpa: [35.0, 65.0]
+      sigma_mpa: [35.0, 65.0]
+      ln_mm: [0.6, 2.4]
+project:
   eval:
     freq: 25000
     episode_s: 20.0

@@ -1,4 +1,4 @@
-# TD3 on DrillString-v0 (RL-Zoo style); keys as documented in ppo.yml;
+# TD3 on DrillString-v0 (an RL Zoo file); keys as documented in ppo.yml;
 # noise_type (normal | ornstein-uhlenbeck) and noise_std give the action noise.
 #   python scripts/train.py --algo td3 --config agents/hyperparams/td3.yml
 DrillString-v0:
@@ -16,19 +16,20 @@ DrillString-v0:
   gradient_steps: 1
   noise_type: normal
   noise_std: 0.1
-  policy_kwargs: {net_arch: [256, 256]}
+  policy_kwargs: "dict(net_arch=[256, 256])"
   env_kwargs:
     obs: full
     action_set: full
     episode_s: 20.0
     start: equilibrium
     settle_s: 5.0
-  randomize:
-    wd_rpm: [90.0, 150.0]
-    vd_mm_s: [5.0, 9.0]
-    eps_mpa: [35.0, 65.0]
-    sigma_mpa: [35.0, 65.0]
-    ln_mm: [0.6, 2.4]
+    randomize:
+      wd_rpm: [90.0, 150.0]
+      vd_mm_s: [5.0, 9.0]
+      eps_mpa: [35.0, 65.0]
+      sigma_mpa: [35.0, 65.0]
+      ln_mm: [0.6, 2.4]
+project:
   eval:
     freq: 25000
     episode_s: 20.0
