@@ -104,7 +104,7 @@ def _episode(env, policy, steps, seed=0, kick=False, options=None):
 def _kick(env):
     """Move the bit speed of the current state by one ulp (upwards)."""
     u = env.unwrapped
-    if hasattr(u, "core"):
+    if hasattr(u.core, "batch"):  # the main rig's core
         from drill_env import dynamics as dyn
 
         Y = u.core.batch.Y

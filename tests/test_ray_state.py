@@ -117,10 +117,13 @@ def test_zero_copy_unpickled_env_continues_bit_for_bit(which):
     assert not clone.action_space.low.flags.writeable
     # ... but the env's own arrays are writable copies
     core = getattr(clone.unwrapped, "core", None)
-    if core is not None:
+    if hasattr(core, "batch"):  # the main rig's core
         assert core.batch.Y.flags.writeable and core.actions.z.flags.writeable
     acts = _actions(env.action_space.shape)
     assert _run(clone, acts) == _run(env, acts)
+    if core is not None and not hasattr(core, "batch"):  # a variant's core, after steps
+        assert core.ACC.flags.writeable and core.actions.U_held.flags.writeable
+        assert core.sims[0]._require().y.flags.writeable
 
 
 def test_readonly_model_simulator_continues_bit_for_bit():
