@@ -111,6 +111,15 @@ classic laws, designed for a sprung mass on a road, add nothing to a soft, fully
 damped absorber here.  Everything is chaotic: one episode per scenario and point, so
 differences of ~10 % in the score are within the noise.
 
+On the benchmark suite (``scripts/benchmark.py``, 60 s, K = 5 starts, at 165f4ed) the
+laws tie with the held absorber and with each other: SI (BHA) suite mean
+``soft_torque_fixed`` 0.417 [0.401, 0.433], skyhook 0.419 [0.404, 0.435],
+clipped-optimal 0.423 [0.407, 0.438], on-off 0.447 [0.424, 0.469], groundhook 0.452
+[0.429, 0.476], against ``fixed_absorber`` (nominal voltages) 0.566 [0.558, 0.575] and
+the oracle ``soft_torque_absorber`` 0.333 [0.304, 0.366]; the switching laws raise the
+bit's SI (skyhook 0.72, clipped-optimal 0.86, on-off 0.81, groundhook 0.48, held 0.34):
+switching the damper of a soft spring shakes the 120 kg bit.
+
 Per-step code is Python float arithmetic and :mod:`drill_env.fixedla` fixed-order
 products (no BLAS/LAPACK): the same action bits on every CPU.  The clipped-optimal
 design (``expm``, the Riccati equations) uses LAPACK and goes through

@@ -272,3 +272,27 @@ def test_composite_beats_fixed_absorber_critical(name):
     comp = si(lambda e: registry.make(name, e))
     d = comp - fixed
     assert np.all(d < 0) and d.mean() < -0.05, (comp, fixed)
+
+
+def test_no_blas_on_the_per_step_paths():
+    """The laws' per-step methods use no BLAS/LAPACK (numpy's ``@``/``dot``/``linalg``
+    pick a CPU-dependent kernel); the same pattern as tests/test_reproducible.py."""
+    import inspect
+    import re
+
+    blas = re.compile(r"np\.dot|np\.linalg|np\.matmul|np\.einsum|np\.inner|scipy\.linalg|"
+                      r"\bsla\.|\.dot\(|[\w\)\]]\s*@\s*[\w\(\[]|np\.vdot|np\.tensordot")
+    per_step = ("act", "law", "local", "damping", "v_abs", "compression_rate", "reset",
+                "_setup")
+    seen = []
+    for cls in (sa.SemiActiveAbsorber, *sa.LAWS.values(), sa.SoftTorqueSemiActive):
+        for meth in per_step:
+            f = cls.__dict__.get(meth)
+            if f is None:
+                continue
+            f = getattr(f, "__func__", f)
+            src = "\n".join(ln.split("#")[0] for ln in inspect.getsource(f).splitlines())
+            src = re.sub(r'"""[\s\S]*?"""', "", src)
+            seen.append(f"{cls.__name__}.{meth}")
+            assert not blas.search(src), f"{cls.__name__}.{meth}"
+    assert "ClippedOptimal.law" in seen and "Skyhook.law" in seen
