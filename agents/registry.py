@@ -135,6 +135,10 @@ class Entry:
         (cheaper tuning for CI).
     description : str
         One line for listings.
+    oracle : bool
+        True for a controller that tunes itself by simulating the scenario it is scored
+        on (no rig can): the benchmark shows it in its own group and the RL claims are
+        made against the best non-oracle classical controller.
     """
 
     name: str
@@ -145,6 +149,7 @@ class Entry:
     kwargs: dict = field(default_factory=dict)
     quick_kwargs: dict = field(default_factory=dict)
     description: str = ""
+    oracle: bool = False
 
 
 #: name -> :class:`Entry`, in registration order (the benchmark's default order)
@@ -172,13 +177,13 @@ def _check_entry(e: Entry) -> None:
 def register(name: str, target: str, obs: str = "full", kind: str = "classical",
              action_set: str | None = None, kwargs: dict | None = None,
              quick_kwargs: dict | None = None, description: str = "",
-             overwrite: bool = False) -> Entry:
+             overwrite: bool = False, oracle: bool = False) -> Entry:
     """Register a controller class under ``name`` (see :class:`Entry`); returns the entry.
 
     Re-registering an existing name raises ``ValueError`` unless ``overwrite``.
     """
     e = Entry(name, target, obs, kind, action_set, dict(kwargs or {}),
-              dict(quick_kwargs or {}), description)
+              dict(quick_kwargs or {}), description, bool(oracle))
     _check_entry(e)
     if name in REGISTRY and not overwrite:
         raise ValueError(f"controller {name!r} is already registered "
@@ -668,6 +673,7 @@ register("soft_torque_absorber", "agents.composite:Composite",
                  "closed_loop_grid": ((0.1, 0.2, 0.3, 0.4, 0.6, 1.0, 100.0),
                                       (25.0, 50.0, 100.0))},
          quick_kwargs={"quick": True, "closed_loop_grid": ((0.3, 100.0), (25.0,))},
+         oracle=True,
          description="ORACLE: SoftTorque on the table + an absorber grid-searched per scenario "
                      "by simulating that scenario with SoftTorque in the loop")
 # the semi-active classics (agents/semiactive.py): SoftTorque on the table, the absorber

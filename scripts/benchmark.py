@@ -499,7 +499,8 @@ def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | Non
              "suite_si_bit": _stats(cells, suite, "si_bit")["mean"],
              "training_seeds": (len(groups[ctrl]) if ctrl in groups else
                                 training_seeds(entry) if entry is not None else None),
-             "members": groups.get(ctrl), "seed_of": in_group.get(ctrl)}
+             "members": groups.get(ctrl), "seed_of": in_group.get(ctrl),
+             "oracle": bool(getattr(entry, "oracle", False))}
         d["suite_si_bha"], d["held_si_bha"] = d["suite"]["mean"], d["held"]["mean"]
         ranking.append(d)
     for part in ("suite", "held"):
@@ -572,7 +573,8 @@ def markdown(board: dict, a: argparse.Namespace) -> str:
                             for i in range(len(head))) + "|"]
     for d in r0:
         ts = d["training_seeds"]
-        cells = [_rank(d, "suite"), d["controller"], d["kind"], d["obs"],
+        cells = [_rank(d, "suite"), d["controller"],
+                 d["kind"] + (" (oracle)" if d.get("oracle") else ""), d["obs"],
                  "–" if ts is None else f"{ts} (protocol: ≥ 3)" if ts < 3 else str(ts),
                  _ci(d["suite"]), _fmt(d["suite_si_bit"], ".3f")]
         if held:
@@ -684,8 +686,15 @@ def claims(board: dict) -> list[str]:
     # an RL configuration trained with several seeds is judged by its pooled row (seeds
     # x starts), not by its luckiest seed; its members are reported one by one below
     rl = [d for d in r0 if d["kind"] == "rl" and not d.get("seed_of")]
-    cl = [d for d in r0 if d["kind"] != "rl"]
+    # an oracle (tunes itself by simulating the scored scenario) is not a rig's
+    # controller: the claims are made against the best non-oracle classical controller
+    cl = [d for d in r0 if d["kind"] != "rl" and not d.get("oracle")]
+    oracles = [d for d in r0 if d.get("oracle")]
     out = []
+    if oracles:
+        out.append("Oracles (tune themselves by simulating the scenario they are scored on; "
+                   "shown as `classical (oracle)`, not compared below as a rig's controller): "
+                   + ", ".join(f"`{d['controller']}`" for d in oracles) + ".")
     for d in r0:
         if d.get("members"):
             out.append(f"`{d['controller']}` pools the runs of the {len(d['members'])} "
@@ -717,6 +726,10 @@ def claims(board: dict) -> list[str]:
             out.append(f"Aim ({100 * AIM:.0f} % below the best classical controller on the "
                        f"held-out mean): {verdict_} −{100 * AIM:.0f} %.")
     main = parts[0][0]
+    best_or = _best(oracles, main)
+    if best_rl is not None and best_or is not None and math.isfinite(best_rl[main]["mean"]):
+        out.append(_compare(best_rl, best_or, main, f"{parts[0][1]}, best RL against the "
+                                                    "oracle")[0])
     for d in rl:
         if d is best_rl:
             continue

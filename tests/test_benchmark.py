@@ -534,3 +534,29 @@ def test_seeds_of_one_config_are_pooled_and_the_claim_uses_the_pool():
     assert "best RL against best classical: `rl_cfg (3 seeds)`" in text
     assert "`rl_s0`" in text and "pools the runs of the 3 training seeds" in text
     assert "Aim (30 % below" in text and "not met" in text
+
+
+def test_an_oracle_is_labelled_and_not_the_classical_reference():
+    """soft_torque_absorber simulates the scenario to tune itself: the registry marks it,
+    the claims compare the RL policy with the best non-oracle classical controller."""
+    assert registry.get("soft_torque_absorber").oracle
+    assert not registry.get("soft_torque_fixed").oracle
+
+    def rows_of(ctrl, kind, vals):
+        return [dict(controller=ctrl, kind=kind, scenario=scen, held_out=held, obs="full",
+                     si_bha=v, seed=k, si_bit=v, ssi=0.5, stick_fraction=0.0,
+                     off_bottom_fraction=0.0, rop_mm_s=7.0, energy_per_m_mj=9.0,
+                     mse_mpa=60.0, wall_s=1.0, terminated=False, status="ok", error="",
+                     start_extra_s=0.1, **{k_: 1.0 for k_ in agents_bench.SCENARIO_KEYS},
+                     **{"return": -1.0})
+                for scen, held in (("critical", False), ("h1", True))
+                for k, v in enumerate(vals)]
+
+    runs = (rows_of("soft_torque_absorber", "classical", (0.10, 0.11, 0.12))
+            + rows_of("soft_torque_fixed", "classical", (0.40, 0.42, 0.41))
+            + rows_of("rl_a", "rl", (0.20, 0.22, 0.21)))
+    rows = agents_bench.aggregate(runs)
+    board = bench.leaderboard(rows, [("critical", {}, False), ("h1", {}, True)], runs)
+    text = "\n".join(bench.claims(board))
+    assert "best RL against best classical: `rl_a`" in text and "`soft_torque_fixed`" in text
+    assert "Oracles (" in text and "best RL against the oracle" in text
