@@ -36,8 +36,11 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
     * Spaces: ``single_observation_space``/``single_action_space`` are the scalar
       env's; ``observation_space``/``action_space`` are batched (``(N, m)``,
       ``(N, n)`` float32 boxes).
-    * Autoreset: ``AutoresetMode.NEXT_STEP`` (Gymnasium's default; the
-      ``autoreset_mode`` attribute and ``metadata["autoreset_mode"]``): the step after a row terminated or truncated
+    * Autoreset: ``autoreset_mode`` (the attribute and ``metadata["autoreset_mode"]``),
+      ``AutoresetMode.DISABLED`` (TorchRL's choice: rows are reset only by
+      ``reset(options={"reset_mask": mask})``; a row stepped past its end keeps
+      drilling and keeps reporting ``truncated``) or, by default,
+      ``AutoresetMode.NEXT_STEP`` (Gymnasium's default): the step after a row terminated or truncated
       resets it (its action is ignored; reward 0, ``terminated = truncated =
       False``, the reset observation and info).  Autoresets use the constructor's
       scenario defaults and ``randomize``, drawn from the row's own RNG.
@@ -60,7 +63,8 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
                 "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
-                 render_mode: str | None = None, **kwargs):
+                 render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
                              f"None, got {render_mode!r}")
@@ -74,8 +78,8 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
         self.max_episode_steps = check_int("max_episode_steps", max_episode_steps, 1,
                                            MAX_HORIZON, "steps")
         #: Gymnasium's vector-env attribute (as ``metadata["autoreset_mode"]``)
-        self.autoreset_mode = AutoresetMode.NEXT_STEP
-        self.metadata = dict(self.metadata,
+        self.autoreset_mode = _check_autoreset_mode(autoreset_mode)
+        self.metadata = dict(self.metadata, autoreset_mode=self.autoreset_mode,
                              render_fps=max(1, int(round(1.0 / self.control_dt))))
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.core.actions.dim,), np.float32)
         self.single_observation_space = spaces.Box(self.core.obs_low, self.core.obs_high,
@@ -154,7 +158,8 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
         if active is not None:
             trunc &= active
         info = self._vector_info(None, term, reasons)
-        self._autoreset = term | trunc
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset = term | trunc
         return obs, reward, term, trunc, info
 
     def _vector_info(self, mask=None, term=None, reasons=None) -> dict:
@@ -199,6 +204,19 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
         if self._charts is not None:
             self._charts.close()
             self._charts = None
+
+
+def _check_autoreset_mode(mode) -> AutoresetMode:
+    """``NEXT_STEP`` or ``DISABLED`` (an ``AutoresetMode`` or its value string)."""
+    modes = (AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED)
+    try:
+        m = AutoresetMode(mode)
+    except ValueError:
+        m = None
+    if m not in modes:
+        raise ValueError(f"autoreset_mode must be one of {[x.value for x in modes]}, got "
+                         f"{mode!r}")
+    return m
 
 
 __all__ = ["DrillStringVectorEnv"]

@@ -151,3 +151,29 @@ def test_action_zero_maps_are_the_same_inputs():
 def test_action_zero_is_checked():
     with pytest.raises(ValueError, match="action_zero"):
         DrillStringEnv(action_zero="middle")
+
+
+def test_autoreset_disabled_resets_only_through_the_mask():
+    """AutoresetMode.DISABLED (TorchRL): no row resets by itself; reset_mask resets the
+    ended ones, equal to a scalar env's reset with the same RNG stream."""
+    envs = gym.make_vec("DrillString-RGD-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        episode_steps=3, autoreset_mode=AutoresetMode.DISABLED)
+    assert envs.autoreset_mode == AutoresetMode.DISABLED == envs.metadata["autoreset_mode"]
+    envs.reset(seed=1)
+    a = np.zeros((2,) + envs.single_action_space.shape, np.float32)
+    for _ in range(3):
+        o, r, te, tr, info = envs.step(a)
+    assert tr.all()
+    o2, r2, te2, tr2, info2 = envs.step(a)  # no autoreset: the rows keep going
+    assert tr2.all() and info2["t"][0] > info["t"][0] and (r2 != 0).all()
+    o3, info3 = envs.reset(options={"reset_mask": np.array([True, False])})
+    assert info3["t"][0] == 0.0 and list(info3["_t"]) == [True, False]
+    np.testing.assert_array_equal(o3[1], o2[1])  # the other row untouched
+    env = gym.make("DrillString-RGD-v0", episode_steps=3).unwrapped
+    env.reset(seed=1)
+    for _ in range(4):
+        env.step(a[0])
+    np.testing.assert_array_equal(env.reset()[0], o3[0])
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        gym.make_vec("DrillString-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                     autoreset_mode="same-step")
