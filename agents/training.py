@@ -589,7 +589,8 @@ def add_config_args(ap) -> None:
     ap.add_argument("--n-envs", type=positive_int, metavar="N",
                     help="parallel rigs (default: the config's n_envs)")
     ap.add_argument("--episode-s", type=positive_float, metavar="S",
-                    help="override env_kwargs.episode_s (and eval.episode_s) [s]")
+                    help="episode length [s] (default: the config's env_kwargs.episode_s; "
+                         "also sets eval.episode_s)")
     ap.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     ap.add_argument("--threads", type=positive_int, default=1,
                     help="torch threads (default 1: two were ~12x slower on 2 cores)")

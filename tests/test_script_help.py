@@ -46,10 +46,7 @@ TIME_UNIT = r"\[s\]|\[t\*\]|\bseconds?\b|\bs\b"
 
 #: options defined outside scripts/ (agents/ has other owners) that miss a check:
 #: (script, option) -> why; each must still fail, so that a fix removes its entry
-KNOWN = {
-    ("train", "--episode-s"): "agents/training.py add_config_args: no default stated",
-    ("tune", "--episode-s"): "agents/training.py add_config_args: no default stated",
-}
+KNOWN: dict = {}  # (script, option) -> why it is allowed to fail the checks (none now)
 
 
 def _load(name: str):
