@@ -402,7 +402,9 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv in (["-h"], ["--help"]):
         print(USAGE + "\n  info   the cache folder, its entries, total size and bound\n"
-              "  clear  delete every cached steady start")
+              "  clear  delete every cached steady start\n"
+              f"environment: ${ENV_DIR} the cache folder (default: ~/.cache/drill_env); "
+              f"${ENV_MAX_MB} its bound [MB] (default: {DEFAULT_MAX_MB:g})")
         return 0
     if argv == ["info"]:
         i = info()
