@@ -43,7 +43,7 @@ from .fixedla import exp10_each, log10_each
 from .params import (PARAM_RANGES, OptionError, RigParams, _short, check_array, check_int,
                      check_real)
 from .profile import DEFAULT_CELLS
-from .sensing import SensingLayer, resolve_sensing
+from .sensing import ClippedBox, SensingLayer, resolve_sensing
 from .simulator import (DEFAULT_DT, DEFAULT_TOL, PAUSE_S, RPM, Scenario, SimState, check_cells,
                         check_dt, check_scenario_option, check_settle, check_tol,
                         equilibrium_state, operating_point, steady_start)
@@ -533,7 +533,7 @@ class ActionMap:
 
 
 # =====================================================================================
-class Observer:
+class Observer(ClippedBox):
     """Physical signals of each row to the normalised observation (float32).
 
     The normalisation is fixed per episode from the scenario's analytic steady
@@ -569,13 +569,6 @@ class Observer:
         self.v_op = np.ones(self.n)
         self._cols = np.array(self._COLS, dtype=np.int64)
 
-    @property
-    def low(self) -> np.ndarray:
-        return np.full(self.dim, -self.clip, dtype=np.float32)
-
-    @property
-    def high(self) -> np.ndarray:
-        return np.full(self.dim, self.clip, dtype=np.float32)
 
     def reset_row(self, i: int, scenario: Scenario, op, x_top0: float, k_dec: float,
                   c_dec: float) -> None:

@@ -118,6 +118,18 @@ from .params import OptionError, check_int, check_real
 __all__ = ["SENSING_PRESETS", "FieldSensing", "SensingLayer", "LOCAL_SPEC", "LOCAL_NAMES",
            "LOCAL_SIGNALS", "SURFACE_SIGNALS", "local_signals", "check_sensing", "resolve_sensing", "AGE_SCALE_S"]
 
+class ClippedBox:
+    """``low``/``high`` of an observation of ``dim`` entries clipped to ``+-clip``."""
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.full(self.dim, -self.clip, dtype=np.float32)
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.full(self.dim, self.clip, dtype=np.float32)
+
+
 SENSING_PRESETS = ("full", "surface", "field")
 AGE_SCALE_S = 10.0  #: unit of the ``mwd_age`` entry [s]
 
@@ -221,7 +233,7 @@ def _seed_rng(seed: int, stream: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), stream])))
 
 
-class SensingLayer:
+class SensingLayer(ClippedBox):
     """The preset over ``N`` rows: the observation the controller gets and the
     downhole-local signals (module docstring).
 
@@ -268,13 +280,6 @@ class SensingLayer:
         self.va_last = np.zeros(self.n)  # v_a at the last control instant
         self.z_local = np.zeros((self.n, _LOCAL_MEASURED))  # field: this period's noise
 
-    @property
-    def low(self) -> np.ndarray:
-        return np.full(self.dim, -self.clip, dtype=np.float32)
-
-    @property
-    def high(self) -> np.ndarray:
-        return np.full(self.dim, self.clip, dtype=np.float32)
 
     # -- seeds ----------------------------------------------------------------------
     def draw_seed(self, rng: np.random.Generator):
