@@ -512,6 +512,34 @@ def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | Non
     return {"ranking": ranking, "suite": suite, "held": held, "groups": groups}
 
 
+#: the ROP rule: an entry's mean rate of penetration over a part (suite, held-out) should
+#: stay within this fraction of the feed set-point (drilling faster or slower than asked
+#: is not the same task); the leaderboard shows the deviation and marks a breach
+ROP_TOLERANCE = 0.05
+
+
+def rop_deviation(d: dict, names: list[str]) -> float:
+    """Mean over the scenarios ``names`` of ``ROP / V_d - 1`` (cell means), NaN if a
+    cell is missing or not finite."""
+    vals = []
+    for n in names:
+        r = d["rows"].get(n)
+        if r is None:
+            return math.nan
+        v = r.get("rop_mm_s", math.nan) / r.get("vd_mm_s", math.nan) - 1.0
+        if not math.isfinite(v):
+            return math.nan
+        vals.append(v)
+    return float(np.mean(vals)) if vals else math.nan
+
+
+def _rop_cell(v: float) -> str:
+    if not math.isfinite(v):
+        return "–"
+    mark = " ✗" if abs(v) > ROP_TOLERANCE else ""
+    return f"{100 * v:+.1f} %{mark}".replace("-", "−")
+
+
 def _rank(d: dict, part: str) -> str:
     if not math.isfinite(d[part]["mean"]):
         return "–"
@@ -563,7 +591,7 @@ def markdown(board: dict, a: argparse.Namespace) -> str:
     K = a.starts
     ns, nh = len(board["suite"]), len(held)
     head = ["rank", "controller", "kind", "obs", "training seeds",
-            f"SI bha, suite ({ns} × {K})", f"SI bit, suite"]
+            f"SI bha, suite ({ns} × {K})", f"SI bit, suite", "ROP − V_d, suite"]
     if held:
         head += ["rank, held-out", f"SI bha, held-out ({nh} × {K})"]
     head += [f"IQM SI bha, {'held-out' if held else 'suite'} (rl)"]
@@ -576,7 +604,8 @@ def markdown(board: dict, a: argparse.Namespace) -> str:
         cells = [_rank(d, "suite"), d["controller"],
                  d["kind"] + (" (oracle)" if d.get("oracle") else ""), d["obs"],
                  "–" if ts is None else f"{ts} (protocol: ≥ 3)" if ts < 3 else str(ts),
-                 _ci(d["suite"]), _fmt(d["suite_si_bit"], ".3f")]
+                 _ci(d["suite"]), _fmt(d["suite_si_bit"], ".3f"),
+                 _rop_cell(rop_deviation(d, board["suite"]))]
         if held:
             cells += [_rank(d, "held"), _ci(d["held"])]
         part = d["held"] if held else d["suite"]
@@ -619,6 +648,9 @@ def markdown(board: dict, a: argparse.Namespace) -> str:
                 s += " (t)"
             cells.append(s)
         lines.append(f"| {d['controller']} | " + " | ".join(cells) + " |")
+    lines += ["", f"ROP − V_d: the mean over the suite's scenarios of the rate of penetration "
+              f"relative to the feed set-point; ✗ marks an entry outside the ROP rule "
+              f"(±{100 * ROP_TOLERANCE:.0f} %), whose SI is then not for the same task."]
     cl = claims(board)
     if cl:
         lines += ["", "Claims (computed by the benchmark from the tables above):", ""]
@@ -761,6 +793,12 @@ def claims(board: dict) -> list[str]:
             f"`{d['controller']}` drills at {_fmt(d['crit']['rop_mm_s'], '.2f')} mm/s with "
             f"{_fmt(d['crit']['energy_per_m_mj'], '.2f')} MJ/m" for d in crit)
             + " (means over the starts).")
+    dev = [(d, rop_deviation(d, board["suite"])) for d in r0]
+    bad = [f"`{d['controller']}` ({100 * v:+.1f} %)".replace("-", "−") for d, v in dev
+           if math.isfinite(v) and abs(v) > ROP_TOLERANCE]
+    out.append(f"ROP rule (suite-mean ROP within ±{100 * ROP_TOLERANCE:.0f} % of the feed "
+               "set-point): " + ("kept by every entry." if not bad else
+                                 "breached by " + ", ".join(bad) + "."))
     out.append(verdict(board))
     return out
 

@@ -560,3 +560,13 @@ def test_an_oracle_is_labelled_and_not_the_classical_reference():
     text = "\n".join(bench.claims(board))
     assert "best RL against best classical: `rl_a`" in text and "`soft_torque_fixed`" in text
     assert "Oracles (" in text and "best RL against the oracle" in text
+
+
+def test_rop_deviation_and_rule():
+    """The ROP column: mean over the suite of ROP / V_d - 1, marked outside +-5 %."""
+    d = {"rows": {"a": {"rop_mm_s": 7.7, "vd_mm_s": 7.0}, "b": {"rop_mm_s": 5.0,
+                                                             "vd_mm_s": 5.0}}}
+    assert bench.rop_deviation(d, ["a", "b"]) == pytest.approx(0.05)
+    assert bench.rop_deviation(d, ["a"]) == pytest.approx(0.10)
+    assert "✗" in bench._rop_cell(0.10) and "✗" not in bench._rop_cell(-0.04)
+    assert math.isnan(bench.rop_deviation(d, ["a", "missing"]))
