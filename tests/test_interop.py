@@ -50,6 +50,28 @@ needs_zoo = pytest.mark.skipif(not HAVE_ZOO, reason="rl_zoo3 is not installed "
                                "(the interop extra: pip install -e '.[test,interop]')")
 needs_torchrl = pytest.mark.skipif(not HAVE_TORCHRL, reason="torchrl is not installed "
                                    "(the interop extra: pip install -e '.[test,interop]')")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _restore_gymnasium_time_limit():
+    """Importing rl_zoo3 replaces Gymnasium's ``TimeLimit`` process-wide (its
+    ``gym_patches`` add ``info["TimeLimit.truncated"]``); put Gymnasium's back after this
+    module, so that the other test modules see the plain Gymnasium they test against."""
+    import gymnasium.envs.registration as reg
+    import gymnasium.wrappers as wrappers
+    import gymnasium.wrappers.common as common
+
+    mods = (wrappers, common, reg)
+    saved = [(m, m.__dict__["TimeLimit"]) if "TimeLimit" in m.__dict__ else (m, None)
+             for m in mods]
+    yield
+    for m, v in saved:
+        if v is None:
+            m.__dict__.pop("TimeLimit", None)
+        else:
+            m.TimeLimit = v
+
+
 #: the zoo's name of the algorithm of a file (its stem's prefix)
 ZOO_ALGO = {"ppo": "ppo", "recurrent_ppo": "ppo_lstm", "sac": "sac", "td3": "td3"}
 
