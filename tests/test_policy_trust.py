@@ -31,7 +31,8 @@ from agents import registry
 ROOT = Path(__file__).resolve().parent.parent
 BENCHMARK = ROOT / "scripts" / "benchmark.py"
 EVALUATE = ROOT / "scripts" / "evaluate.py"
-SHIPPED = ("ppo_residual_rock", "recurrent_ppo_residual_rock")
+SHIPPED = ("ppo_residual_rock", "ppo_residual_rock_s1", "ppo_residual_rock_s2",
+           "recurrent_ppo_residual_rock")
 
 
 class _Payload:
