@@ -13,7 +13,12 @@ env's normalised action space ``Box(-1, 1)``::
 The flat ``info`` carries the simulator's raw physical signals by name, downhole truth
 included.  A controller reads them only through :class:`Measurements`, which hides
 the downhole ones when the controller runs in ``obs="surface"`` mode: a rig
-measures at the surface what :data:`SURFACE_SIGNALS` lists.
+measures at the surface what :data:`SURFACE_SIGNALS` lists.  In ``"field"`` mode (the
+env's ``sensing="field"`` preset) it gives only what the field sensors deliver, by the
+same names: on the ``surface`` side the noisy surface measurements and the downhole
+values of the mud-pulse telemetry (late, quantised) with their age ``mwd_age``; on the
+``downhole`` side (a controller in the tool at the absorber: :attr:`Controller.side`)
+the tool's own noisy measurements (:data:`drill_env.sensing.FIELD_INFO_KEYS`).
 """
 
 from __future__ import annotations
@@ -27,21 +32,50 @@ import numpy as np
 #: hook load, drum speed, block position and velocity, drawworks current
 SURFACE_SIGNALS = ("t", "w_rt", "surface_torque", "motor_torque", "I_m", "hook_load", "w_dw",
                    "x_top", "v_top", "I")
+#: the observation modes of a controller (``"field"``: the ``field`` sensing preset)
+OBS_MODES = ("full", "surface", "field")
+#: where a controller sits: at the surface (drives) or downhole (the absorber's tool)
+SIDES = ("surface", "downhole")
 
 
 class Measurements:
-    """Physical signals a controller may use: all of them with ``obs="full"``,
-    only :data:`SURFACE_SIGNALS` with ``obs="surface"`` (others raise ``KeyError``)."""
+    """Physical signals a controller may use (by their ``info`` names, SI).
 
-    def __init__(self, obs_mode: str):
-        if obs_mode not in ("full", "surface"):
-            raise ValueError(f"obs_mode must be 'full' or 'surface', got {obs_mode!r}")
-        self.obs_mode = obs_mode
+    ``obs_mode="full"``: all of them; ``"surface"``: only :data:`SURFACE_SIGNALS`
+    (others raise ``KeyError``); ``"field"``: what the ``field`` preset's sensors
+    deliver (the env's ``info`` must come from ``sensing="field"``): with
+    ``side="surface"`` :data:`SURFACE_SIGNALS` as measured (``meas_*``) plus the
+    telemetered :data:`~drill_env.sensing.MWD_SIGNALS` (``mwd_*``) and ``mwd_age``
+    [s]; with ``side="downhole"`` ``t`` and :data:`~drill_env.sensing.LOCAL_SIGNALS`
+    as the tool measures them (``tool_*``)."""
+
+    def __init__(self, obs_mode: str, side: str = "surface"):
+        if obs_mode not in OBS_MODES:
+            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
+        if side not in SIDES:
+            raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+        self.obs_mode, self.side = obs_mode, side
+        if obs_mode == "field":
+            from drill_env.sensing import LOCAL_SIGNALS, MWD_SIGNALS
+
+            if side == "surface":
+                self._map = ([(k, "meas_" + k) for k in SURFACE_SIGNALS[1:]]
+                             + [(k, "mwd_" + k) for k in MWD_SIGNALS] + [("mwd_age", "mwd_age")])
+            else:
+                self._map = [(k, "tool_" + k) for k in LOCAL_SIGNALS[1:]]
 
     def __call__(self, info: dict) -> dict:
         if self.obs_mode == "full":
             return dict(info)
-        return {k: info[k] for k in SURFACE_SIGNALS}
+        if self.obs_mode == "surface":
+            return {k: info[k] for k in SURFACE_SIGNALS}
+        try:
+            m = {"t": info["t"]}
+            m.update((k, info[src]) for k, src in self._map)
+        except KeyError as exc:
+            raise KeyError(f"obs_mode 'field' needs the info of an env with "
+                           f"sensing='field' (no {exc.args[0]!r})") from None
+        return m
 
 
 class Controller(ABC):
@@ -55,13 +89,17 @@ class Controller(ABC):
     action_set : {"full", "absorber", "surface"}
         The env action set the controller's actions are for.
     obs_modes : tuple of str
-        Observation modes the controller supports (``"full"``, ``"surface"``).
+        Observation modes the controller supports (of :data:`OBS_MODES`).
+    side : {"surface", "downhole"}
+        Where the controller sits, which decides what ``"field"`` measurements it gets
+        (:class:`Measurements`).
     """
 
     name = "controller"
     kind = "classical"
     action_set = "full"
-    obs_modes = ("full", "surface")
+    obs_modes = OBS_MODES
+    side = "surface"
 
     def __init__(self, env, obs_mode: str = "full"):
         if obs_mode not in self.obs_modes:
@@ -72,7 +110,7 @@ class Controller(ABC):
                              f"{getattr(u, 'action_set', None)!r}")
         self.env = u
         self.obs_mode = obs_mode
-        self.measure = Measurements(obs_mode)
+        self.measure = Measurements(obs_mode, self.side)
         self.control_dt = float(u.control_dt)
 
     @classmethod

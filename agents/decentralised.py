@@ -14,11 +14,12 @@ single-agent env, with identical results.
   tool at the absorber measures, :data:`drill_env.sensing.LOCAL_SIGNALS`).
 
 In the single-agent env :meth:`Decentralised.act` splits the flat ``info`` into exactly
-those two dicts (:meth:`Decentralised.split`) before either part sees it, so neither can
-read the other side's signals there either.  Both parts read physical ``info`` signals
-(exact, as every classical controller of ``agents/``), not the noisy/telemetered
-observation of the ``field`` preset: under ``field`` they see the actuator dynamics but
-not the sensor noise (a known limit, see the report of issue 16).
+those two dicts (:meth:`Decentralised.split`, :func:`drill_env.multiagent.split_info`)
+before either part sees it, so neither can read the other side's signals there either.
+Both parts read physical ``info`` signals through :class:`agents.base.Measurements`:
+exact under ``full``/``surface`` (the surface part in mode ``"surface"``), and under the
+``field`` preset (mode ``"field"``) only the field measurements: the surface part the
+noisy surface signals and the telemetry, the downhole part the tool's noisy signals.
 
 >>> from drill_env.multiagent import DrillStringParallelEnv
 >>> env = DrillStringParallelEnv(sensing="field", episode_s=1.0)
@@ -67,8 +68,6 @@ class Decentralised(Controller):
 
     def __init__(self, env, obs_mode: str = "full", law: str = "fixed",
                  surface_kw: dict | None = None, **tuning):
-        from drill_env.multiagent import DOWNHOLE_INFO, SURFACE_INFO
-
         from .fixed import FixedAbsorber
         from .semiactive import LAWS, FixedTuning
         from .softtorque import SoftTorque
@@ -77,13 +76,14 @@ class Decentralised(Controller):
         if base.unwrapped.scenario is None:
             raise RuntimeError("reset the env before building Decentralised")
         super().__init__(base, obs_mode)
-        self.surface_keys, self.downhole_keys = SURFACE_INFO, DOWNHOLE_INFO
-        self.surface = SoftTorque(base, obs_mode="surface", **dict(surface_kw or {}))
+        field = getattr(base.unwrapped, "obs_set", "full") == "field"
+        self.surface = SoftTorque(base, obs_mode="field" if field else "surface",
+                                  **dict(surface_kw or {}))
         if law == "fixed":
             kw = {**dataclasses.asdict(FixedTuning()), **tuning}
-            self.downhole = FixedAbsorber(base, "full", **kw)
+            self.downhole = FixedAbsorber(base, "field" if field else "full", **kw)
         elif law in LAWS:
-            self.downhole = LAWS[law](base, "full", **tuning)
+            self.downhole = LAWS[law](base, "field" if field else "full", **tuning)
         else:
             raise ValueError(f"law must be 'fixed' or one of {sorted(LAWS)}, got {law!r}")
         self.law = law
@@ -110,8 +110,9 @@ class Decentralised(Controller):
     # -- the single-agent env -------------------------------------------------------
     def split(self, info: dict) -> tuple[dict, dict]:
         """The surface and downhole agents' infos out of a flat ``info``."""
-        return ({k: info[k] for k in self.surface_keys},
-                {k: info[k] for k in self.downhole_keys})
+        from drill_env.multiagent import split_info
+
+        return split_info(info, "surface"), split_info(info, "downhole")
 
     def act(self, obs, info: dict) -> np.ndarray:
         info_s, info_d = self.split(info)

@@ -283,7 +283,7 @@ class LQGController(LQRController):
     """
 
     name = "lqg"
-    obs_modes = ("surface",)
+    obs_modes = ("surface", "field")
     kf_signals = KF_SIGNALS
 
     def __init__(self, env, obs_mode: str = "surface", force_frac: float = 0.1,

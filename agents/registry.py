@@ -95,7 +95,7 @@ SIDECAR_KWARGS = ("vecnormalize", "deterministic", "algo", "base", "base_kw", "s
 #: sidecar nor ``make(**kw)`` may set or override them
 PINNED_KWARGS = ("path", "vecnormalize", "sha256", "vecnormalize_sha256")
 
-OBS_MODES = ("full", "surface")
+OBS_MODES = ("full", "surface", "field")  # "field": the sensing="field" preset
 KINDS = ("classical", "rl")
 ACTION_SETS = ("full", "absorber", "surface")
 
@@ -599,7 +599,7 @@ def action_set_of(name) -> str:
 def make_env(name, episode_s: float = 60.0, obs: str | None = None,
              env_id: str = "DrillString-v0", **env_kwargs):
     """The ``DrillString-v0`` env ``name`` runs in: its benchmark observation mode (or
-    ``obs``), its action set, ``episode_s`` of drilling (``max_episode_steps`` to
+    ``obs``; ``"field"`` is the env's ``sensing="field"`` preset), its action set, ``episode_s`` of drilling (``max_episode_steps`` to
     match), and ``env_kwargs`` (e.g. the scenario ``wd_rpm=..``, ``eps_mpa=..`` as
     constructor defaults, so that ``from_env`` reads the scenario).  ``env_id``: another
     configuration of the same env (``DrillString-Rig4DOF-v0``, the rigid-bit rig)."""
@@ -611,8 +611,10 @@ def make_env(name, episode_s: float = 60.0, obs: str | None = None,
     e = get(name)
     control_dt = float(env_kwargs.get("control_dt", DEFAULT_CONTROL_DT))
     steps = max(1, int(round(float(episode_s) / control_dt)))
-    return gym.make(env_id, obs=obs or e.obs, action_set=action_set_of(e),
-                    episode_s=float(episode_s), max_episode_steps=steps, **env_kwargs)
+    obs = obs or e.obs
+    info = {"sensing": "field"} if obs == "field" else {"obs": obs}
+    return gym.make(env_id, action_set=action_set_of(e), episode_s=float(episode_s),
+                    max_episode_steps=steps, **info, **env_kwargs)
 
 
 def make(name, env, quick: bool = False, **kw):

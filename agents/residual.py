@@ -72,7 +72,7 @@ class RowView:
         self.i = int(i)
         core = venv.core
         self.action_set = core.actions.action_set
-        self.obs_set = core.observer.obs_set
+        self.obs_set = core.obs_set
         self.control_dt = float(venv.control_dt)
         self.episode_s = float(core.horizon) * self.control_dt
         self.action_space = venv.single_action_space
@@ -198,7 +198,7 @@ class ResidualPolicy(Controller):
 
     kind = "rl"
     name = "residual"
-    obs_modes = ("full", "surface")
+    obs_modes = ("full", "surface", "field")
 
     def __init__(self, env, obs_mode: str | None = None, path=None, base: str | None = None,
                  base_kw: dict | None = None, scale: float = 0.25, name: str | None = None,

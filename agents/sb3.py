@@ -349,7 +349,7 @@ class SB3Policy(Controller):
 
     kind = "rl"
     name = "sb3"
-    obs_modes = ("full", "surface")
+    obs_modes = ("full", "surface", "field")
 
     def __init__(self, env, obs_mode: str | None = None, path=None, vecnormalize=None,
                  deterministic: bool = True, algo: str | None = None, model=None,

@@ -258,7 +258,7 @@ class SemiActiveAbsorber(Controller):
     ----------
     env : gymnasium.Env
         A ``DrillString`` env with ``action_set="full"`` (reset before building).
-    obs_mode : {"full"}
+    obs_mode : {"full", "field"}
     tuning : dataclass instance, optional
         The law's tuning; default the class's tuned defaults.
     **overrides
@@ -267,7 +267,8 @@ class SemiActiveAbsorber(Controller):
 
     name = "semi_active"
     action_set = "full"
-    obs_modes = ("full",)
+    obs_modes = ("full", "field")
+    side = "downhole"  # under "field": the tool's own measurements (agents.base.Measurements)
     signals = DOWNHOLE_SIGNALS
     tuning_cls = SkyhookTuning
 
@@ -549,7 +550,7 @@ class SoftTorqueSemiActive(Composite):
     Parameters
     ----------
     env : gymnasium.Env
-    obs_mode : {"full"}
+    obs_mode : {"full", "field"}
     law : str
         A key of :data:`LAWS` or ``"fixed"`` (the absorber held at ``k_pct``/``c_pct``,
         :class:`FixedTuning`: the non-oracle reference).
@@ -562,7 +563,7 @@ class SoftTorqueSemiActive(Composite):
     """
 
     name = "soft_torque_semiactive"
-    obs_modes = ("full",)
+    obs_modes = ("full", "field")
 
     def __init__(self, env, obs_mode: str = "full", law: str = "skyhook",
                  surface_kw: dict | None = None, quick: bool = False, **tuning):

@@ -636,7 +636,8 @@ def make_callbacks(model_dir: Path, scen, eval_cfg, train_kw, algo, t_start,
     import drill_env  # noqa: F401
     from drill_env.env import DEFAULT_CONTROL_DT
 
-    obs_mode = train_kw.get("obs", "full")
+    obs_mode = policy_obs_mode(train_kw)
+    obs_kw = {"sensing": obs_mode} if obs_mode == "field" else {"obs": obs_mode}
     action_set = train_kw.get("action_set", "full")
     ep_s = float(eval_cfg["episode_s"])
     cdt = float(train_kw.get("control_dt", DEFAULT_CONTROL_DT))
@@ -661,7 +662,7 @@ def make_callbacks(model_dir: Path, scen, eval_cfg, train_kw, algo, t_start,
         def _env(self, name, opts):
             if name not in self.envs:
                 self.envs[name] = gym.make(
-                    ENV_ID, obs=obs_mode, action_set=action_set, episode_s=ep_s,
+                    ENV_ID, **obs_kw, action_set=action_set, episode_s=ep_s,
                     max_episode_steps=max(1, int(round(ep_s / cdt))), **fixed, **opts)
             return self.envs[name]
 
@@ -742,6 +743,13 @@ def save_model(model, stem: Path, algo, obs_mode, action_set, meta=None,
     write_sidecar(zp, obs=obs_mode, action_set=action_set, algo=algo,
                   **dict(meta or {}, **sidecar_meta(residual)))
     return zp
+
+
+def policy_obs_mode(env_kwargs: dict) -> str:
+    """The observation mode of a policy trained with ``env_kwargs`` (its sidecar's
+    ``obs``): a sensing preset's name wins (``"field"``: the env's ``sensing="field"``
+    preset), else ``obs`` (default ``"full"``)."""
+    return env_kwargs.get("sensing") or env_kwargs.get("obs", "full")
 
 
 # -- one training run --------------------------------------------------------------------

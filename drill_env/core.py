@@ -567,6 +567,7 @@ class Observer(ClippedBox):
         self.center = np.zeros((self.n, m))
         self.scale = np.ones((self.n, m))
         self.v_op = np.ones(self.n)
+        self.i_op = np.ones(self.n)  # |drawworks current| at the operating point [A]
         self._cols = np.array(self._COLS, dtype=np.int64)
 
 
@@ -589,6 +590,7 @@ class Observer(ClippedBox):
         c[self._J_C] = math.log10(p.absorber.C_mr_max) - 0.5 * c_dec
         s[self._J_C] = 0.5 * c_dec
         self.v_op[i] = op.v
+        self.i_op[i] = abs(op.I) if op.I != 0.0 else 1.0
 
     def __call__(self, batch: RigBatch, t_episode: np.ndarray) -> np.ndarray:
         """The ``(N, dim)`` float32 observations of all rows."""
@@ -996,6 +998,8 @@ class DrillCore:
             info[k] = info[k] > 0.5
         info.update(zip(dyn.OBS_NAMES, self.batch.OBS[i].tolist()))
         info.update(zip(INPUT_INFO_KEYS, self.actions.U_held[i].tolist()))
+        if self.sensing.field:
+            info.update((k, float(v[0])) for k, v in self.sensing.field_info([i]).items())
         return info
 
     def info_arrays(self, table: np.ndarray | None = None) -> dict:
@@ -1009,6 +1013,7 @@ class DrillCore:
         info.update((name, O[:, k]) for k, name in enumerate(dyn.OBS_NAMES))
         U = self.actions.U_held.copy()
         info.update((name, U[:, c]) for c, name in enumerate(INPUT_INFO_KEYS))
+        info.update(self.sensing.field_info())
         return info
 
     # -- actions --------------------------------------------------------------------

@@ -33,7 +33,10 @@ downhole    ``K_mr``, ``C_mr`` (rows 2, 3)    the downhole-local signals at the 
 * Infos: per agent the physical signals its side measures, exact (like the env's
   ``info``): surface :data:`drill_env.sensing.SURFACE_SIGNALS` + ``input_v_cd``,
   ``input_v_c``; downhole :data:`drill_env.sensing.LOCAL_SIGNALS` + ``input_k_mr``,
-  ``input_c_mr``.  The env's whole flat ``info`` (the truth, for evaluation) is
+  ``input_c_mr``; under ``field`` also that side's measurements
+  (:data:`SURFACE_FIELD_INFO`: the noisy surface ``meas_*`` and the telemetered ``mwd_*``;
+  :data:`DOWNHOLE_FIELD_INFO`: the tool's noisy ``tool_*``; see :mod:`drill_env.sensing`).
+  The env's whole flat ``info`` (the truth, for evaluation) is
   :attr:`DrillStringParallelEnv.last_info`.
 * Seeding: ``reset(seed=s)`` is the env's ``reset(seed=s)``, so an episode equals the
   single-agent env's with the same seed and the concatenated actions, bit for bit.
@@ -60,16 +63,30 @@ except ImportError:  # pragma: no cover - exercised without pettingzoo
 
 from .core import RESET_OPTIONS
 from .env import DrillStringEnv
-from .sensing import LOCAL_NAMES, LOCAL_SIGNALS, SURFACE_SIGNALS
+from .sensing import FIELD_INFO_KEYS, LOCAL_NAMES, LOCAL_SIGNALS, SURFACE_SIGNALS
 
-__all__ = ["DrillStringParallelEnv", "AGENTS", "parallel_env", "SURFACE_INFO", "DOWNHOLE_INFO"]
+__all__ = ["DrillStringParallelEnv", "AGENTS", "parallel_env", "SURFACE_INFO", "DOWNHOLE_INFO",
+           "SURFACE_FIELD_INFO", "DOWNHOLE_FIELD_INFO"]
 
 AGENTS = ("surface", "downhole")
 #: the channels (action-table rows) of each agent
 CHANNELS = {"surface": (0, 1), "downhole": (2, 3)}
 SURFACE_INFO = SURFACE_SIGNALS + ("input_v_cd", "input_v_c")
 DOWNHOLE_INFO = LOCAL_SIGNALS + ("input_k_mr", "input_c_mr")
+#: the ``field`` measurements of each side (added to its info under ``sensing="field"``)
+SURFACE_FIELD_INFO = tuple(k for k in FIELD_INFO_KEYS if not k.startswith("tool_"))
+DOWNHOLE_FIELD_INFO = tuple(k for k in FIELD_INFO_KEYS if k.startswith("tool_"))
 _HIDDEN_AT_SURFACE = ("k_mr", "c_mr")
+
+
+def split_info(info: dict, side: str) -> dict:
+    """The part of a flat ``info`` the agent ``side`` sees (module docstring)."""
+    keys, field = ((SURFACE_INFO, SURFACE_FIELD_INFO) if side == "surface"
+                   else (DOWNHOLE_INFO, DOWNHOLE_FIELD_INFO))
+    out = {k: info[k] for k in keys}
+    if "mwd_age" in info:
+        out.update((k, info[k]) for k in field)
+    return out
 
 
 class DrillStringParallelEnv(ParallelEnv):
@@ -168,8 +185,7 @@ class DrillStringParallelEnv(ParallelEnv):
 
     @staticmethod
     def _infos(info) -> dict:
-        return {"surface": {k: info[k] for k in SURFACE_INFO},
-                "downhole": {k: info[k] for k in DOWNHOLE_INFO}}
+        return {"surface": split_info(info, "surface"), "downhole": split_info(info, "downhole")}
 
     def render(self):
         return self.env.render()

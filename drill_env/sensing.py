@@ -89,8 +89,31 @@ vector row's own RNG) after the ``randomize`` draws, so ``reset(seed=s)`` gives 
 episode bit for bit in a scalar env and in row ``i`` of a vector env reset with ``s - i``
 (``full`` and ``surface`` draw nothing: their RNG streams are unchanged).
 
-``info`` stays the physical truth (as with :mod:`drill_env.wrappers`): the preset acts on
-the observation and the actuators only.
+``info`` keeps the physical truth (as with :mod:`drill_env.wrappers`; the reward and the
+metrics use it).  Under ``field`` it also carries what the rig's sensors deliver, in SI
+(:data:`FIELD_INFO_KEYS`, :meth:`SensingLayer.field_info`), for controllers that work on
+physical signals (``agents.base.Measurements`` in mode ``"field"`` reads only these):
+
+======================  ==============================================================
+keys                    value
+======================  ==============================================================
+``meas_<k>``, ``k`` in  the surface measurement: ``w_rt``, ``surface_torque``, ``I_m``,
+:data:`SURFACE_SIGNALS` ``hook_load``, ``w_dw``, ``x_top`` are the noisy observation
+(but ``t``)             entries in SI (``centre + scale * entry``, so exactly what the
+                        observation shows); ``motor_torque = K_mo n_o I_m`` from the
+                        measured current (a drive computes its torque so); ``v_top``
+                        and the drawworks current ``I`` with the same relative noise
+                        (std ``noise_surface`` x ``v_op``, x ``|I_op|``) from a fourth
+                        per-row generator
+``mwd_<k>``, ``k`` in   the downhole values the telemetry last delivered (quantised,
+:data:`MWD_SIGNALS`     late, held over lost frames) in SI; ``mwd_age`` their age [s]
+``tool_<k>``, ``k`` in  what the tool at the absorber measures now, with the
+:data:`LOCAL_SIGNALS`   ``noise_downhole`` of :meth:`SensingLayer.local_obs` (the same
+(but ``t``)             draws): ``v_a``, ``v_bit = v_a - stroke rate``, ``wob``,
+                        ``tob``, ``w``; the stroke ``x_a - x_bit`` (``x_bit`` is given
+                        exact as the reference: only the difference is measured);
+                        ``k_mr``, ``c_mr`` exact (the tool's own command, as applied)
+======================  ==============================================================
 
 Downhole-local signals (:data:`LOCAL_SPEC`, every preset): what a tool at the absorber
 measures at the control rate without telemetry -- the input of a downhole absorber
@@ -116,7 +139,8 @@ from .fixedla import log10_each
 from .params import OptionError, check_int, check_real
 
 __all__ = ["SENSING_PRESETS", "FieldSensing", "SensingLayer", "LOCAL_SPEC", "LOCAL_NAMES",
-           "LOCAL_SIGNALS", "SURFACE_SIGNALS", "local_signals", "check_sensing", "resolve_sensing", "AGE_SCALE_S"]
+           "LOCAL_SIGNALS", "SURFACE_SIGNALS", "MWD_SIGNALS", "FIELD_INFO_KEYS", "local_signals",
+           "check_sensing", "resolve_sensing", "AGE_SCALE_S"]
 
 class ClippedBox:
     """``low``/``high`` of an observation of ``dim`` entries clipped to ``+-clip``."""
@@ -155,6 +179,13 @@ SURFACE_SIGNALS = ("t", "w_rt", "surface_torque", "motor_torque", "I_m", "hook_l
                    "x_top", "v_top", "I")
 #: the physical signals (keys of the flat ``info``) a downhole tool at the absorber reads
 LOCAL_SIGNALS = ("t", "v_a", "x_a", "x_bit", "v_bit", "wob", "tob", "w", "k_mr", "c_mr")
+#: the downhole signals the MWD telemetry carries (keys of the flat ``info``), in the order
+#: of the observation's downhole entries (bit_speed .. doc)
+MWD_SIGNALS = ("w", "v_bit", "v_a", "wob", "tob", "doc")
+#: the ``info`` keys the ``field`` preset adds (module docstring)
+FIELD_INFO_KEYS = (tuple("meas_" + k for k in SURFACE_SIGNALS[1:])
+                   + tuple("mwd_" + k for k in MWD_SIGNALS) + ("mwd_age",)
+                   + tuple("tool_" + k for k in LOCAL_SIGNALS[1:]))
 _G = 9.80665
 _STROKE_UNIT = 0.01  # m
 
@@ -276,6 +307,8 @@ class SensingLayer(ClippedBox):
         self.k = np.zeros(self.n, dtype=np.int64)
         self.rngs: list = [None] * self.n
         self.local_rngs: list = [None] * self.n
+        self.meas_rngs: list = [None] * self.n  # field: v_top and I noise (stream 3)
+        self.z_meas = np.zeros((self.n, 2))
         self.va_before = np.zeros(self.n)  # v_a at the control instant before the last
         self.va_last = np.zeros(self.n)  # v_a at the last control instant
         self.z_local = np.zeros((self.n, _LOCAL_MEASURED))  # field: this period's noise
@@ -293,6 +326,7 @@ class SensingLayer(ClippedBox):
             if self.field:
                 self.rngs[i] = _seed_rng(s, 1)
                 self.local_rngs[i] = _seed_rng(s, 2)
+                self.meas_rngs[i] = _seed_rng(s, 3)
         self.k[rows] = 0
         self.batch = batch
         self.va_before[rows] = self.va_last[rows] = batch.OBS[rows, dyn.O_VA]
@@ -370,6 +404,47 @@ class SensingLayer(ClippedBox):
         if self.spec.noise_downhole > 0:
             for i in rows.tolist():
                 self.z_local[i] = self.local_rngs[i].standard_normal(_LOCAL_MEASURED)
+        if self.spec.noise_surface > 0:
+            for i in rows.tolist():
+                self.z_meas[i] = self.meas_rngs[i].standard_normal(2)
+
+    def field_info(self, rows=None) -> dict:
+        """The ``field`` measurements in SI (module docstring), ``{key: (len(rows),)
+        float64}`` for the keys of :data:`FIELD_INFO_KEYS` (``rows``: default all);
+        ``{}`` under ``full``/``surface``.  Computed from the state the last step left:
+        the same draws as the observation and :meth:`local_obs`."""
+        if not self.field:
+            return {}
+        rows = np.arange(self.n) if rows is None else np.asarray(rows, dtype=np.int64)
+        b, ob, sp = self.batch, self.base, self.spec
+        O, P = b.OBS[rows], b.P[rows]
+        c, s = ob.center[rows], ob.scale[rows]
+        z = self.last[rows].astype(np.float64)  # the observation shown (noisy surface)
+        phys = c + s * z[:, :c.shape[1]]
+        out = {}
+        i_m = phys[:, 2]
+        surface = {"w_rt": phys[:, 0], "surface_torque": phys[:, 1],
+                   "motor_torque": P[:, dyn.P_KMO] * P[:, dyn.P_NO] * i_m, "I_m": i_m,
+                   "hook_load": phys[:, 3], "w_dw": phys[:, 4],
+                   "x_top": phys[:, 5] + ob.v_op[rows] * b.T[rows],
+                   "v_top": O[:, dyn.O_VTOP] + sp.noise_surface * ob.v_op[rows] * self.z_meas[rows, 0],
+                   "I": O[:, dyn.O_I] + sp.noise_surface * ob.i_op[rows] * self.z_meas[rows, 1]}
+        out.update(("meas_" + k, surface[k]) for k in SURFACE_SIGNALS[1:])
+        held = c[:, self.down] + s[:, self.down] * self.held[rows]
+        out.update(("mwd_" + k, held[:, j]) for j, k in enumerate(MWD_SIGNALS))
+        out["mwd_age"] = (self.k[rows] - self.held_k[rows]) * self.dt
+        zl = sp.noise_downhole * self.z_local[rows] if sp.noise_downhole > 0 else \
+            np.zeros((len(rows), _LOCAL_MEASURED))
+        v_a = O[:, dyn.O_VA] + zl[:, 1] * s[:, 8]
+        stroke = O[:, dyn.O_XA] - O[:, dyn.O_XBIT] + zl[:, 2] * _STROKE_UNIT
+        rate = O[:, dyn.O_VA] - O[:, dyn.O_VBIT] + zl[:, 3] * s[:, 8]
+        tool = {"v_a": v_a, "x_a": O[:, dyn.O_XBIT] + stroke, "x_bit": O[:, dyn.O_XBIT],
+                "v_bit": v_a - rate, "wob": O[:, dyn.O_WOB] + zl[:, 4] * s[:, 9],
+                "tob": O[:, dyn.O_TOB] + zl[:, 5] * s[:, 10],
+                "w": O[:, dyn.O_W] + zl[:, 6] * s[:, 6],
+                "k_mr": O[:, dyn.O_KMR], "c_mr": O[:, dyn.O_CMR]}
+        out.update(("tool_" + k, tool[k]) for k in LOCAL_SIGNALS[1:])
+        return out
 
     def _local(self, batch, rows: np.ndarray) -> np.ndarray:
         ob = self.base

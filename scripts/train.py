@@ -60,7 +60,8 @@ except ImportError:  # imported by path (tests): scripts/ is not on sys.path
 from agents.training import (ALGO_CHOICES, DEFAULT_EVAL, ENV_ID, META_KEYS,  # noqa: E402,F401
                              add_config_args, algo_kwargs, check_held_out,
                              config_from_args, env_kwargs, eval_scenarios, load_config,
-                             make_callbacks, resolve_config, save_model, train)
+                             make_callbacks, policy_obs_mode, resolve_config, save_model,
+                             train)
 
 
 def write_eval_csv(rows, path: Path) -> None:
@@ -142,7 +143,7 @@ def main(argv=None) -> int:
     steps, wall, train_wall = res.steps, res.wall_s, res.train_wall_s
     sps = steps / max(train_wall, 1e-9)
     train_kw = env_kwargs(cfg)
-    zp = save_model(model, out / a.algo, a.algo, train_kw.get("obs", "full"),
+    zp = save_model(model, out / a.algo, a.algo, policy_obs_mode(train_kw),
                     train_kw.get("action_set", "full"),
                     {"env_steps": steps, "train_wall_s": round(train_wall, 1),
                      "seed": a.seed, "config": str(a.config),

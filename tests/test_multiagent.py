@@ -9,8 +9,8 @@ pytest.importorskip("pettingzoo", reason="pettingzoo not installed (pip install 
 from pettingzoo.test import parallel_api_test  # noqa: E402
 
 from drill_env.env import DrillStringEnv  # noqa: E402
-from drill_env.multiagent import (AGENTS, DOWNHOLE_INFO, SURFACE_INFO,  # noqa: E402
-                                  DrillStringParallelEnv)
+from drill_env.multiagent import (AGENTS, DOWNHOLE_FIELD_INFO, DOWNHOLE_INFO,  # noqa: E402
+                                  SURFACE_FIELD_INFO, SURFACE_INFO, DrillStringParallelEnv)
 from drill_env.sensing import LOCAL_NAMES  # noqa: E402
 
 
@@ -33,9 +33,15 @@ def test_spaces_and_infos():
     assert "k_mr" not in env.surface_names and "mwd_age" in env.surface_names
     assert env.observation_space("downhole").shape == (len(LOCAL_NAMES),)
     obs, infos = env.reset(seed=0)
+    # under field (the default) each side also gets its own field measurements only
+    assert set(infos["surface"]) == set(SURFACE_INFO) | set(SURFACE_FIELD_INFO)
+    assert set(infos["downhole"]) == set(DOWNHOLE_INFO) | set(DOWNHOLE_FIELD_INFO)
+    assert "w_rt" not in infos["downhole"] and "w" not in infos["surface"]
+    assert not any(k.startswith("tool_") for k in infos["surface"])
+    assert not any(k.startswith(("meas_", "mwd_")) for k in infos["downhole"])
+    _, infos = DrillStringParallelEnv(sensing="full").reset(seed=0)
     assert set(infos["surface"]) == set(SURFACE_INFO)
     assert set(infos["downhole"]) == set(DOWNHOLE_INFO)
-    assert "w_rt" not in infos["downhole"] and "w" not in infos["surface"]
     for a in AGENTS:
         assert env.observation_space(a).contains(obs[a])
     with pytest.raises(KeyError):
