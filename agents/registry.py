@@ -659,7 +659,9 @@ register("open_loop", "agents.fixed:OpenLoop",
 register("fixed_absorber", "agents.fixed:FixedAbsorber",
          # --quick: a 3 x 2 grid (over the quick episode's horizon) instead of 7 x 4
          quick_kwargs={"tune_kw": {"k_pcts": (0.4, 1.0, 100.0), "c_pcts": (50.0, 100.0)}},
-         description="nominal voltages, absorber tuned by an SI grid search (paper Fig. 8)")
+         oracle=True,
+         description="ORACLE: nominal voltages, absorber tuned by an SI grid search that "
+                     "simulates the scored scenario (paper Fig. 8)")
 register("pid", "agents.pid:PIDController",
          description="PI table-speed loop + PI(D) feed/WOB loop, tuned on the linear model")
 register("soft_torque", "agents.softtorque:SoftTorque",

@@ -42,7 +42,10 @@ Downhole-local measurements (:data:`DOWNHOLE_SIGNALS`)
 ------------------------------------------------------
 The absorber's controller runs in the tool at the absorber; it reads, through
 ``self.measure(info)`` (:class:`agents.base.Measurements`) and nothing else, only these
-physical signals (SI):
+physical signals (SI) -- exact under ``obs_mode="full"``; under ``"field"`` (the env's
+``sensing="field"`` preset; the laws are ``side="downhole"``) as the tool measures them,
+with the preset's downhole sensor noise at the control rate and no telemetry delay
+(``tool_*`` of :data:`drill_env.sensing.FIELD_INFO_KEYS`):
 
 =========  =====================================================================
 signal     how a downhole tool measures it

@@ -265,7 +265,11 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     ``field`` noise and frame losses come from generators seeded per episode by a draw
     from the env's RNG (the vector row's), so ``reset(seed=s)`` repeats an episode bit
     for bit; ``full``/``surface`` draw nothing.  ``info`` (and the reward) is the
-    physical truth in every preset.  ``env.unwrapped.core.local_obs()`` gives the
+    physical truth in every preset; under ``field`` ``info`` also carries what the
+    field sensors deliver, in SI (``meas_*`` the noisy surface signals, ``mwd_*`` and
+    ``mwd_age`` the telemetry, ``tool_*`` the absorber tool's noisy signals:
+    :data:`drill_env.sensing.FIELD_INFO_KEYS`), which controllers on physical signals
+    read in ``agents.base.Measurements`` mode ``"field"``.  ``env.unwrapped.core.local_obs()`` gives the
     downhole-local signals a tool at the absorber measures (every preset; noisy under
     ``field``): the ``downhole`` agent's observation in
     :class:`drill_env.multiagent.DrillStringParallelEnv` (the PettingZoo two-agent

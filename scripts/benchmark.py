@@ -51,6 +51,17 @@ registry's ``quick_kwargs``, e.g. a 3 x 2 absorber grid).  ``--scenario`` adds h
 scenarios (``held_out=True``), e.g. ``--scenario wd_rpm=90,vd_mm_s=5`` (unset keys: the
 critical point's values).
 
+Tracks (``--track``).  ``main`` (the default) runs every controller in its registered
+observation mode (``full`` or ``surface``: exact signals).  ``field`` runs the same
+protocol under the env's ``sensing="field"`` preset (:mod:`drill_env.sensing`: noisy
+surface signals, the downhole ones through mud-pulse telemetry, actuator dynamics), every
+controller in observation mode ``"field"`` (the physical-signal controllers then read
+only the field sensors, :class:`agents.base.Measurements`); by default the non-oracle
+classical controllers whose class has a ``field`` mode and the policies trained under
+the preset (:func:`track_controllers`).  Each track has its own README block
+(:data:`MARKERS`).  Both tables add the best non-oracle classical controller and the best
+RL entry per observation mode (:func:`by_observation`).
+
 Outputs (in ``--out DIR``, default ``results/``):
 
 * ``leaderboard.csv`` -- one row per (controller, scenario): ``controller, kind,
@@ -87,6 +98,7 @@ Examples (from the repository root)::
     python scripts/benchmark.py --quick --out /tmp/bench        # CI
     python scripts/benchmark.py --controllers open_loop,pid --scenario wd_rpm=100,ln_mm=3
     python scripts/benchmark.py --update-readme README.md --no-progress --variants  # the README's block
+    python scripts/benchmark.py --track field --update-readme README.md --no-progress  # the field block
 
 RL policies are code (their files are pickles): only the policies of
 ``agents/policies`` (``$DRILL_ENV_POLICY_DIR``) whose files are listed with matching
@@ -143,6 +155,29 @@ QUICK_EPISODE_S = 10.0
 QUICK_STARTS = 2
 
 MARK_START, MARK_END = "<!-- leaderboard:start -->", "<!-- leaderboard:end -->"
+#: the benchmark's tracks: what the controllers observe (module docstring, "Tracks")
+TRACKS = ("main", "field")
+#: each track's README block markers
+MARKERS = {"main": (MARK_START, MARK_END),
+           "field": ("<!-- leaderboard-field:start -->", "<!-- leaderboard-field:end -->")}
+
+
+def track_controllers(track: str) -> list[str]:
+    """The registered controllers a track runs by default: ``main`` every entry but the
+    field policies (its entries observe ``full`` or ``surface``); ``field`` the
+    non-oracle classical controllers whose class supports the ``field`` observation
+    mode (run with it) and the policies trained under the ``field`` preset."""
+    out = []
+    for n, e in registry.REGISTRY.items():
+        if track == "main":
+            if e.obs != "field":
+                out.append(n)
+        elif e.kind == "rl":
+            if e.obs == "field":
+                out.append(n)
+        elif not e.oracle and "field" in getattr(registry.load_class(e), "obs_modes", ()):
+            out.append(n)
+    return out
 
 
 # -- arguments ---------------------------------------------------------------------------
@@ -198,6 +233,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="add the benchmark's pre-registered held-out scenarios "
                          "(agents.bench.HELD_OUT, before any --scenario; default: on, "
                          "off with --quick)")
+    ap.add_argument("--track", default="main", choices=TRACKS,
+                    help="main: every controller in its own observation mode (full or "
+                         "surface, exact signals); field: every controller under the env's "
+                         "sensing='field' preset (noisy surface signals, the downhole ones "
+                         "through mud-pulse telemetry, actuator dynamics), the non-oracle "
+                         "classical controllers that support it and the policies trained "
+                         "under it; its README block has its own markers (default main)")
     ap.add_argument("--env", default="DrillString-v0", choices=tuple(ENVS),
                     help="the rig configuration (default DrillString-v0; "
                          "DrillString-Rig4DOF-v0: the thesis's rigid-bit rig, with the "
@@ -223,16 +265,16 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def check_markers(text: str) -> tuple[int, int]:
-    """Positions (end of the start marker, start of the end marker); ``ValueError`` if
-    the markers are missing, repeated or out of order."""
-    ns, ne = text.count(MARK_START), text.count(MARK_END)
+def check_markers(text: str, track: str = "main") -> tuple[int, int]:
+    """Positions (end of the start marker, start of the end marker) of ``track``'s
+    block; ``ValueError`` if the markers are missing, repeated or out of order."""
+    start, end = MARKERS[track]
+    ns, ne = text.count(start), text.count(end)
     if ns != 1 or ne != 1:
-        raise ValueError(f"needs exactly one {MARK_START} and one {MARK_END} "
-                         f"(found {ns} and {ne})")
-    i, j = text.index(MARK_START) + len(MARK_START), text.index(MARK_END)
+        raise ValueError(f"needs exactly one {start} and one {end} (found {ns} and {ne})")
+    i, j = text.index(start) + len(start), text.index(end)
     if j < i:
-        raise ValueError(f"{MARK_END} comes before {MARK_START}")
+        raise ValueError(f"{end} comes before {start}")
     return i, j
 
 
@@ -268,8 +310,13 @@ def parse_args(argv=None) -> argparse.Namespace:
             report=lambda line: print(f"benchmark.py: {line}", file=sys.stderr))
     except registry.PolicyRefused as exc:
         _fail(f"--allow-untrusted: {exc}")
+    if a.track == "field" and (a.variants or a.env != "DrillString-v0"):
+        ap.error("--track field is the main rig (DrillString-v0) only, without --variants")
     if a.controllers is None:
-        a.controllers = list(ENVS[a.env] or registry.names())
+        try:
+            a.controllers = list(ENVS[a.env] or track_controllers(a.track))
+        except registry.ControllerImportError as exc:
+            _fail(str(exc))
     refused = [c for c in a.controllers if c not in registry.REGISTRY
                and c in registry.REFUSED]
     if refused:
@@ -301,7 +348,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         if not p.is_file():
             ap.error(f"--update-readme: no file {p}")
         try:
-            check_markers(p.read_text())
+            check_markers(p.read_text(), a.track)
         except ValueError as exc:
             ap.error(f"--update-readme {p}: {exc}")
     return a
@@ -319,6 +366,8 @@ def build_tasks(a: argparse.Namespace) -> list[dict]:
     extras = [start_extra_s(k, a.start_extra_s) for k in seeds]
     for name in a.controllers:
         e = registry.get(name)
+        if a.track == "field" and e.obs != "field":
+            e = registry.with_obs(name, "field")
         for scen, opts, held in a.scenarios:
             tasks.append({"entry": e, "scenario": scen, "options": opts, "env_id": a.env,
                           "seeds": seeds, "start_extras": extras, "held_out": held,
@@ -651,11 +700,42 @@ def markdown(board: dict, a: argparse.Namespace) -> str:
     lines += ["", f"ROP − V_d: the mean over the suite's scenarios of the rate of penetration "
               f"relative to the feed set-point; ✗ marks an entry outside the ROP rule "
               f"(±{100 * ROP_TOLERANCE:.0f} %), whose SI is then not for the same task."]
+    lines += by_observation(board)
     cl = claims(board)
     if cl:
         lines += ["", "Claims (computed by the benchmark from the tables above):", ""]
         lines += [f"- {c}" for c in cl]
     return "\n".join(lines) + "\n"
+
+
+OBS_LABELS = {"full": "full (exact state)", "surface": "surface (exact surface signals)",
+              "field": "field (noisy surface, MWD telemetry, actuator dynamics)"}
+
+
+def by_observation(board: dict) -> list[str]:
+    """Markdown lines: per observation mode of the board, its best non-oracle classical
+    controller and its best RL entry (pooled rows for seed groups), chosen by the
+    held-out mean (the suite mean without a held-out set), with their suite and
+    held-out means and intervals -- what each information structure costs."""
+    r0 = board["ranking"]
+    part = "held" if board["held"] else "suite"
+    modes = list(dict.fromkeys(d["obs"] for d in r0))
+    head = ["observation", "best classical", "suite", "held-out", "best RL", "suite",
+            "held-out"]
+    lines = ["", f"Best per observation mode (non-oracle classical; RL seed groups pooled; "
+                 f"chosen by the {'held-out' if part == 'held' else 'suite'} mean):", "",
+             "| " + " | ".join(head) + " |", "|---|---|---:|---:|---|---:|---:|"]
+    for m in modes:
+        cells = [OBS_LABELS.get(m, m)]
+        for kind in ("classical", "rl"):
+            ds = [d for d in r0 if d["obs"] == m and (d["kind"] == "rl") == (kind == "rl")
+                  and not d.get("oracle") and not d.get("seed_of")]
+            b = _best(ds, part)
+            cells += (["–", "–", "–"] if b is None else
+                      [f"`{b['controller']}`", _ci(b["suite"]),
+                       _ci(b["held"]) if board["held"] else "–"])
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
 
 
 #: the project's aim for the RL policies: this far below the best classical controller
@@ -959,7 +1039,7 @@ def file_hashes(files: list[str], root: Path = ROOT) -> dict[str, str]:
 
 def protocol(a: argparse.Namespace) -> dict:
     """The settings that determine the numbers (also in the block's metadata)."""
-    return {"env": a.env, "episode_s": a.episode_s, "starts": a.starts,
+    return {"env": a.env, "track": a.track, "episode_s": a.episode_s, "starts": a.starts,
             "start_extra_s": a.start_extra_s, "start_seed": START_SEED,
             "quick": bool(a.quick), "variants": bool(a.variants),
             "controllers": list(a.controllers),
@@ -1148,9 +1228,9 @@ def parse_block(text: str) -> tuple[dict | None, str]:
     return None, text
 
 
-def update_readme(path: Path, block: str) -> None:
+def update_readme(path: Path, block: str, track: str = "main") -> None:
     text = path.read_text()
-    i, j = check_markers(text)
+    i, j = check_markers(text, track)
     path.write_text(text[:i] + block + text[j:])
 
 
@@ -1173,15 +1253,18 @@ def _json_clean(v):
 
 # -- main --------------------------------------------------------------------------------
 def check_controllers(a: argparse.Namespace) -> None:
-    """Import every selected controller and check its observation mode, before running."""
+    """Import every selected controller and check its observation mode (the track's),
+    before running."""
     for name in a.controllers:
         e = registry.get(name)
         cls = registry.load_class(e)  # ControllerImportError names it
         modes = tuple(getattr(cls, "obs_modes", ("full", "surface")))
-        if e.obs not in modes:
+        obs = "field" if a.track == "field" else e.obs
+        if obs not in modes:
+            where = "the field track runs it" if a.track == "field" else "it is registered to run"
             raise registry.ControllerImportError(
-                f"controller {name!r} ({e.target}) is registered to run in obs={e.obs!r} "
-                f"but supports only {modes}")
+                f"controller {name!r} ({e.target}): {where} in obs={obs!r} but it supports "
+                f"only {modes}")
 
 
 def main(argv=None) -> int:
@@ -1225,7 +1308,7 @@ def main(argv=None) -> int:
     print(text_table(board, a))
     print()
     if a.update_readme is not None:
-        update_readme(a.update_readme, readme_block(md, a, prov))
+        update_readme(a.update_readme, readme_block(md, a, prov), a.track)
         print(f"updated the leaderboard block of {a.update_readme}")
     print(f"wrote {out / 'leaderboard.csv'}, {out / 'runs.csv'}, {out / 'controllers.csv'}, "
           f"{out / 'leaderboard.md'}, {out / 'leaderboard.json'}, {out / 'provenance.json'}, "

@@ -323,6 +323,39 @@ def test_rig4dof_benchmark_runs_the_absorber_free_controllers(tmp_path):
     assert (out / "leaderboard.md").read_text().startswith("DrillString-Rig4DOF-v0: ")
 
 
+def test_field_track_runs_the_field_legal_controllers_under_the_preset(tmp_path):
+    """``--track field``: by default the non-oracle classical controllers that support
+    the ``field`` mode (no oracle, no LQR on the exact state) and the policies trained
+    under the preset; every run is under ``sensing="field"``, and the block has its own
+    markers."""
+    a = bench.parse_args(["--track", "field", "--quick", "--out", str(tmp_path / "x")])
+    assert "soft_torque_fixed" in a.controllers and "lqg" in a.controllers
+    assert not {"soft_torque_absorber", "fixed_absorber", "lqr"} & set(a.controllers)
+    assert all(registry.get(n).obs == "field" for n in a.controllers
+               if registry.get(n).kind == "rl")
+    assert not any(registry.get(n).obs == "field" for n in bench.track_controllers("main"))
+    out = tmp_path / "o"
+    readme = tmp_path / "R.md"
+    readme.write_text("a\n<!-- leaderboard:start -->\nmain\n<!-- leaderboard:end -->\n"
+                      "<!-- leaderboard-field:start -->\n<!-- leaderboard-field:end -->\n")
+    assert bench.main(["--track", "field", "--quick", "--out", str(out), "--no-progress",
+                       "--controllers", "open_loop,soft_torque_skyhook", "--workers", "1",
+                       "--update-readme", str(readme)]) == 0
+    rows = list(csv.DictReader(open(out / "runs.csv")))
+    assert {r["obs"] for r in rows} == {"field"} and len(rows) == 8
+    text = readme.read_text()
+    assert "\nmain\n" in text  # the main block is untouched
+    i, j = bench.check_markers(text, "field")
+    assert "Generated with `python scripts/benchmark.py --track field" in text[i:j]
+    assert "| field (noisy surface" in text[i:j]
+    assert json.loads((out / "provenance.json").read_text())["protocol"]["track"] == "field"
+    # an oracle (or a controller without a field mode) named on the field track is refused
+    assert bench.main(["--track", "field", "--quick", "--out", str(tmp_path / "p"),
+                       "--controllers", "lqr", "--no-progress"]) == 1
+    with pytest.raises(SystemExit):
+        bench.parse_args(["--track", "field", "--variants"])
+
+
 # -- registry ----------------------------------------------------------------------------
 def test_registry_names_and_modes():
     assert registry.names()[:7] == ["open_loop", "fixed_absorber", "pid", "soft_torque",

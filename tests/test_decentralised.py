@@ -49,3 +49,44 @@ def test_parts_see_only_their_side():
     assert "w_rt" not in info_d and "hook_load" not in info_d and "wob" in info_d
     with pytest.raises(KeyError):  # the surface part cannot run on downhole signals
         ctrl.act_surface(None, info_d)
+
+
+@pytest.mark.parametrize("sensing, law", [("field", "skyhook"), ("field", "clipped_optimal"),
+                                          ("full", "groundhook")])
+def test_the_registry_composite_is_the_decentralised_controller(sensing, law):
+    """``soft_torque_<law>`` (one controller on the flat info, in the env's observation
+    mode) and Decentralised (each part on its side's info only) act the same, step for
+    step: under ``field`` both read only the field sensors (the surface part the noisy
+    surface signals, the downhole law the tool's noisy signals)."""
+    from agents.semiactive import SoftTorqueSemiActive
+
+    a, b = (DrillStringEnv(sensing=sensing, episode_s=3.0) for _ in range(2))
+    a.reset(seed=2)
+    b.reset(seed=2)
+    ca = SoftTorqueSemiActive(a, obs_mode=a.unwrapped.obs_set, law=law)
+    cb = Decentralised(b, law=law)
+    for c in (ca, cb):
+        c.reset(seed=2)
+    oa, ia = a.reset(seed=2)
+    ob, ib = b.reset(seed=2)
+    for _ in range(60):
+        x, y = ca.act(oa, ia), cb.act(ob, ib)
+        assert np.array_equal(x, y)
+        oa, _, ta, tra, ia = a.step(x)
+        ob, _, tb, trb, ib = b.step(y)
+        if ta or tra:
+            break
+    assert ca.parts[1].measure.side == "downhole"
+    assert ca.parts[0].measure.obs_mode == sensing
+
+
+def test_field_laws_do_not_read_the_truth():
+    """Under ``field`` a semi-active law reads the tool's noisy signals: its commands
+    differ from the same law on the exact signals of the same states."""
+    from agents.semiactive import Skyhook
+
+    env = DrillStringEnv(sensing="field", episode_s=2.0)
+    obs, info = env.reset(seed=3)
+    field = Skyhook(env, obs_mode="field")
+    exact = Skyhook(env, obs_mode="full")
+    assert field.local(info)["v_a"] == info["tool_v_a"] != exact.local(info)["v_a"]

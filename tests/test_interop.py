@@ -200,7 +200,8 @@ def test_zoo_builds_what_train_py_builds(path, tmp_path):
         res = chain.get("ResidualWrapper")
         if cfg.get("residual"):
             r = cfg["residual"]
-            assert (res.base, res.base_kw, res.scale) == (r["base"], r["base_kw"], r["scale"])
+            assert (res.base, res.base_kw, res.scale) == (r["base"], r.get("base_kw", {}),
+                                                           r["scale"])
         else:
             assert res is None
         floor = chain.get("RewardFloorWrapper")

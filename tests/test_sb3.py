@@ -375,8 +375,14 @@ def test_every_config_parses_and_its_residual_base_exists(path):
     assert not set(algo_kwargs(cfg, "ppo", 4)) & set(META_KEYS)
     res = residual_spec(cfg.get("residual"))
     if "residual" in path.stem:
-        assert res["base"] == "soft_torque_absorber" and 0 < res["scale"] <= 1
+        from agents import registry
+
+        e = registry.get(res["base"])  # a registered classical, a rig's (not an oracle's
+        assert e.kind == "classical" and 0 < res["scale"] <= 1  # per-scenario search)
+        assert not e.oracle or {"k_pct", "c_pct"} <= set(res["base_kw"].get("absorber_kw", {}))
         assert kw["start"] == "steady"
+        if kw.get("sensing") == "field":
+            assert "field" in registry.load_class(e).obs_modes
     else:
         assert res is None
 

@@ -202,3 +202,117 @@ def test_surface_signals_match_agents_base():
     from drill_env.sensing import SURFACE_SIGNALS
 
     assert SURFACE_SIGNALS == agents_surface
+
+
+# -- the field measurements in info (what physical-signal controllers read) -------------
+def _field_infos(env, acts, seed=0):
+    obs, info = env.reset(seed=seed)
+    out = [(obs, info, env.unwrapped.core.local_obs()[0])]
+    for a in acts:
+        obs, _, term, trunc, info = env.step(a)
+        out.append((obs, info, env.unwrapped.core.local_obs()[0]))
+        if term or trunc:
+            break
+    return out
+
+
+def test_field_info_is_the_observation_in_SI():
+    """meas_* are the noisy observation entries in SI, mwd_* the telemetered ones,
+    tool_* the downhole-local observation's noisy entries: one set of draws."""
+    from drill_env.sensing import FIELD_INFO_KEYS, MWD_SIGNALS
+
+    env = DrillStringEnv(sensing="field", episode_s=10.0)
+    steps = _field_infos(env, _actions(150), seed=3)
+    core = env.unwrapped.core
+    c, s = core.observer.center[0], core.observer.scale[0]
+    names = env.unwrapped.obs_names
+    surface = {"table_speed": "w_rt", "surface_torque": "surface_torque",
+               "motor_current": "I_m", "hook_load": "hook_load", "drum_speed": "w_dw"}
+    down = ("bit_speed", "bit_velocity", "bha_velocity", "wob", "tob", "doc")
+    p = env.unwrapped.scenario.params
+    for obs, info, loc in steps[1:]:
+        assert set(FIELD_INFO_KEYS) <= set(info)
+        for name, key in surface.items():
+            j = names.index(name)
+            assert info["meas_" + key] == pytest.approx(c[j] + s[j] * float(obs[j]), rel=1e-12)
+        assert info["meas_motor_torque"] == pytest.approx(p.K_mo * p.n_o * info["meas_I_m"])
+        for name, key in zip(down, MWD_SIGNALS):
+            j = names.index(name)
+            assert info["mwd_" + key] == pytest.approx(c[j] + s[j] * float(obs[j]), rel=1e-6,
+                                                       abs=1e-9 * abs(s[j]))
+        assert info["mwd_age"] == pytest.approx(10.0 * float(obs[-1]), abs=1e-5)
+        # the tool: the local observation's noisy entries, in SI
+        stroke = (info["tool_x_a"] - info["tool_x_bit"]) / 0.01
+        ls = float(loc[LOCAL_NAMES.index("stroke")])
+        assert stroke == pytest.approx(ls, abs=1e-5) or (abs(ls) == 10.0 and abs(stroke) > 10)
+        j = names.index("wob")
+        assert info["tool_wob"] == pytest.approx(  # loc is float32
+            c[j] + s[j] * float(loc[LOCAL_NAMES.index("wob")]), abs=1e-6 * s[j])
+        assert info["tool_x_bit"] == info["x_bit"] and info["tool_k_mr"] == info["k_mr"]
+
+
+def test_field_measurements_noise_and_delay():
+    """Over an episode: the surface measurements scatter around the truth by the preset's
+    relative noise; the telemetered bit speed is the truth of its sampling instant."""
+    env = DrillStringEnv(sensing="field", episode_s=40.0)
+    steps = _field_infos(env, _actions(800), seed=5)
+    op = env.unwrapped.core.observer
+    w_op, v_op, i_op = op.scale[0, 0], op.v_op[0], op.i_op[0]
+    infos = [i for _, i, _ in steps]
+    rel = np.array([(i["meas_w_rt"] - i["w_rt"]) / w_op for i in infos])
+    assert rel.std() == pytest.approx(0.01, rel=0.1) and abs(rel.mean()) < 0.002
+    for key, scale in (("v_top", v_op), ("I", i_op)):
+        e = np.array([(i["meas_" + key] - i[key]) / scale for i in infos])
+        assert e.std() == pytest.approx(0.01, rel=0.1)
+    # a frame sampled at step k arrives 7 s (140 steps) later: mwd_w then tracks w of
+    # 7 s before within the downhole noise (2 % of w_op) and the 8-bit step (1.6 %)
+    ages = np.array([i["mwd_age"] for i in infos])
+    assert ages.min() >= 0 and ages.max() < 20.0
+    ok = [k for k, i in enumerate(infos) if k >= 140 and abs(i["mwd_age"] - 7.0) < 1e-9]
+    assert len(ok) > 3
+    err = np.array([(infos[k]["mwd_w"] - infos[k - 140]["w"]) / w_op for k in ok])
+    assert np.abs(err).max() < 0.1
+    # the downhole tool's signals: noisy, unbiased, at the control rate
+    e = np.array([(i["tool_w"] - i["w"]) / w_op for i in infos])
+    assert e.std() == pytest.approx(0.02, rel=0.1)
+
+
+def test_full_preset_info_has_no_field_keys_and_vector_equals_scalar():
+    from drill_env.sensing import FIELD_INFO_KEYS
+
+    env = DrillStringEnv(episode_s=1.0)
+    _, info = env.reset(seed=0)
+    assert not set(FIELD_INFO_KEYS) & set(info)
+    kw = dict(sensing="field", episode_s=1.0)
+    vec = DrillStringVectorEnv(num_envs=2, **kw)
+    envs = [DrillStringEnv(**kw) for _ in range(2)]
+    _, iv = vec.reset(seed=4)
+    infos = [e.reset(seed=4 + i)[1] for i, e in enumerate(envs)]
+    acts = _actions(30, seed=9).reshape(15, 2, 4)
+    for k in range(15):
+        _, _, _, _, iv = vec.step(acts[k])
+        infos = [e.step(acts[k, i])[4] for i, e in enumerate(envs)]
+        for key in FIELD_INFO_KEYS:
+            for i in range(2):
+                assert iv[key][i] == infos[i][key], (k, key)
+
+
+def test_measurements_field_mode_reads_only_the_field_sensors():
+    from agents.base import SURFACE_SIGNALS, Measurements
+    from drill_env.sensing import LOCAL_SIGNALS, MWD_SIGNALS
+
+    env = DrillStringEnv(sensing="field", episode_s=2.0)
+    env.reset(seed=1)
+    _, _, _, _, info = env.step(np.zeros(4, np.float32))
+    m = Measurements("field")(info)
+    assert set(m) == set(SURFACE_SIGNALS) | set(MWD_SIGNALS) | {"mwd_age"}
+    assert m["w_rt"] == info["meas_w_rt"] != info["w_rt"]
+    assert m["w"] == info["mwd_w"] != info["w"]
+    d = Measurements("field", "downhole")(info)
+    assert set(d) == set(LOCAL_SIGNALS)
+    assert d["v_a"] == info["tool_v_a"] != info["v_a"]
+    full_info = DrillStringEnv(episode_s=2.0).reset(seed=1)[1]
+    with pytest.raises(KeyError, match="sensing='field'"):
+        Measurements("field")(full_info)
+    with pytest.raises(ValueError, match="side"):
+        Measurements("field", "rig floor")

@@ -8,13 +8,13 @@
 # field classical soft_torque_fixed (SoftTorque on the table from the noisy surface
 # signals, the absorber held at K 0.2 % / C 100 %, tuned once on the training box: no
 # per-scenario search), which runs unchanged under the preset.
-#   python scripts/train.py --algo recurrent_ppo --config agents/hyperparams/recurrent_ppo_residual_field.yml --timesteps 300000 --seed S --out runs/recurrent_ppo_residual_field_sS
-# Selection rule, fixed before any result on HELD_OUT: seeds 0, 1, 2 at 300 k env steps
+#   python scripts/train.py --algo recurrent_ppo --config agents/hyperparams/recurrent_ppo_residual_field.yml --timesteps 200000 --seed S --out runs/recurrent_ppo_residual_field_sS
+# Selection rule, fixed before any result on HELD_OUT: seeds 0, 1, 2 at 200 k env steps
 # each; each seed's best.* (lowest eval-block mean SI) is shipped and the benchmark's
 # field track pools the three.
 DrillString-v0:
   n_envs: 8
-  n_timesteps: !!float 3e5
+  n_timesteps: !!float 2e5
   policy: MlpLstmPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
   env_wrapper:
