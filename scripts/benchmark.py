@@ -1006,24 +1006,43 @@ def cpu_info() -> dict:
             "count": os.cpu_count()}
 
 
-def input_files(extra=()) -> list[str]:
+def input_files(extra=(), controllers=None) -> list[str]:
     """The repository files the benchmark's numbers depend on: every module of the
     repository imported by this process or (``extra``: what the runs report,
     :func:`agents.bench.repo_files`) by the workers -- the physics, the env, the
-    controllers, the policy loaders and the protocol --, this script, and the policy
-    MANIFEST (the SHA-256 of every shipped policy file)."""
+    controllers, the policy loaders and the protocol --, this script, and the files of
+    every RL policy among ``controllers`` (its ``.zip``, statistics and sidecar, whose
+    SHA-256 the MANIFEST pins; ``None``: the whole MANIFEST), so that shipping another
+    policy does not make a block that did not run it stale."""
     import agents.runner  # noqa: F401
     import drill_env.env  # noqa: F401
     import drill_env.simulator  # noqa: F401
     from agents.bench import repo_files
 
     files = {"scripts/benchmark.py", *repo_files(), *extra}
-    man = registry.policy_dir() / registry.MANIFEST_NAME
-    try:
-        files.add(man.resolve().relative_to(ROOT).as_posix())
-    except ValueError:
-        pass
+    if controllers is None:
+        paths = [registry.policy_dir() / registry.MANIFEST_NAME]
+    else:
+        paths = [p for n in controllers for p in policy_files(registry.get(n))]
+    for p in paths:
+        try:
+            files.add(Path(p).resolve().relative_to(ROOT).as_posix())
+        except ValueError:
+            pass
     return sorted(files)
+
+
+def policy_files(entry) -> list[Path]:
+    """The files an RL entry unpickles or reads (model, statistics, sidecar); ``[]`` for
+    a classical controller."""
+    path = entry.kwargs.get("path") if entry.kind == "rl" else None
+    if not path:
+        return []
+    zp = Path(path)
+    vn = entry.kwargs.get("vecnormalize")
+    out = [zp, zp.with_suffix(".json")]
+    out.append(Path(vn) if vn else zp.with_name(zp.stem + ".vecnormalize.pkl"))
+    return [p for p in out if p.is_file()]
 
 
 def file_hashes(files: list[str], root: Path = ROOT) -> dict[str, str]:
@@ -1074,7 +1093,7 @@ def provenance(a: argparse.Namespace, wall_s: float | None = None, files=()) -> 
             pk[name] = None
     commit = (_git("rev-parse", "HEAD") or "").strip() or None
     status = _git("status", "--porcelain", "--untracked-files=no")
-    hashes = file_hashes(input_files(files))
+    hashes = file_hashes(input_files(files, a.controllers))
     proto = protocol(a)
     return {"command": command_line(a), "starts": a.starts, "start_extra_s": a.start_extra_s,
             "episode_s": a.episode_s, "workers": a.workers, "git_commit": commit,

@@ -152,16 +152,33 @@ def run_env(env_id, kick=False):
     return hs
 
 
+def gym_make_field():
+    import gymnasium as gym
+
+    import drill_env  # noqa: F401
+
+    return gym.make("DrillString-v0", sensing="field", episode_s=EPISODE_S,
+                    max_episode_steps=int(round(EPISODE_S / 0.05)))
+
+
 def classical_names() -> list:
     from agents import registry
 
     return [n for n in registry.names(kind="classical")]
 
 
-def run_controller(name):
+def field_names() -> list:
+    """The controllers of the benchmark's field track (``--track field``)."""
     from agents import registry
 
-    env = registry.make_env(name, episode_s=EPISODE_S)
+    return [n for n, e in registry.REGISTRY.items() if e.kind == "classical" and not e.oracle
+            and "field" in getattr(registry.load_class(e), "obs_modes", ())]
+
+
+def run_controller(name, obs=None):
+    from agents import registry
+
+    env = registry.make_env(name, episode_s=EPISODE_S, obs=obs)
     ctrl = registry.make(name, env, quick=True)
     env.reset(seed=0)
     ctrl.reset(seed=0)
@@ -193,6 +210,13 @@ def hashes() -> dict:
         runs[f"env:{env_id}"] = run_env(env_id).hexdigest()
     for name in classical_names():
         runs[f"ctrl:{name}"] = run_controller(name).hexdigest()
+    # the field preset: its noise, telemetry and actuator dynamics, and the controllers
+    # of the field track on the field sensors
+    env = gym_make_field()
+    runs["env:DrillString-v0:field"] = _episode(env, _random_policy(env), int(round(
+        EPISODE_S / 0.05))).hexdigest()
+    for name in field_names():
+        runs[f"field:{name}"] = run_controller(name, obs="field").hexdigest()
     for env_id in VARIANT_IDS:
         for cname in CONTROLLERS:
             runs[f"variant:{env_id}:{cname}"] = run_variant_controller(env_id, cname).hexdigest()

@@ -3,7 +3,7 @@
 ``scripts/benchmark.py --update-readme`` writes the block between
 ``<!-- leaderboard:start -->`` and ``<!-- leaderboard:end -->`` with a metadata comment:
 the SHA-256 of the rest of the block, and the SHA-256 of every repository file the run
-depended on (the physics, the env, the controllers, the policy MANIFEST, the protocol;
+depended on (the physics, the env, the controllers, the files of the policies it ran, the protocol;
 :func:`input_files` of the script).  A full run takes the better part of an hour, so the
 README is checked without running it:
 

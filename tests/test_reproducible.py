@@ -10,7 +10,8 @@ and every design-time LAPACK result is rounded before it drives an episode.
 
 ``test_trajectories_identical_across_machines`` runs ``tests/repro_worker.py`` (short
 episodes of every registered ``DrillString*`` id and every classical controller, from
-their stick-slip starts, hashed) in subprocesses that emulate other machines:
+their stick-slip starts, and of the ``field`` preset with the field track's controllers
+on the field sensors, hashed) in subprocesses that emulate other machines:
 ``OPENBLAS_CORETYPE`` unset / ``Prescott`` (SSE3) / ``Haswell`` (AVX2+FMA), and
 ``NUMBA_CPU_NAME=generic`` (no host-specific code generation), each with a fresh
 numba cache (so numba really compiles for its target) and a fresh steady-start cache,
@@ -102,6 +103,8 @@ def test_runs_cover_every_env_and_classical_controller(variant_runs):
     want = {f"env:{k}" for k in gym.registry if k.startswith("DrillString")}
     want |= {f"ctrl:{n}" for n in registry.names(kind="classical")}
     want |= {f"variant:{e}:{c}" for e in VARIANT_IDS for c in CONTROLLERS}
+    want |= {"env:DrillString-v0:field"} | {f"field:{n}" for n in registry.names(kind="classical")
+                                            if not registry.get(n).oracle and n != "lqr"}
     assert want <= runs, sorted(want - runs)
 
 
