@@ -12,9 +12,9 @@ from agents.runner import run_episode
 POLICIES = sorted(registry.POLICY_DIR.glob("*.zip"))
 
 
-def test_a_full_and_a_surface_policy_are_shipped():
+def test_a_full_a_surface_and_a_field_policy_are_shipped():
     obs = {json.loads(p.with_suffix(".json").read_text())["obs"] for p in POLICIES}
-    assert {"full", "surface"} <= obs, [p.name for p in POLICIES]
+    assert {"full", "surface", "field"} <= obs, [p.name for p in POLICIES]
     for p in POLICIES:
         assert p.with_name(p.stem + ".vecnormalize.pkl").is_file(), p
 
