@@ -155,7 +155,14 @@ def test_quick_outputs(quick_runs):
     assert prov["starts"] == 2 and prov["physics_hash"] and "avx2" in prov["cpu"]
     assert prov["command"].startswith("python scripts/benchmark.py --")
     assert "drill_env/dynamics.py" in prov["input_files"]
-    assert "agents/policies/MANIFEST" in prov["input_files"]
+    # the block depends on the files of the policies it ran: none here
+    assert not any(f.startswith("agents/policies/") for f in prov["input_files"])
+    registry.discover_policies()
+    files = bench.input_files(controllers=["open_loop", "ppo_residual_rock"])
+    assert {f"agents/policies/ppo_residual_rock{x}" for x in (".zip", ".json",
+                                                              ".vecnormalize.pkl")} <= set(files)
+    assert not any("_s1" in f or "recurrent" in f for f in files)
+    assert "agents/policies/MANIFEST" in bench.input_files()  # no controller list: all
     scen = [*bench.QUICK_SCENARIOS, "wd90_vd5"]
     assert [(r["controller"], r["scenario"]) for r in rows] == \
         [(c, s) for c in CONTROLLERS for s in scen]
