@@ -5,7 +5,11 @@ The physics core (:mod:`drill_env.params`, :mod:`drill_env.bitrock`,
 :mod:`drill_env.metrics`) knows nothing of Gymnasium.
 """
 
-from .params import RigParams
+from .kernel_cache import configure as _configure_kernel_cache
+
+_configure_kernel_cache()  # before any kernel is decorated (drill_env.kernel_cache)
+
+from .params import RigParams  # noqa: E402
 from .simulator import (DEFAULT_DT, DEFAULT_TOL, RPM, Inputs, OperatingPoint, Recording,
                         Scenario, SimState, SimulationDiverged, Simulator, equilibrium_state,
                         operating_point, steady_start, summarize)

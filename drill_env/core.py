@@ -745,6 +745,7 @@ class DrillCore:
         # preset's actuator defaults (explicit actuator_tau/actuator_rate win)
         sname, sspec, obs = resolve_sensing(sensing, obs)
         if sspec is not None:
+            self.params = sspec.limit_params(self.params)
             actuator_tau = sspec.actuator_tau if actuator_tau is None else actuator_tau
             actuator_rate = sspec.actuator_rate if actuator_rate is None else actuator_rate
         self.actions = ActionMap(self.n, action_set, self.control_dt, actuator_tau,

@@ -28,8 +28,13 @@ spring force is stiffness times relative position)::
     d = n (x_bit - S(th))       (WOB, TOB from :mod:`drill_env.bitrock`)
 
 Choices beyond the paper: the drill line cannot push (slack line carries no
-force); the drum brake is Coulomb friction regularised with ``w_brake``; and the
-MRE-F spring is *semi-active*: a change of ``K_mr`` never raises the energy
+force); the drum brake is Coulomb friction regularised with ``w_brake``; each drive
+may limit its armature current (``Drawworks.I_max_dw``, ``RotaryTable.I_max_rt``; none
+by default, 1.5 kA under the ``field`` preset): where the voltage would push ``|I|``
+past ``I_max`` faster than the drive's current loop closes the gap (``tau_i``), the
+loop applies the voltage of ``I' = (+-I_max - I) / tau_i`` instead
+(:func:`drill_env.params.current_limit`), so the motor torque stays within
+``K n I_max``; and the MRE-F spring is *semi-active*: a change of ``K_mr`` never raises the energy
 stored in the spring, ``F_mr = C_mr (v_a - v_bit) + K_mr (x_a - x_bit - z0)``
 with the anchor ``z0`` moved at every *stiffening* so that the spring force is
 continuous (the incremental law ``dF_k/dt = K_mr(t) (v_a - v_bit)``), while a
@@ -85,7 +90,7 @@ from .fixedla import rosenbrock_tableau
 from .params import (P_CDS, P_CRT, P_CV, P_ESA, P_G, P_J, P_JDW, P_JRT, P_K, P_KDS, P_KM,
                      P_KMO, P_LC, P_LI, P_LO, P_MA, P_MBIT, P_MTOP, P_N, P_NDW, P_NL, P_NO,
                      P_RDW, P_RM, P_RMO, P_TFR, P_WBR)
-from .params import P_RIGID
+from .params import P_IMDW, P_IMRT, P_RIGID, P_TIDW, P_TIRT
 from .profile import read_surface, sweep
 
 NX = 14
@@ -222,7 +227,18 @@ def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
         dF_dth = 0.0
     tb = math.tanh(w_dw / p[P_WBR])
     Kn = p[P_KM] * p[P_NDW]
-    f[I_DW] = (V_c - p[P_RM] * I - Kn * w_dw) / p[P_LC]
+    # drive current limits (params.current_limit, written out): the current loop takes
+    # over where the command would push |I| past I_max faster than tau_i closes it
+    Lc = p[P_LC]
+    base = Kn * w_dw + p[P_RM] * I
+    sat_dw = False
+    if V_c > base + Lc * (p[P_IMDW] - I) / p[P_TIDW]:
+        V_c = base + Lc * (p[P_IMDW] - I) / p[P_TIDW]
+        sat_dw = True
+    elif V_c < base + Lc * (-p[P_IMDW] - I) / p[P_TIDW]:
+        V_c = base + Lc * (-p[P_IMDW] - I) / p[P_TIDW]
+        sat_dw = True
+    f[I_DW] = (V_c - p[P_RM] * I - Kn * w_dw) / Lc
     f[TH_DW] = w_dw
     f[W_DW] = (F_hook * RN + Kn * I - p[P_TFR] * tb) / p[P_JDW]
     # axial chain
@@ -260,14 +276,26 @@ def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
     f[W] = (-p[P_CV] * w + K * twist - frc[F_TOB]) / J
     f[TH_RT] = w_rt
     f[W_RT] = (Kmo * I_m - K * twist - p[P_CRT] * w_rt) / J_rt
-    f[I_RT] = (V_CD - p[P_RMO] * I_m - Kmo * w_rt) / p[P_LI]
+    Li = p[P_LI]
+    base = Kmo * w_rt + p[P_RMO] * I_m
+    sat_rt = False
+    if V_CD > base + Li * (p[P_IMRT] - I_m) / p[P_TIRT]:
+        V_CD = base + Li * (p[P_IMRT] - I_m) / p[P_TIRT]
+        sat_rt = True
+    elif V_CD < base + Li * (-p[P_IMRT] - I_m) / p[P_TIRT]:
+        V_CD = base + Li * (-p[P_IMRT] - I_m) / p[P_TIRT]
+        sat_rt = True
+    f[I_RT] = (V_CD - p[P_RMO] * I_m - Kmo * w_rt) / Li
     if want_jac:
         for i in range(NX):
             for j in range(max(0, i - KL), min(NX, i + KU + 1)):
                 jac[i, j] = 0.0
         Jdw = p[P_JDW]
-        jac[I_DW, I_DW] = -p[P_RM] / p[P_LC]
-        jac[I_DW, W_DW] = -Kn / p[P_LC]
+        if sat_dw:  # I' = (+-I_max - I) / tau_i
+            jac[I_DW, I_DW] = -1.0 / p[P_TIDW]
+        else:
+            jac[I_DW, I_DW] = -p[P_RM] / p[P_LC]
+            jac[I_DW, W_DW] = -Kn / p[P_LC]
         jac[TH_DW, W_DW] = 1.0
         jac[W_DW, I_DW] = Kn / Jdw
         jac[W_DW, TH_DW] = dF_dth * RN / Jdw
@@ -307,8 +335,11 @@ def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
         jac[W_RT, TH_RT] = -K / J_rt
         jac[W_RT, W_RT] = -p[P_CRT] / J_rt
         jac[W_RT, I_RT] = Kmo / J_rt
-        jac[I_RT, W_RT] = -Kmo / p[P_LI]
-        jac[I_RT, I_RT] = -p[P_RMO] / p[P_LI]
+        if sat_rt:
+            jac[I_RT, I_RT] = -1.0 / p[P_TIRT]
+        else:
+            jac[I_RT, W_RT] = -Kmo / p[P_LI]
+            jac[I_RT, I_RT] = -p[P_RMO] / p[P_LI]
     return d, F_hook
 
 

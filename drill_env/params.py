@@ -220,6 +220,36 @@ def check_fields(obj, positive: tuple[str, ...], nonnegative: tuple[str, ...] = 
         object.__setattr__(obj, f.name, v)
 
 
+def check_current_limit(obj, name: str) -> None:
+    """A drive's current limit field: ``None`` (no limit) or a finite number > 0 [A]."""
+    v = getattr(obj, name)
+    if v is not None:
+        object.__setattr__(obj, name, check_real(f"{type(obj).__name__}.{name}", v, 0.0, None,
+                                                 "A", lo_open=True))
+
+
+def current_limit(V, I, emf, R, L, I_max, tau):
+    """The voltage a current-limited DC drive applies to its armature.
+
+    The armature obeys ``L I' = V - R I - emf`` (``emf`` the back-EMF).  Below its limit
+    the drive applies the commanded ``V``; where ``V`` would drive ``|I|`` past ``I_max``
+    faster than the drive's current loop closes the gap (time constant ``tau``), the loop
+    takes over and applies the voltage of ``I' = (+-I_max - I) / tau``::
+
+        V_applied = min(max(V, V_lo), V_hi),
+        V_hi = emf + R I + L (I_max - I) / tau,   V_lo = emf + R I + L (-I_max - I) / tau
+
+    so ``|I| <= I_max`` holds (from a start within it), the motor torque is bounded by
+    ``K n I_max``, and below the limit nothing changes (bit for bit).  ``I_max = inf``:
+    no limit.  The law the kernels use (:func:`drill_env.dynamics.rhs_core`, written out
+    there for numba); this copy is for Python callers and the tests.
+    """
+    base = emf + R * I
+    hi = base + L * (I_max - I) / tau
+    lo = base + L * (-I_max - I) / tau
+    return min(max(V, lo), hi)
+
+
 @dataclass(frozen=True)
 class Drawworks:
     """Drawworks DC motor, gearbox, drum, brake and drill line (hoisting system)."""
@@ -238,10 +268,13 @@ class Drawworks:
     D_line: float = 0.025  #: drill-line diameter [m]
     L_o: float = 20.0  #: initial drill-line length crown-to-block [m]
     w_brake: float = 1e-4  #: brake friction regularisation speed [rad/s]
+    I_max_dw: float | None = None  #: drive current limit [A] (None: none; :func:`current_limit`)
+    tau_i_dw: float = 0.01  #: drive current-loop time constant at the limit [s]
 
     def __post_init__(self):
         check_fields(self, ("L_c", "R_m", "K_m", "n_dw", "J_dw", "J_ms", "R_dw", "N_lines",
-                            "E_s", "D_line", "L_o", "w_brake"), ("mu_p", "F_brake"))
+                            "E_s", "D_line", "L_o", "w_brake", "tau_i_dw"), ("mu_p", "F_brake"))
+        check_current_limit(self, "I_max_dw")
 
 
 @dataclass(frozen=True)
@@ -279,9 +312,12 @@ class RotaryTable:
     J_rt: float = 930.0  #: table inertia [kg m^2]
     J_m: float = 23.0  #: motor shaft inertia [kg m^2]
     C_rt: float = 0.0  #: gearbox torsional damping [N m s]
+    I_max_rt: float | None = None  #: drive current limit [A] (None: none; :func:`current_limit`)
+    tau_i_rt: float = 0.01  #: drive current-loop time constant at the limit [s]
 
     def __post_init__(self):
-        check_fields(self, ("L_i", "R_mo", "K_mo", "n_o", "J_rt", "J_m"), ("C_rt",))
+        check_fields(self, ("L_i", "R_mo", "K_mo", "n_o", "J_rt", "J_m", "tau_i_rt"), ("C_rt",))
+        check_current_limit(self, "I_max_rt")
 
 
 @dataclass(frozen=True)
@@ -625,6 +661,10 @@ class RigParams:
         a[P_KV], a[P_BV], a[P_KW], a[P_BW] = fr.kv, fr.bv, fr.kw, fr.bw
         a[P_GATE] = fr.gate_cutting
         a[P_RIGID] = 1.0 if self.absorber.rigid else 0.0
+        a[P_IMDW] = math.inf if d.I_max_dw is None else d.I_max_dw
+        a[P_TIDW] = d.tau_i_dw
+        a[P_IMRT] = math.inf if r.I_max_rt is None else r.I_max_rt
+        a[P_TIRT] = r.tau_i_rt
         return a
 
 
@@ -633,5 +673,6 @@ class RigParams:
  P_MTOP, P_MA, P_MBIT, P_KDS, P_CDS, P_G,
  P_LI, P_RMO, P_KMO, P_NO, P_JRT, P_CRT, P_J, P_CV, P_K,
  P_N, P_RB, P_WL, P_ZETA, P_GAMMA, P_MU, P_EPS, P_SIGMA, P_KC,
- P_KV, P_BV, P_KW, P_BW, P_GATE, P_RIGID) = range(41)
-NP = 41
+ P_KV, P_BV, P_KW, P_BW, P_GATE, P_RIGID,
+ P_IMDW, P_TIDW, P_IMRT, P_TIRT) = range(45)
+NP = 45

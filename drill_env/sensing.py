@@ -67,6 +67,22 @@ field                  default     source / derivation
                                    protects the motor and the gearbox (assumption
                                    within the 0.5-5 s ramps drives are set to); the
                                    absorber is limited by its lag only
+``current_limit``      (1500,      armature current limit [A] of the table and the
+                       1500)       drawworks drive (in the physics:
+                                   :func:`drill_env.params.current_limit`, current
+                                   loop ``tau_i`` 10 ms; a limit the env's ``params``
+                                   set wins; ``None``: no limit).  The model's
+                                   motors (``K = 6 V s``, 750 V at ~1200 rpm) are the
+                                   1000 hp class of drilling DC motors (GE 752
+                                   family): ~1000 A at rated power (746 kW / 750 V);
+                                   DC motors must carry 150 % of rated current for
+                                   1 min (NEMA MG 1's momentary overload), where
+                                   drilling SCR drives set their limit: 1.5 kA, so
+                                   the table torque is bounded by 6 x 7.2 x 1500 =
+                                   64.8 kN m (the table draws ~125 A when drilling
+                                   and peaks of ~1.1-1.6 kA under stick-slip
+                                   control).  Four-quadrant drives (the limit is
+                                   symmetric) -- an assumption
 =====================  ==========  ===================================================
 
 Observation of ``field``: the 18 entries of ``obs="full"`` (same names, order and
@@ -209,6 +225,7 @@ class FieldSensing:
     noise_downhole: float = 0.02
     actuator_tau: tuple = (0.0, 0.0, 0.03, 0.03)
     actuator_rate: tuple = (2.0, 2.0, math.inf, math.inf)
+    current_limit: tuple = (1500.0, 1500.0)
 
     def replace(self, **changes) -> "FieldSensing":
         return dataclasses.replace(self, **changes)
@@ -228,7 +245,28 @@ class FieldSensing:
             dropout=check_real("sensing.dropout", self.dropout, 0.0, 1.0, hi_open=True),
             noise_surface=check_real("sensing.noise_surface", self.noise_surface, 0.0, 1e3),
             noise_downhole=check_real("sensing.noise_downhole", self.noise_downhole, 0.0, 1e3),
-            actuator_tau=self.actuator_tau, actuator_rate=self.actuator_rate)
+            actuator_tau=self.actuator_tau, actuator_rate=self.actuator_rate,
+            current_limit=self._checked_limits())
+
+    def _checked_limits(self) -> tuple:
+        lim = self.current_limit
+        if not isinstance(lim, (tuple, list)) or len(lim) != 2:
+            raise OptionError(f"sensing.current_limit must be a pair (table, drawworks) of "
+                              f"currents [A] or None, got {lim!r}")
+        return tuple(None if v is None else
+                     check_real(f"sensing.current_limit[{i}]", v, 0.0, None, "A", lo_open=True)
+                     for i, v in enumerate(lim))
+
+    def limit_params(self, params):
+        """``params`` (a :class:`~drill_env.params.RigParams`) with the preset's drive
+        current limits where ``params`` sets none (a limit ``params`` sets wins)."""
+        table, drawworks = self.current_limit
+        changes = {}
+        if params.rotary.I_max_rt is None and table is not None:
+            changes["I_max_rt"] = table
+        if params.drawworks.I_max_dw is None and drawworks is not None:
+            changes["I_max_dw"] = drawworks
+        return params.replace(**changes) if changes else params
 
 
 def check_sensing(sensing):

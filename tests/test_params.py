@@ -68,5 +68,19 @@ def test_validation_through_replace():
 
 
 def test_packed_vector_is_finite_and_complete():
+    """Every slot is finite but the drive current limits, +inf (no limit) by default."""
+    from drill_env.params import P_IMDW, P_IMRT
+
     a = RigParams().to_array()
-    assert a.shape == (NP,) and np.all(np.isfinite(a))
+    assert a.shape == (NP,)
+    assert np.all(np.isinf(a[[P_IMDW, P_IMRT]]))
+    assert np.all(np.isfinite(np.delete(a, [P_IMDW, P_IMRT])))
+    b = RigParams().replace(I_max_rt=1500.0, I_max_dw=800.0).to_array()
+    assert (b[P_IMRT], b[P_IMDW]) == (1500.0, 800.0)
+
+
+@pytest.mark.parametrize("field", ["I_max_rt", "I_max_dw"])
+@pytest.mark.parametrize("value", [0.0, -5.0, float("nan"), float("inf"), "1 kA", True])
+def test_current_limit_is_none_or_positive_finite(field, value):
+    with pytest.raises(ValueError, match=field):
+        RigParams().replace(**{field: value})

@@ -3,7 +3,7 @@
 # agents.bench.HELD_OUT not seen) under the env's sensing="field" preset -- noisy surface
 # signals at the control rate, the downhole signals only through mud-pulse telemetry
 # (a frame every 6 s, 7 s late, 8 bit, 5 % lost; the observation's mwd_age says how
-# old), MR actuator lag and drive rate limits (drill_env/sensing.py).  The LSTM's memory
+# old), MR actuator lag, drive rate limits and drive current limits (drill_env/sensing.py).  The LSTM's memory
 # stands in for the downhole state the telemetry shows late.  The residual's base is the
 # field classical soft_torque_fixed (SoftTorque on the table from the noisy surface
 # signals, the absorber held at K 0.2 % / C 100 %, tuned once on the training box: no
@@ -12,6 +12,11 @@
 # Selection rule, fixed before any result on HELD_OUT: seeds 0, 1, 2 at 200 k env steps
 # each; each seed's best.* (lowest eval-block mean SI) is shipped and the benchmark's
 # field track pools the three.
+# Episodes (training and eval block) are 60 s, the benchmark's length: the first version
+# trained on 20 s episodes from the steady start and learned the start transient, not
+# the developed low-speed limit cycle (low_speed 1.63 against 0.55 for the classical
+# skyhook over the benchmark's 60 s).  Retrained so when the field preset gained the
+# drives' current limits.
 DrillString-v0:
   n_envs: 8
   n_timesteps: !!float 2e5
@@ -36,7 +41,7 @@ DrillString-v0:
   env_kwargs:
     sensing: field
     action_set: full
-    episode_s: 20.0
+    episode_s: 60.0
     start: steady
     randomize:
       wd_rpm: [80.0, 170.0]
@@ -47,7 +52,7 @@ DrillString-v0:
 project:
   eval:
     freq: 25000
-    episode_s: 20.0
+    episode_s: 60.0
     n_episodes: 1
     scenarios: [critical, hard_rock, low_speed, "wd_rpm=160,vd_mm_s=8",
                 "eps_mpa=85,sigma_mpa=85", "eps_mpa=70,sigma_mpa=70,ln_mm=2"]
