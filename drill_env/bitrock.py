@@ -36,6 +36,8 @@ from __future__ import annotations
 import math
 
 import numba as nb
+
+from . import fixedmath as fm
 import numpy as np
 
 from .params import (P_BV, P_BW, P_EPS, P_GAMMA, P_GATE, P_KC, P_KV, P_KW, P_MU, P_RB,
@@ -51,8 +53,8 @@ NF = 8
 @nb.njit(cache=True, inline="always")
 def _logistic(z):
     if z >= 0.0:
-        return 1.0 / (1.0 + math.exp(-z))
-    ez = math.exp(z)
+        return 1.0 / (1.0 + fm.exp(-z))
+    ez = fm.exp(z)
     return ez / (1.0 + ez)
 
 
@@ -71,7 +73,7 @@ def bit_forces(d, v_bit, w, p, out):
         return
     R_b = p[P_RB]
     kf = 0.5 * p[P_GAMMA] * p[P_MU] * R_b
-    fw = math.tanh(p[P_KW] * w + p[P_BW])
+    fw = fm.tanh(p[P_KW] * w + p[P_BW])
     w_contact = R_b * p[P_SIGMA] * p[P_WL]
     d_star = w_contact / p[P_KC]
     if d < d_star:

@@ -39,7 +39,8 @@ import numpy as np
 
 from . import dynamics as dyn
 from .dynamics import apply_inputs
-from .fixedla import exp10_each, log10_each
+from . import fixedmath as fm
+from .fixedmath import exp10_each, log10_each
 from .params import (PARAM_RANGES, OptionError, RigParams, _short, check_array, check_int,
                      check_real)
 from .profile import DEFAULT_CELLS
@@ -405,8 +406,8 @@ class ActionMap:
             raise ValueError(f"actuator_rate must be > 0 (units/s), got {rate}")
         self.tau, self.rate = tau, rate
         with np.errstate(divide="ignore", over="ignore"):
-            one_minus_lam = np.where(tau > 0, -np.expm1(-self.dt / np.where(tau > 0, tau, 1.0)),
-                                     1.0)
+            one_minus_lam = np.array([-fm.expm1(-self.dt / t) if t > 0 else 1.0
+                                      for t in tau.tolist()])
             self.lam = 1.0 - one_minus_lam
             self.mean_c = np.where(tau > 0, 1.0 / one_minus_lam - tau / self.dt, 1.0)
         self.lagged = bool(np.any(tau > 0) or np.any(np.isfinite(rate)))
@@ -449,8 +450,8 @@ class ActionMap:
         self.v_c_nom[i] = scenario.v_c
         self.k_max[i] = p.absorber.K_mr_max
         self.c_max[i] = p.absorber.C_mr_max
-        self.k_dec[i] = -math.log10(p.absorber.K_frac_min)
-        self.c_dec[i] = -math.log10(p.absorber.C_frac_min)
+        self.k_dec[i] = -fm.log10(p.absorber.K_frac_min)
+        self.c_dec[i] = -fm.log10(p.absorber.C_frac_min)
         phys = np.array([[scenario.v_cd, scenario.v_c, scenario.k_mr, scenario.c_mr]])
         z = self._to_z(phys, np.array([i]))[0]
         self.z[i] = self.z_start[i] = self.z_held[i] = np.clip(z, -1.0, 1.0)
@@ -585,9 +586,9 @@ class Observer(ClippedBox):
         c[3], s[3] = op.hook_load, op.wob
         c[self._J_BLOCK], s[self._J_BLOCK] = x_top0, op.v * _BLOCK_SCALE_S
         # log10 K in [log10 K_max - k_dec, log10 K_max] -> [-1, 1]
-        c[self._J_K] = math.log10(p.absorber.K_mr_max) - 0.5 * k_dec
+        c[self._J_K] = fm.log10(p.absorber.K_mr_max) - 0.5 * k_dec
         s[self._J_K] = 0.5 * k_dec
-        c[self._J_C] = math.log10(p.absorber.C_mr_max) - 0.5 * c_dec
+        c[self._J_C] = fm.log10(p.absorber.C_mr_max) - 0.5 * c_dec
         s[self._J_C] = 0.5 * c_dec
         self.v_op[i] = op.v
         self.i_op[i] = abs(op.I) if op.I != 0.0 else 1.0
@@ -874,7 +875,7 @@ class DrillCore:
         for k in sorted(rnd):
             lo, hi, kind = rnd[k]
             if kind == "log":
-                values[k] = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+                values[k] = float(fm.exp(rng.uniform(fm.log(lo), fm.log(hi))))
             else:
                 values[k] = float(rng.uniform(lo, hi))
         values.update(explicit)

@@ -85,6 +85,7 @@ import numba as nb
 import numpy as np
 
 from .bitrock import F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB, F_WOB, NF
+from . import fixedmath as fm
 from .bitrock import bit_forces
 from .fixedla import rosenbrock_tableau
 from .params import (P_CDS, P_CRT, P_CV, P_ESA, P_G, P_J, P_JDW, P_JRT, P_K, P_KDS, P_KM,
@@ -225,7 +226,7 @@ def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
         F_hook = 0.0
         dF_dx = 0.0
         dF_dth = 0.0
-    tb = math.tanh(w_dw / p[P_WBR])
+    tb = fm.tanh(w_dw / p[P_WBR])
     Kn = p[P_KM] * p[P_NDW]
     # drive current limits (params.current_limit, written out): the current loop takes
     # over where the command would push |I| past I_max faster than tau_i closes it
@@ -458,7 +459,7 @@ def drawworks_voltage(drive, t):
         s = t - drive[U_RAMP_T0]
         if s <= 0.0:
             return drive[U_VHOLD]
-        return drive[U_VHOLD] + (drive[U_VC] - drive[U_VHOLD]) * math.tanh(drive[U_RAMP_B] * s)
+        return drive[U_VHOLD] + (drive[U_VC] - drive[U_VHOLD]) * fm.tanh(drive[U_RAMP_B] * s)
     return drive[U_VC]
 
 
@@ -470,7 +471,7 @@ def drawworks_voltage_rate(drive, t):
         s = t - drive[U_RAMP_T0]
         if s <= 0.0:
             return 0.0
-        c = math.cosh(drive[U_RAMP_B] * s)
+        c = fm.cosh(drive[U_RAMP_B] * s)
         return (drive[U_VC] - drive[U_VHOLD]) * drive[U_RAMP_B] / (c * c)
     return 0.0
 
@@ -597,7 +598,7 @@ def rw_judge(finite, err, h, hh, hstate, floor=H_FLOOR):
         return RW_ACCEPT, h
     if at_floor:
         return RW_FAIL, h
-    fac = 0.25 if not finite else max(0.2, 0.9 * err ** -ERR_EXP)
+    fac = 0.25 if not finite else max(0.2, 0.9 * fm.powr(err, -ERR_EXP))
     hstate[2] += 1.0
     return RW_REJECT, max(hh * fac, floor)
 
@@ -624,7 +625,7 @@ def rw_next_step(hh, h, err, rejected, clipped, h_max, hstate, floor=H_FLOOR):
     growth by ``0.9 err^(-1/3)`` up to :data:`FAC_MAX`, none right after a rejection, no
     shrinking for a step shortened to land on a sample time, never above ``h_max``."""
     hstate[1] += 1.0
-    fac = FAC_MAX if err < 1e-10 else min(FAC_MAX, 0.9 * err ** -ERR_EXP)
+    fac = FAC_MAX if err < 1e-10 else min(FAC_MAX, 0.9 * fm.powr(err, -ERR_EXP))
     if rejected:
         fac = min(fac, 1.0)
     hnew = max(hh * fac, floor)

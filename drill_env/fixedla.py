@@ -11,9 +11,10 @@ trajectory.  Everything that feeds a trajectory therefore uses the pieces here:
   :func:`matvec`, :func:`dot`, :func:`lu_factor`/:func:`lu_solve` -- explicit loops
   in a fixed order, no FMA contraction (numba compiles without fast-math), the same
   bits on every x86-64 machine and under ``NUMBA_CPU_NAME=generic``;
-  :func:`log10_each` and :func:`exp10_each` -- ``math.log10``/``10 ** x`` per
-  element (the C library), not numpy's SIMD loops, which are dispatched per CPU
-  (AVX-512 machines use other log/power kernels than AVX2 ones);
+  the elementary functions of :mod:`drill_env.fixedmath` (``exp``, ``tanh``,
+  ``log10``, ``10 ** x``, ``sin``, ...), neither the C library's (glibc picks FMA or
+  plain variants per CPU) nor numpy's SIMD loops (dispatched per CPU: AVX-512
+  machines use other log/power kernels than AVX2 ones);
 * **design-time linear algebra** (LQR/Kalman gains, ``expm``, transfer functions,
   eigenvalues) may use LAPACK, but its outputs go through :func:`round_design`
   before they drive an episode: rounded to :data:`DESIGN_DIGITS` significant
@@ -24,9 +25,10 @@ trajectory.  Everything that feeds a trajectory therefore uses the pieces here:
   design-time solves whose result is a start state (e.g. an equilibrium Newton),
   so that no rounding is needed at all.
 
-Not covered (see ``tests/test_reproducible.py``): the C library's own ``exp``,
-``sin``, ``pow``, ... (glibc picks FMA variants on FMA machines; the numba kernels
-call them too).
+Design-time scalar code (parameter derivations, the controllers' designs) still calls
+Python's ``math`` (the C library) in places; its results enter a trajectory only as
+start values and gains, and ``tests/test_reproducible.py`` checks the hashes with
+glibc's FMA variants hidden.
 """
 
 from __future__ import annotations
@@ -37,8 +39,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["DESIGN_DIGITS", "round_design", "matvec", "dot", "lu_factor", "lu_solve",
-           "solve", "matmul", "lower_inverse", "rosenbrock_tableau", "log10_each",
-           "exp10_each"]
+           "solve", "matmul", "lower_inverse", "rosenbrock_tableau"]
 
 #: significant decimal digits kept of a design-time (LAPACK) result
 DESIGN_DIGITS = 10
@@ -211,28 +212,3 @@ def rosenbrock_tableau(alpha, gam, b, bhat):
     e = m - matmul(np.asarray(bhat, float), ginv)
     rows = lambda M: np.array([math.fsum(r) for r in M.tolist()])  # noqa: E731
     return A, C, m, e, rows(alpha), rows(gam), float(gam[0, 0])
-
-
-def log10_each(a) -> np.ndarray:
-    """``log10`` of every element by ``math.log10`` (the C library), not numpy's
-    CPU-dispatched SIMD loop.  ``a <= 0`` gives ``-inf``/``nan`` as numpy would."""
-    a = np.asarray(a, dtype=np.float64)
-    out = np.empty(a.shape)
-    flat = out.reshape(-1)
-    for i, v in enumerate(a.reshape(-1).tolist()):
-        flat[i] = math.log10(v) if v > 0.0 else (-math.inf if v == 0.0 else math.nan)
-    return out
-
-
-def exp10_each(a) -> np.ndarray:
-    """``10 ** x`` of every element by ``math.pow`` (the C library), not numpy's
-    CPU-dispatched SIMD ``power``."""
-    a = np.asarray(a, dtype=np.float64)
-    out = np.empty(a.shape)
-    flat = out.reshape(-1)
-    for i, v in enumerate(a.reshape(-1).tolist()):
-        try:
-            flat[i] = math.pow(10.0, v)
-        except OverflowError:
-            flat[i] = math.inf
-    return out

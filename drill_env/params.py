@@ -577,7 +577,7 @@ class RigParams:
     @property
     def A_line(self) -> float:
         """Drill-line cross-section [m^2]."""
-        return math.pi * self.drawworks.D_line**2 / 4.0
+        return math.pi * self.drawworks.D_line * self.drawworks.D_line / 4.0
 
     def k_line(self, L: float | None = None) -> float:
         """Drill-line stiffness ``N E_s A / L`` for line length ``L`` [N/m] (default ``L_o``)."""
@@ -591,13 +591,13 @@ class RigParams:
     def J_dw_eff(self) -> float:
         """Drum + reflected motor inertia ``J_dw + n_dw^2 J_ms`` [kg m^2]."""
         d = self.drawworks
-        return d.J_dw + d.n_dw**2 * d.J_ms
+        return d.J_dw + d.n_dw * d.n_dw * d.J_ms
 
     @property
     def J_rt_eff(self) -> float:
         """Table + reflected motor inertia ``J_rt + n_o^2 J_m`` [kg m^2]."""
         r = self.rotary
-        return r.J_rt + r.n_o**2 * r.J_m
+        return r.J_rt + r.n_o * r.n_o * r.J_m
 
     @property
     def T_fr(self) -> float:

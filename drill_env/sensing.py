@@ -151,7 +151,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics as dyn
-from .fixedla import log10_each
+from .fixedmath import log10_each
 from .params import OptionError, check_int, check_real
 
 __all__ = ["SENSING_PRESETS", "FieldSensing", "SensingLayer", "LOCAL_SPEC", "LOCAL_NAMES",

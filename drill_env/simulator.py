@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import dynamics as dyn
+from . import fixedmath as fm
 from . import metrics
 from .params import OptionError, RigParams, check_int, check_real
 from .profile import DEFAULT_CELLS, new_profile
@@ -431,7 +432,7 @@ def operating_point(sc: Scenario) -> OperatingPoint:
         bf = bit_forces_py(d, v, w, pa)
         hook = p.total_weight - bf["wob"]
         w_dw = v / RN
-        I = (p.T_fr * math.tanh(w_dw / p.w_brake) - hook * RN) / Kn
+        I = (p.T_fr * fm.tanh(w_dw / p.w_brake) - hook * RN) / Kn
         v_new = (sc.v_c - p.R_m * I) / Kn * RN
         I_m = ((p.C_v + p.C_rt) * w + bf["tob"]) / kmo
         w_new = (sc.v_cd - p.R_mo * I_m) / kmo

@@ -29,7 +29,10 @@ def _kwargs(env_id):
 def test_episodes_unchanged_by_the_redesign():
     """Hashes of every id's episodes (scalar, vector with autoreset, lag, randomised
     equilibrium starts, variants' developed start), recorded at 7682950 before the
-    redesign (tests/env_hashes.py)."""
+    redesign (tests/env_hashes.py) and unchanged through it; re-recorded once, when the
+    per-step paths moved from the C library's elementary functions to
+    :mod:`drill_env.fixedmath` (every trajectory changed in the last bits, on purpose:
+    the same bits on every machine since)."""
     want = json.loads(env_hashes.HASH_FILE.read_text())
     got = env_hashes.compute()
     assert got == want

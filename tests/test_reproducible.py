@@ -18,11 +18,12 @@ numba cache (so numba really compiles for its target) and a fresh steady-start c
 and requires the same hashes everywhere.  Two subprocesses run at a time (~1.5 min on
 2 idle cores).
 
-Known and not solved here: the C library's ``exp``/``sin``/``pow``... (glibc selects
-FMA variants on FMA machines; ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA`` changes
-~0.1 % of their results in the last bit, and then every trajectory but RGD's), so a
-machine without FMA still computes other trajectories
-(``test_trajectories_identical_without_fma_libm``, slow, expected to fail).  The Rosenbrock tableau
+The C library's ``exp``/``tanh``/``sin``/``pow``... have FMA variants (glibc selects
+them on FMA machines; ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA`` changed ~0.1 % of
+their results in the last bit, and then every trajectory but RGD's): the per-step
+paths use :mod:`drill_env.fixedmath` instead, and
+``test_trajectories_identical_without_fma_libm`` (slow) runs the hashes with glibc's
+FMA variants hidden and requires the host's.  The Rosenbrock tableau
 is computed in a fixed order (:func:`drill_env.fixedla.rosenbrock_tableau`):
 ``test_tableau_independent_of_blas`` checks its bits under every kernel.
 """
@@ -126,15 +127,14 @@ def test_tableau_independent_of_blas(variant_runs):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="the C library's exp/sin/pow/... have FMA variants (glibc ifuncs) "
-                          "that differ in the last bit from the plain ones on ~0.1 % of "
-                          "arguments; the kernels call them, so a machine without FMA "
-                          "(pre-Haswell, or a VM hiding it) computes other trajectories",
-                   strict=False)
 def test_trajectories_identical_without_fma_libm(tmp_path):
     """A machine without FMA, as far as glibc's libm is concerned (``GLIBC_TUNABLES``
     hides AVX2/FMA from its ifunc selection; numba, numpy and OpenBLAS read the CPU
-    themselves and are unaffected)."""
+    themselves and are unaffected).  The C library's ``exp``/``tanh``/``sin``/``pow``
+    have FMA variants that differ in the last bit on a fraction of the arguments; the
+    per-step paths call :mod:`drill_env.fixedmath` instead, so every hash is the
+    host's (this failed before that module: ``tests/test_fixedmath.py`` checks that no
+    kernel calls the C library's functions)."""
     settings = {"host": {}, "no_fma_libm": {"GLIBC_TUNABLES":
                                             "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-FMA4"}}
     with ThreadPoolExecutor(max_workers=2) as ex:
@@ -225,7 +225,7 @@ def test_no_blas_on_per_step_paths():
 
 
 def test_fixedla_agrees_with_numpy_and_rounds():
-    from drill_env import fixedla
+    from drill_env import fixedla, fixedmath
 
     rng = np.random.default_rng(0)
     A, b = rng.standard_normal((6, 6)), rng.standard_normal(6)
@@ -245,6 +245,6 @@ def test_fixedla_agrees_with_numpy_and_rounds():
     assert z.dtype == complex and z[0] == complex(0.3333333333, 0.6666666667)
     assert np.isnan(fixedla.round_design(float("nan")))
     x = rng.uniform(1e-5, 1e5, 1000)
-    np.testing.assert_allclose(fixedla.log10_each(x), np.log10(x), rtol=1e-15)
-    np.testing.assert_allclose(fixedla.exp10_each(np.log10(x)), x, rtol=1e-14)
-    assert fixedla.log10_each(np.array([0.0]))[0] == -np.inf
+    np.testing.assert_allclose(fixedmath.log10_each(x), np.log10(x), rtol=1e-15)
+    np.testing.assert_allclose(fixedmath.exp10_each(np.log10(x)), x, rtol=1e-14)
+    assert fixedmath.log10_each(np.array([0.0]))[0] == -np.inf

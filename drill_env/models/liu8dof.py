@@ -249,6 +249,7 @@ import numpy as np
 
 from ..bitrock import (F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB,
                        F_WOB, NF, bit_forces)
+from .. import fixedmath as fm
 from ..dynamics import STICK_THRESHOLD
 from ..fixedla import solve as _fixed_solve
 from ..params import NP, P_N, Bit, Friction, RigParams, Rock, check_fields
@@ -313,7 +314,7 @@ def _wall(x, y, vx, vy, w, vz, R, c, k_w, c_w, mu_k, mu_s, v_st, v_f, out, g):
     vt = nx * vy - ny * vx
     vs = vt + R * w
     nu = math.sqrt(vs * vs + vz * vz + v_f * v_f)
-    ex = math.exp(-nu / v_st)
+    ex = fm.exp(-nu / v_st)
     mu = mu_k + (mu_s - mu_k) * ex
     dmu = -(mu_s - mu_k) * ex / v_st
     phi = mu * fn / nu
@@ -372,10 +373,10 @@ def rhs(y, t, u, S, Sp, p, f, jac, frc, want_jac):
     ct = p[Q_CT]
     cb = p[Q_CB]
     g = p[Q_G]
-    sa1 = math.sin(p[Q_INCL1])
-    ca1 = math.cos(p[Q_INCL1])
-    sa2 = math.sin(p[Q_INCL2])
-    ca2 = math.cos(p[Q_INCL2])
+    sa1 = fm.sin(p[Q_INCL1])
+    ca1 = fm.cos(p[Q_INCL1])
+    sa2 = fm.sin(p[Q_INCL2])
+    ca2 = fm.cos(p[Q_INCL2])
     geo = p[Q_GEO]
     klc = p[Q_KLC]
     n = p[P_N]
@@ -435,10 +436,10 @@ def rhs(y, t, u, S, Sp, p, f, jac, frc, want_jac):
     e2 = p[Q_E2]
     J1 = p[Q_J1]
     J2 = p[Q_J2]
-    s1 = math.sin(p1)
-    c1 = math.cos(p1)
-    s2 = math.sin(p2)
-    c2 = math.cos(p2)
+    s1 = fm.sin(p1)
+    c1 = fm.cos(p1)
+    s2 = fm.sin(p2)
+    c2 = fm.cos(p2)
     a1 = (T1 + e1 * (s1 * Fx1 - c1 * Fy1)) / J1
     a2 = (T2 + e2 * (s2 * Fx2 - c2 * Fy2)) / J2
     for i in range(NQ):
@@ -560,8 +561,8 @@ def energy(y, u, p) -> float:
     T = 0.0
     for k, (ix, iy, iz, ip) in enumerate(((X1, Y1, Z1, P1), (X2, Y2, Z2, P2))):
         vx, vy, vz, w, ph = y[NQ + ix], y[NQ + iy], y[NQ + iz], y[NQ + ip], y[ip]
-        gx = vx - e[k] * math.sin(ph) * w
-        gy = vy + e[k] * math.cos(ph) * w
+        gx = vx - e[k] * fm.sin(ph) * w
+        gy = vy + e[k] * fm.cos(ph) * w
         T += 0.5 * m[k] * (gx * gx + gy * gy + vz * vz) + 0.5 * J[k] * w * w
     ka, kt, kb, L, geo = p[Q_KA], p[Q_KT], p[Q_KB], p[Q_L], p[Q_GEO]
     Nb = geo * ka * (y[Z2] - y[Z1])
@@ -575,8 +576,8 @@ def energy(y, u, p) -> float:
     V += 0.5 * ka * (y[Z2] - y[Z1]) ** 2
     V += 0.5 * kt * (y[P1] - y[TH0]) ** 2 + 0.5 * kt * (y[P2] - y[P1]) ** 2
     g = p[Q_G]
-    V -= m[0] * g * (y[Z1] * math.cos(p[Q_INCL1]) + y[X1] * math.sin(p[Q_INCL1]))
-    V -= m[1] * g * (y[Z2] * math.cos(p[Q_INCL2]) + y[X2] * math.sin(p[Q_INCL2]))
+    V -= m[0] * g * (y[Z1] * fm.cos(p[Q_INCL1]) + y[X1] * fm.sin(p[Q_INCL1]))
+    V -= m[1] * g * (y[Z2] * fm.cos(p[Q_INCL2]) + y[X2] * fm.sin(p[Q_INCL2]))
     V += H0 * y[Z1]
     for ix, iy, ic in ((X1, Y1, Q_C1), (X2, Y2, Q_C2)):
         pen = math.hypot(y[ix], y[iy]) - p[ic]
@@ -820,8 +821,8 @@ class Liu8DOFParams:
         """Weight of the two disks along the hole ``(m_1 + m_2) g cos(alpha)`` [N] (the hook
         load when hanging, friction aside)."""
         b = self.borehole
-        return self.g * (self.m_1 * math.cos(math.radians(b.incl_1_deg))
-                         + self.m_2 * math.cos(math.radians(b.incl_2_deg)))
+        return self.g * (self.m_1 * fm.cos(math.radians(b.incl_1_deg))
+                         + self.m_2 * fm.cos(math.radians(b.incl_2_deg)))
 
     @property
     def blade_angle(self) -> float:
@@ -1054,7 +1055,7 @@ class Liu8DOFModel(Model):
         rows = np.array([VX1, VY1, VX2, VY2, VZ1, VZ2, W1, W2])
         c2 = P.clearance_2
         k_w = P.borehole.k_w
-        sa1, sa2 = (math.sin(math.radians(a)) for a in (P.borehole.incl_1_deg,
+        sa1, sa2 = (fm.sin(math.radians(a)) for a in (P.borehole.incl_1_deg,
                                                         P.borehole.incl_2_deg))
         x2 = c2 + P.m_2 * P.g * sa2 / k_w if sa2 > 0 else 0.0
         x1 = P.clearance_1 + P.m_1 * P.g * sa1 / k_w if sa1 > 0 else 0.43 * x2
