@@ -33,7 +33,7 @@ may limit its armature current (``Drawworks.I_max_dw``, ``RotaryTable.I_max_rt``
 by default, 1.5 kA under the ``field`` preset): where the voltage would push ``|I|``
 past ``I_max`` faster than the drive's current loop closes the gap (``tau_i``), the
 loop applies the voltage of ``I' = (+-I_max - I) / tau_i`` instead
-(:func:`drill_env.params.current_limit`), so the motor torque stays within
+(:func:`current_limit`), so the motor torque stays within
 ``K n I_max``; and the MRE-F spring is *semi-active*: a change of ``K_mr`` never raises the energy
 stored in the spring, ``F_mr = C_mr (v_a - v_bit) + K_mr (x_a - x_bit - z0)``
 with the anchor ``z0`` moved at every *stiffening* so that the spring force is
@@ -165,6 +165,32 @@ def _lump_rows(jac, k_ds, C_ds, dW_dx, dW_dv, M):
         jac[r, V_BIT] = -dW_dv / M
 
 
+@nb.njit(cache=True, inline="always")
+def current_limit(V, I, emf, R, L, I_max, tau):
+    """The voltage a current-limited DC drive applies to its armature.
+
+    The armature obeys ``L I' = V - R I - emf`` (``emf`` the back-EMF).  Below its limit
+    the drive applies the commanded ``V``; where ``V`` would drive ``|I|`` past ``I_max``
+    faster than the drive's current loop closes the gap (time constant ``tau``), the loop
+    takes over and applies the voltage of ``I' = (+-I_max - I) / tau``::
+
+        V_applied = min(max(V, V_lo), V_hi),
+        V_hi = emf + R I + L (I_max - I) / tau,   V_lo = emf + R I + L (-I_max - I) / tau
+
+    so ``|I| <= I_max`` holds (from a start within it), the motor torque is bounded by
+    ``K n I_max``, and below the limit nothing changes (bit for bit).  ``I_max = inf``:
+    no limit (``Drawworks.I_max_dw``, ``RotaryTable.I_max_rt``; callable from Python).
+    """
+    base = emf + R * I
+    hi = base + L * (I_max - I) / tau
+    if V > hi:
+        return hi
+    lo = base + L * (-I_max - I) / tau
+    if V < lo:
+        return lo
+    return V
+
+
 @nb.njit(cache=True)
 def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
     """Evaluate ``f = dy/dt`` (and the banded Jacobian into ``jac`` if ``want_jac``)
@@ -228,18 +254,11 @@ def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
         dF_dth = 0.0
     tb = fm.tanh(w_dw / p[P_WBR])
     Kn = p[P_KM] * p[P_NDW]
-    # drive current limits (params.current_limit, written out): the current loop takes
-    # over where the command would push |I| past I_max faster than tau_i closes it
+    # the drive's current limit (current_limit): its current loop takes over at I_max
     Lc = p[P_LC]
-    base = Kn * w_dw + p[P_RM] * I
-    sat_dw = False
-    if V_c > base + Lc * (p[P_IMDW] - I) / p[P_TIDW]:
-        V_c = base + Lc * (p[P_IMDW] - I) / p[P_TIDW]
-        sat_dw = True
-    elif V_c < base + Lc * (-p[P_IMDW] - I) / p[P_TIDW]:
-        V_c = base + Lc * (-p[P_IMDW] - I) / p[P_TIDW]
-        sat_dw = True
-    f[I_DW] = (V_c - p[P_RM] * I - Kn * w_dw) / Lc
+    V_app = current_limit(V_c, I, Kn * w_dw, p[P_RM], Lc, p[P_IMDW], p[P_TIDW])
+    sat_dw = V_app != V_c
+    f[I_DW] = (V_app - p[P_RM] * I - Kn * w_dw) / Lc
     f[TH_DW] = w_dw
     f[W_DW] = (F_hook * RN + Kn * I - p[P_TFR] * tb) / p[P_JDW]
     # axial chain
@@ -278,15 +297,9 @@ def rhs_core(y, u, S, Sp, p, f, jac, frc, want_jac):
     f[TH_RT] = w_rt
     f[W_RT] = (Kmo * I_m - K * twist - p[P_CRT] * w_rt) / J_rt
     Li = p[P_LI]
-    base = Kmo * w_rt + p[P_RMO] * I_m
-    sat_rt = False
-    if V_CD > base + Li * (p[P_IMRT] - I_m) / p[P_TIRT]:
-        V_CD = base + Li * (p[P_IMRT] - I_m) / p[P_TIRT]
-        sat_rt = True
-    elif V_CD < base + Li * (-p[P_IMRT] - I_m) / p[P_TIRT]:
-        V_CD = base + Li * (-p[P_IMRT] - I_m) / p[P_TIRT]
-        sat_rt = True
-    f[I_RT] = (V_CD - p[P_RMO] * I_m - Kmo * w_rt) / Li
+    V_app = current_limit(V_CD, I_m, Kmo * w_rt, p[P_RMO], Li, p[P_IMRT], p[P_TIRT])
+    sat_rt = V_app != V_CD
+    f[I_RT] = (V_app - p[P_RMO] * I_m - Kmo * w_rt) / Li
     if want_jac:
         for i in range(NX):
             for j in range(max(0, i - KL), min(NX, i + KU + 1)):

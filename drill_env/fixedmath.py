@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import struct
-from decimal import Decimal, getcontext
+from decimal import Decimal, localcontext
 
 import numba as nb
 import numpy as np
@@ -67,9 +67,10 @@ def _split(exact: Decimal) -> tuple[float, float, float]:
     return x, hi, float(exact - Decimal(hi))
 
 
-getcontext().prec = 60
-_INV_LN10, _INV_LN10_HI, _INV_LN10_LO = _split(1 / Decimal(10).ln())
-_, _LN10_HI, _LN10_LO = _split(Decimal(10).ln())
+with localcontext() as _ctx:  # not the process's decimal context
+    _ctx.prec = 60
+    _INV_LN10, _INV_LN10_HI, _INV_LN10_LO = _split(1 / Decimal(10).ln())
+    _, _LN10_HI, _LN10_LO = _split(Decimal(10).ln())
 
 _S1 = -1.66666666666666324348e-01
 _S2 = 8.33333333332248946124e-03
@@ -199,14 +200,20 @@ def _log_parts(x):
 
 
 @nb.njit(cache=True)
-def log(x):
-    """Natural logarithm (``-inf`` at 0, NaN below)."""
-    if x != x or x < 0.0:
-        return math.nan
+def _log_edge(x):
+    """A logarithm's value off ``(0, inf)``: ``-inf`` at 0, ``inf`` at ``inf``, else NaN."""
     if x == 0.0:
         return -math.inf
     if x == math.inf:
         return x
+    return math.nan
+
+
+@nb.njit(cache=True)
+def log(x):
+    """Natural logarithm (``-inf`` at 0, NaN below)."""
+    if not 0.0 < x < math.inf:
+        return _log_edge(x)
     k, f, hfsq, sr = _log_parts(x)
     return k * _LN2_HI - ((hfsq - (sr + k * _LN2_LO)) - f)
 
@@ -236,12 +243,8 @@ def _two_prod(a, b):
 @nb.njit(cache=True)
 def log10(x):
     """Base-10 logarithm; exact at the powers of ten ``10^-22 .. 10^22``."""
-    if x != x or x < 0.0:
-        return math.nan
-    if x == 0.0:
-        return -math.inf
-    if x == math.inf:
-        return x
+    if not 0.0 < x < math.inf:
+        return _log_edge(x)
     # log(x) as hi + lo (fdlibm's terms kept apart), times 1/ln10 in two parts
     k, f, hfsq, sr = _log_parts(x)
     hi = f - hfsq
@@ -312,37 +315,34 @@ def _kcos(x):
 
 
 @nb.njit(cache=True)
-def sin(x):
-    """Sine."""
+def _trig(x, q):
+    """``sin(x + q pi/2)``: the kernel of the quadrant."""
     if x != x or abs(x) == math.inf:
         return math.nan
     if abs(x) <= 7.85398163397448278999e-01:
-        return _ksin(x)
-    n, r = _reduce_pio2(x)
-    if n == 0:
+        n, r = 0, x
+    else:
+        n, r = _reduce_pio2(x)
+    m = (n + q) % 4
+    if m == 0:
         return _ksin(r)
-    if n == 1:
+    if m == 1:
         return _kcos(r)
-    if n == 2:
+    if m == 2:
         return -_ksin(r)
     return -_kcos(r)
 
 
 @nb.njit(cache=True)
+def sin(x):
+    """Sine."""
+    return _trig(x, 0)
+
+
+@nb.njit(cache=True)
 def cos(x):
     """Cosine."""
-    if x != x or abs(x) == math.inf:
-        return math.nan
-    if abs(x) <= 7.85398163397448278999e-01:
-        return _kcos(x)
-    n, r = _reduce_pio2(x)
-    if n == 0:
-        return _kcos(r)
-    if n == 1:
-        return -_ksin(r)
-    if n == 2:
-        return -_kcos(r)
-    return _ksin(r)
+    return _trig(x, 1)
 
 
 @nb.njit(cache=True)

@@ -228,28 +228,6 @@ def check_current_limit(obj, name: str) -> None:
                                                  "A", lo_open=True))
 
 
-def current_limit(V, I, emf, R, L, I_max, tau):
-    """The voltage a current-limited DC drive applies to its armature.
-
-    The armature obeys ``L I' = V - R I - emf`` (``emf`` the back-EMF).  Below its limit
-    the drive applies the commanded ``V``; where ``V`` would drive ``|I|`` past ``I_max``
-    faster than the drive's current loop closes the gap (time constant ``tau``), the loop
-    takes over and applies the voltage of ``I' = (+-I_max - I) / tau``::
-
-        V_applied = min(max(V, V_lo), V_hi),
-        V_hi = emf + R I + L (I_max - I) / tau,   V_lo = emf + R I + L (-I_max - I) / tau
-
-    so ``|I| <= I_max`` holds (from a start within it), the motor torque is bounded by
-    ``K n I_max``, and below the limit nothing changes (bit for bit).  ``I_max = inf``:
-    no limit.  The law the kernels use (:func:`drill_env.dynamics.rhs_core`, written out
-    there for numba); this copy is for Python callers and the tests.
-    """
-    base = emf + R * I
-    hi = base + L * (I_max - I) / tau
-    lo = base + L * (-I_max - I) / tau
-    return min(max(V, lo), hi)
-
-
 @dataclass(frozen=True)
 class Drawworks:
     """Drawworks DC motor, gearbox, drum, brake and drill line (hoisting system)."""
@@ -268,7 +246,7 @@ class Drawworks:
     D_line: float = 0.025  #: drill-line diameter [m]
     L_o: float = 20.0  #: initial drill-line length crown-to-block [m]
     w_brake: float = 1e-4  #: brake friction regularisation speed [rad/s]
-    I_max_dw: float | None = None  #: drive current limit [A] (None: none; :func:`current_limit`)
+    I_max_dw: float | None = None  #: drive current limit [A] (None: none; :func:`drill_env.dynamics.current_limit`)
     tau_i_dw: float = 0.01  #: drive current-loop time constant at the limit [s]
 
     def __post_init__(self):
@@ -312,7 +290,7 @@ class RotaryTable:
     J_rt: float = 930.0  #: table inertia [kg m^2]
     J_m: float = 23.0  #: motor shaft inertia [kg m^2]
     C_rt: float = 0.0  #: gearbox torsional damping [N m s]
-    I_max_rt: float | None = None  #: drive current limit [A] (None: none; :func:`current_limit`)
+    I_max_rt: float | None = None  #: drive current limit [A] (None: none; :func:`drill_env.dynamics.current_limit`)
     tau_i_rt: float = 0.01  #: drive current-loop time constant at the limit [s]
 
     def __post_init__(self):

@@ -69,7 +69,7 @@ field                  default     source / derivation
                                    absorber is limited by its lag only
 ``current_limit``      (1500,      armature current limit [A] of the table and the
                        1500)       drawworks drive (in the physics:
-                                   :func:`drill_env.params.current_limit`, current
+                                   :func:`drill_env.dynamics.current_limit`, current
                                    loop ``tau_i`` 10 ms; a limit the env's ``params``
                                    set wins; ``None``: no limit).  The model's
                                    motors (``K = 6 V s``, 750 V at ~1200 rpm) are the

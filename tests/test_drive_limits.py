@@ -1,5 +1,5 @@
 """The drives' armature current limits (``RotaryTable.I_max_rt``, ``Drawworks.I_max_dw``,
-:func:`drill_env.params.current_limit`) and the ``field`` preset that sets them."""
+:func:`drill_env.dynamics.current_limit`) and the ``field`` preset that sets them."""
 
 import gymnasium as gym
 import numpy as np
@@ -8,7 +8,8 @@ import pytest
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env import dynamics as dyn
 from drill_env.bitrock import NF
-from drill_env.params import OptionError, RigParams, current_limit
+from drill_env.dynamics import current_limit
+from drill_env.params import OptionError, RigParams
 from drill_env.sensing import FieldSensing
 from drill_env.simulator import Scenario, Simulator, equilibrium_state, steady_start
 
