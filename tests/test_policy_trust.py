@@ -33,6 +33,7 @@ BENCHMARK = ROOT / "scripts" / "benchmark.py"
 EVALUATE = ROOT / "scripts" / "evaluate.py"
 SHIPPED = ("ppo_residual_rock", "ppo_residual_rock_s1", "ppo_residual_rock_s2",
            "recurrent_ppo_residual_rock", "recurrent_ppo_residual_rock_s1",
+           "recurrent_ppo_residual_rock_s2",
            "recurrent_ppo_residual_field",
            "recurrent_ppo_residual_field_s1", "recurrent_ppo_residual_field_s2")
 
