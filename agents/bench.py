@@ -4,13 +4,23 @@
 
 **Statistical protocol** (the benchmark's): a stick-slip episode is chaotic, so one
 episode per (controller, scenario) is not a reproducible number.  Each cell is the mean
-over ``K`` seeded *starts* (:data:`DEFAULT_STARTS`): start ``k`` begins from the
-scenario's cached steady state advanced under the nominal inputs for a further
-:func:`start_extra_s` ``(k)`` seconds, an integer number of milliseconds drawn
-uniformly from ``[0, START_EXTRA_S]`` (5 s, two stick-slip periods of the slowest suite
-scenario) by ``numpy.random.default_rng([START_SEED, k])`` -- a seeded random phase
-along the developed stick-slip cycle (:func:`perturbed_start`).  The perturbation does
-not depend on the controller, so start ``k`` of a scenario is the same state for every
+over ``K`` seeded *starts* (:data:`DEFAULT_STARTS`), and every start is an independent
+developed state, not a phase of one: start ``k`` is the paper's 60 s start (hanging,
+ramped feed) with the rock a further :func:`start_gap_m` ``(k)`` below the bit -- an
+integer number of micrometres drawn uniformly from ``[0, START_GAP_M]`` (1 mm, about
+0.1 s of feed) by ``numpy.random.default_rng([START_SEED, k, 1])`` -- so each start's
+touchdown and 60 s of developing stick-slip and bit bounce are its own trajectory
+(cached like the plain steady start); that state is then advanced under the nominal
+inputs for a further :func:`start_extra_s` ``(k)`` seconds, an integer number of
+milliseconds drawn uniformly from ``[0, START_EXTRA_S]`` (5 s, two stick-slip periods of
+the slowest suite scenario) by ``numpy.random.default_rng([START_SEED, k])``, a seeded
+phase where the developed motion is periodic (:func:`perturbed_start`).  Why both: a
+phase along one developed trajectory covers the cycle but not the basin -- where the
+long-lived regime a scenario settles into (the rock profile's waviness, bit bounce or
+not) depends on the start's last bits, K phases of one state share its regime, and a
+machine whose last bits differ lands outside the interval; independent touchdowns
+sample the regimes as another machine's last bits would.  The perturbation does not
+depend on the controller, so start ``k`` of a scenario is the same state for every
 controller (paired comparisons).  Intervals are 95 % percentile bootstraps
 (:func:`bootstrap_ci`, ``scipy.stats.bootstrap``, :data:`N_RESAMPLES` resamples, a
 fixed seed :data:`BOOTSTRAP_SEED`) stratified by scenario: the starts are resampled
@@ -72,6 +82,9 @@ ENVS: dict[str, tuple | None] = {
 DEFAULT_STARTS = 5
 #: the seeded extra settle of a start is drawn uniformly from [0, START_EXTRA_S] [s]
 START_EXTRA_S = 5.0
+#: the seeded extra rock gap of a start's hanging start is drawn uniformly from
+#: [0, START_GAP_M] [m] (:func:`start_gap_m`)
+START_GAP_M = 1e-3
 #: entropy of the start draws: start k uses ``numpy.random.default_rng([START_SEED, k])``
 START_SEED = 20260501
 #: bootstrap resamples and the seed of every interval (the tables are reproducible)
@@ -84,11 +97,11 @@ METRICS = ("si_bha", "si_bit", "ssi", "stick_fraction", "off_bottom_fraction", "
 #: per-cell interval columns of ``leaderboard.csv`` (SI bha over the starts)
 CI_COLUMNS = ("si_bha_lo", "si_bha_hi", "si_bha_iqm", "si_bha_iqm_lo", "si_bha_iqm_hi")
 COLUMNS = ("controller", "kind", "scenario", "held_out", *METRICS, *CI_COLUMNS, "obs",
-           "seed", "n_seeds", "start_extra_s", "wall_s", "terminated", "status", "error",
-           *SCENARIO_KEYS)
+           "seed", "n_seeds", "start_extra_s", "start_gap_m", "wall_s", "terminated", "status",
+           "error", *SCENARIO_KEYS)
 RUN_COLUMNS = ("controller", "kind", "scenario", "held_out", *METRICS, "obs", "seed",
-               "start_extra_s", "steps", "wall_s", "terminated", "termination", "status",
-               "error", *SCENARIO_KEYS)
+               "start_extra_s", "start_gap_m", "steps", "wall_s", "terminated", "termination",
+               "status", "error", *SCENARIO_KEYS)
 _SHORT = {"wd_rpm": "wd", "vd_mm_s": "vd", "kmr_pct": "kmr", "cmr_pct": "cmr",
           "eps_mpa": "eps", "sigma_mpa": "sigma", "kc_mn_m": "kc", "ln_mm": "ln",
           "lp_m": "lp"}
@@ -200,20 +213,46 @@ def start_extra_s(start: int, extra_max_s: float = START_EXTRA_S) -> float:
     return int(np.random.default_rng([START_SEED, int(start)]).integers(0, n + 1)) / 1000.0
 
 
-def perturbed_start(extra_s: float):
+def start_gap_m(start: int, gap_max_m: float = START_GAP_M) -> float:
+    """The seeded extra rock gap [m] of start ``start``'s hanging start (deterministic):
+    an integer number of micrometres drawn uniformly from ``[0, round(1e6 gap_max_m)]``
+    by ``numpy.random.default_rng([START_SEED, start, 1])`` (a stream of its own, so
+    :func:`start_extra_s` keeps its draws); 0 when ``gap_max_m`` is 0."""
+    n = int(round(1e6 * float(gap_max_m)))
+    if n <= 0:
+        return 0.0
+    return int(np.random.default_rng([START_SEED, int(start), 1]).integers(0, n + 1)) * 1e-6
+
+
+def perturbed_start(extra_s: float, gap_m: float = 0.0):
     """The start of a perturbed episode, for :func:`agents.runner.run_episode`'s
-    ``start``: the env's own start state (the scenario's cached steady start) advanced
-    ``extra_s`` seconds under the scenario's nominal inputs (those the steady start
-    holds) at the simulator's default step settings (those the steady starts are
-    computed at), the clock reset to 0; ``extra_s = 0`` is the env's start itself."""
+    ``start``.  With ``gap_m > 0`` the episode starts from the steady start of the
+    env's scenario with the rock ``gap_m`` [m] further below the hanging bit
+    (:func:`drill_env.simulator.steady_start` of ``Scenario.rock_gap + gap_m``: the
+    paper's 60 s start, its own touchdown and developed motion, cached); with
+    ``gap_m = 0`` from the env's own start state (the scenario's cached steady start).
+    That state is advanced ``extra_s`` seconds under the scenario's nominal inputs
+    (those the steady start holds) at the simulator's default step settings (those
+    the steady starts are computed at) and the clock reset to 0; ``extra_s = gap_m =
+    0`` is the env's start itself."""
+    extra_s, gap_m = float(extra_s), float(gap_m)
+
     def make(scenario, state):
+        if extra_s <= 0.0 and gap_m <= 0.0:
+            return state
+        import dataclasses
+
+        from drill_env.simulator import Simulator, steady_start
+
+        n_cells = state.profile.shape[0]
+        if gap_m > 0.0:
+            state = steady_start(dataclasses.replace(
+                scenario, rock_gap=scenario.rock_gap + gap_m), n_cells=n_cells)
         if extra_s <= 0.0:
             return state
-        from drill_env.simulator import Simulator
-
-        sim = Simulator(scenario, n_cells=state.profile.shape[0])
+        sim = Simulator(scenario, n_cells=n_cells)
         sim.reset(state)
-        sim.advance(float(extra_s), scenario.nominal_inputs)
+        sim.advance(extra_s, scenario.nominal_inputs)
         new = sim.state
         new.t = 0.0
         return new
@@ -227,12 +266,13 @@ def run_one(task: dict) -> dict:
     ``task``: ``entry`` (:class:`agents.registry.Entry`), ``scenario``, ``options``,
     ``held_out``, ``seed``, ``episode_s``, ``quick``, ``record``, ``keep_going`` and
     optionally ``env_id`` (a key of :data:`ENVS`; default ``DrillString-v0``) and
-    ``start_extra_s`` (the benchmark protocol's seeded start, :func:`perturbed_start`;
-    absent or 0: the plain steady start).  The controller is built (``from_env``, with
+    ``start_extra_s`` and ``start_gap_m`` (the benchmark protocol's seeded start,
+    :func:`perturbed_start`; absent or 0: the plain steady start).  The controller is built (``from_env``, with
     any tuning) on the env's plain reset, so its design does not depend on the start.
     """
     extra = float(task.get("start_extra_s") or 0.0)
-    t = dict(task, seeds=[int(task["seed"])], start_extras=[extra],
+    gap = float(task.get("start_gap_m") or 0.0)
+    t = dict(task, seeds=[int(task["seed"])], start_extras=[extra], start_gaps=[gap],
              record_seed=int(task["seed"]) if task.get("record") else None)
     return run_cell(t)[0]
 
@@ -240,8 +280,10 @@ def run_one(task: dict) -> dict:
 def run_cell(task: dict) -> list[dict]:
     """All starts of one (controller, scenario) cell, one result per start (as
     :func:`run_one`'s), in order.  ``task`` as :func:`run_one`'s with ``seeds`` (the
-    starts) and ``start_extras`` (their :func:`start_extra_s`) instead of ``seed`` and
-    ``start_extra_s``, and ``record_seed`` (the start whose traces are kept, or None).
+    starts), ``start_extras`` and ``start_gaps`` (their :func:`start_extra_s` and
+    :func:`start_gap_m`; ``start_gaps`` absent: 0) instead of ``seed``,
+    ``start_extra_s`` and ``start_gap_m``, and ``record_seed`` (the start whose traces
+    are kept, or None).
     The env and the controller are built once (the controller's design, e.g. a grid
     tuning, is made on the env's plain reset and does not depend on the start); each
     start is then an episode of its own (``env.reset`` from the start's state and
@@ -250,6 +292,7 @@ def run_cell(task: dict) -> list[dict]:
     e: registry.Entry = task["entry"]
     seeds = [int(s) for s in task["seeds"]]
     extras = [float(x or 0.0) for x in task["start_extras"]]
+    gaps = [float(x or 0.0) for x in task.get("start_gaps") or [0.0] * len(seeds)]
     from agents.runner import run_episode
 
     def fail(seed, exc):
@@ -269,10 +312,10 @@ def run_cell(task: dict) -> list[dict]:
         fail(seeds[0], exc)
         built = exc
     out = []
-    for seed, extra in zip(seeds, extras):
+    for seed, extra, gap in zip(seeds, extras, gaps):
         row = {"controller": e.name, "kind": e.kind, "scenario": task["scenario"],
                "held_out": bool(task["held_out"]), "obs": e.obs, "seed": seed,
-               "start_extra_s": extra,
+               "start_extra_s": extra, "start_gap_m": gap,
                "status": "ok", "error": "", "termination": "", "terminated": False}
         row.update({k: task["options"].get(k, math.nan) for k in SCENARIO_KEYS})
         traces, setpoints = {}, {}
@@ -280,7 +323,8 @@ def run_cell(task: dict) -> list[dict]:
             if built is not None:
                 raise built
             res = run_episode(env, ctrl, seed=seed, record=seed == task.get("record_seed"),
-                              start=perturbed_start(extra) if extra > 0.0 else None)
+                              start=(perturbed_start(extra, gap) if extra > 0.0 or gap > 0.0
+                                     else None))
             row.update({k: float(res.metrics.get(k, math.nan)) for k in METRICS})
             row["steps"] = int(res.steps)
             row["terminated"] = bool(res.metrics.get("terminated", False))
@@ -347,6 +391,7 @@ def aggregate(runs: list[dict]) -> list[dict]:
         agg["seed"] = ";".join(str(r["seed"]) for r in rows)
         agg["n_seeds"] = len(rows)
         agg["start_extra_s"] = ";".join(f"{r.get('start_extra_s', 0.0):g}" for r in rows)
+        agg["start_gap_m"] = ";".join(f"{r.get('start_gap_m', 0.0):g}" for r in rows)
         agg["wall_s"] = float(sum(r["wall_s"] for r in rows))
         agg["terminated"] = any(r["terminated"] for r in rows)
         st = [r["status"] for r in rows]

@@ -12,17 +12,22 @@ numbers do not depend on ``--workers`` or on the order runs finish.
 Statistical protocol.  A stick-slip episode is chaotic: one episode per cell is a number
 another machine does not reproduce.  So every (controller, scenario) cell is the mean
 over ``K`` seeded starts (``--starts K``, default 5; ``--quick`` 2; ``--seeds`` is the old
-name of the same option).  Start ``k`` begins from the scenario's cached steady state
-(fully developed stick-slip where the rigid rig is unstable) advanced under the nominal
-inputs for a further ``agents.bench.start_extra_s(k)`` seconds: an integer number of
-milliseconds drawn uniformly from ``[0, --start-extra-s]`` (default 5 s, two stick-slip
-periods of the slowest suite scenario) by ``numpy.random.default_rng([20260501, k])``,
-i.e. a seeded random phase along the developed cycle (:func:`agents.bench.perturbed_start`;
+name of the same option), each an independent developed state: start ``k`` is the
+paper's 60 s start with the rock a further ``agents.bench.start_gap_m(k)`` below the
+hanging bit (integer micrometres drawn uniformly from ``[0, --start-gap-mm]``, default
+1 mm, by ``numpy.random.default_rng([20260501, k, 1])``: its own touchdown and 60 s of
+developing motion, cached like the plain steady start), advanced under the nominal
+inputs for a further ``agents.bench.start_extra_s(k)`` seconds (integer milliseconds
+drawn uniformly from ``[0, --start-extra-s]``, default 5 s, two stick-slip periods of
+the slowest suite scenario, by ``numpy.random.default_rng([20260501, k])``: a seeded
+phase where the motion is periodic).  Phases of one steady start alone would share its
+long-lived regime (which the last bits of the start decide in some scenarios), so the
+interval would cover the phase but not the basin (:func:`agents.bench.perturbed_start`;
 nothing in ``drill_env`` changes: the env's reset loads that state instead of the plain
-steady start, ``agents.runner.run_episode(start=...)``).  The draw does not depend on
+steady start, ``agents.runner.run_episode(start=...)``).  The draws do not depend on
 the controller, so start ``k`` is the same state for every controller and comparisons
-are paired.  ``--start-extra-s 0`` runs every start from the plain steady start (with
-``--starts 1``: the old single-episode benchmark).  Intervals are 95 % percentile
+are paired.  ``--start-extra-s 0 --start-gap-mm 0`` runs every start from the plain
+steady start (with ``--starts 1``: the old single-episode benchmark).  Intervals are 95 % percentile
 bootstraps (``scipy.stats.bootstrap``, 9999 resamples, a fixed seed, so the tables are
 reproducible), the starts resampled within each scenario: per cell, per controller
 over the suite (scenarios x starts) and over the held-out set, and for the relative
@@ -147,8 +152,8 @@ from agents.bench import (COLUMNS, CRITICAL, DEFAULT_EPISODE_S, METRICS, RUN_COL
                           ENVS, HELD_OUT, SCENARIO_KEYS, SUITE, _fmt, positive_float, positive_int,
                           aggregate, parse_scenario, run_one, scenario_name, write_csv)
 from agents.bench import (BOOTSTRAP_SEED, CONFIDENCE, DEFAULT_STARTS, N_RESAMPLES,  # noqa: F401
-                          START_EXTRA_S, START_SEED, bootstrap_ci, fmt_ci, overlap_ranks, point,
-                          relative_difference_ci, run_cell, start_extra_s)
+                          START_EXTRA_S, START_GAP_M, START_SEED, bootstrap_ci, fmt_ci, overlap_ranks, point,
+                          relative_difference_ci, run_cell, start_extra_s, start_gap_m)
 
 QUICK_SCENARIOS = ("critical", "hard_rock")
 QUICK_EPISODE_S = 10.0
@@ -210,9 +215,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"episode length [s] (default {DEFAULT_EPISODE_S:g}, --quick "
                          f"{QUICK_EPISODE_S:g})")
     ap.add_argument("--starts", "--seeds", dest="starts", type=positive_int, metavar="K",
-                    help=f"seeded starts 0..K-1 per (controller, scenario): start k begins "
-                         f"from the steady start advanced a further U[0, --start-extra-s] "
-                         f"seconds (seed [{START_SEED}, k]) and the cell is their mean "
+                    help=f"seeded starts 0..K-1 per (controller, scenario): start k is the "
+                         f"steady start of a rock U[0, --start-gap-mm] further below the "
+                         f"hanging bit (seed [{START_SEED}, k, 1]) advanced a further U[0, "
+                         f"--start-extra-s] seconds (seed [{START_SEED}, k]); the cell is "
+                         f"their mean "
                          f"(default {DEFAULT_STARTS}, --quick {QUICK_STARTS}; --seeds is the "
                          "old name of the same option)")
     ap.add_argument("--start-extra-s", type=float, default=START_EXTRA_S, metavar="S",
@@ -220,6 +227,11 @@ def build_parser() -> argparse.ArgumentParser:
                          f"{START_EXTRA_S:g}: two stick-slip periods of the slowest suite "
                          "scenario); 0: every start is the plain steady start (the old "
                          "single-episode benchmark)")
+    ap.add_argument("--start-gap-mm", type=float, default=1e3 * START_GAP_M, metavar="MM",
+                    help=f"the largest extra rock gap of a start's hanging start [mm] "
+                         f"(default {1e3 * START_GAP_M:g}: each start its own touchdown and "
+                         "developed motion); 0: every start is a phase of the plain steady "
+                         "start")
     ap.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, metavar="N",
                     help="worker processes over runs (default: the core count, %(default)s "
                          "here; 1: in-process); results do not depend on it")
@@ -301,6 +313,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         a.starts = QUICK_STARTS if a.quick else DEFAULT_STARTS
     if not (math.isfinite(a.start_extra_s) and 0.0 <= a.start_extra_s <= 60.0):
         ap.error(f"--start-extra-s must be in [0, 60] s, got {a.start_extra_s:g}")
+    if not (math.isfinite(a.start_gap_mm) and 0.0 <= a.start_gap_mm <= 100.0):
+        ap.error(f"--start-gap-mm must be in [0, 100] mm, got {a.start_gap_mm:g}")
     for p in a.allow_untrusted:
         if p.suffix != ".zip" or not p.is_file():
             _fail(f"--allow-untrusted {p}: no policy file (an SB3 model .zip)")
@@ -364,13 +378,15 @@ def build_tasks(a: argparse.Namespace) -> list[dict]:
     tasks = []
     seeds = list(range(a.starts))
     extras = [start_extra_s(k, a.start_extra_s) for k in seeds]
+    gaps = [start_gap_m(k, 1e-3 * a.start_gap_mm) for k in seeds]
     for name in a.controllers:
         e = registry.get(name)
         if a.track == "field" and e.obs != "field":
             e = registry.with_obs(name, "field")
         for scen, opts, held in a.scenarios:
             tasks.append({"entry": e, "scenario": scen, "options": opts, "env_id": a.env,
-                          "seeds": seeds, "start_extras": extras, "held_out": held,
+                          "seeds": seeds, "start_extras": extras, "start_gaps": gaps,
+                          "held_out": held,
                           "episode_s": a.episode_s, "quick": a.quick,
                           "record_seed": 0 if scen == "critical" else None,
                           "keep_going": a.keep_going})
@@ -612,14 +628,23 @@ def _pct(v: float, lo: float, hi: float) -> str:
 def _protocol_line(board: dict, a: argparse.Namespace) -> str:
     rig = "" if a.env == "DrillString-v0" else f"{a.env}: "
     held = board["held"]
+    parts = []
+    if a.start_gap_mm > 0:
+        parts.append(f"the paper's 60 s start with the rock a further U[0, "
+                     f"{a.start_gap_mm:g} mm] below the hanging bit, drawn by "
+                     f"`default_rng([{START_SEED}, k, 1])`: its own touchdown and "
+                     "developed motion")
+    else:
+        parts.append("the scenario's steady start")
     if a.start_extra_s > 0:
+        parts.append(f"advanced a further U[0, {a.start_extra_s:g} s] under the nominal "
+                     f"inputs, drawn by `default_rng([{START_SEED}, k])`")
+    if a.start_extra_s > 0 or a.start_gap_mm > 0:
         starts = (f"K = {a.starts} seeded start{'s' if a.starts > 1 else ''} per cell (start "
-                  f"k: the scenario's steady start advanced a further U[0, "
-                  f"{a.start_extra_s:g} s] under the nominal inputs, drawn by "
-                  f"`default_rng([{START_SEED}, k])`, the same for every controller)")
+                  f"k: {', '.join(parts)}; the same for every controller)")
     else:
         starts = (f"K = {a.starts} episode{'s' if a.starts > 1 else ''} per cell, all from "
-                  "the plain steady start (--start-extra-s 0)")
+                  "the plain steady start (--start-extra-s 0 --start-gap-mm 0)")
     return (f"{rig}{a.episode_s:g} s episodes, {starts}; SI with the BHA velocity "
             f"(lower is smoother), mean over scenarios x starts with 95 % bootstrap "
             f"intervals [lo, hi] (percentile, {N_RESAMPLES} resamples, seed "
@@ -1059,7 +1084,8 @@ def file_hashes(files: list[str], root: Path = ROOT) -> dict[str, str]:
 def protocol(a: argparse.Namespace) -> dict:
     """The settings that determine the numbers (also in the block's metadata)."""
     return {"env": a.env, "track": a.track, "episode_s": a.episode_s, "starts": a.starts,
-            "start_extra_s": a.start_extra_s, "start_seed": START_SEED,
+            "start_extra_s": a.start_extra_s, "start_gap_mm": a.start_gap_mm,
+            "start_seed": START_SEED,
             "quick": bool(a.quick), "variants": bool(a.variants),
             "controllers": list(a.controllers),
             "scenarios": [[n, o, bool(h)] for n, o, h in a.scenarios],
@@ -1096,6 +1122,7 @@ def provenance(a: argparse.Namespace, wall_s: float | None = None, files=()) -> 
     hashes = file_hashes(input_files(files, a.controllers))
     proto = protocol(a)
     return {"command": command_line(a), "starts": a.starts, "start_extra_s": a.start_extra_s,
+            "start_gap_mm": a.start_gap_mm,
             "episode_s": a.episode_s, "workers": a.workers, "git_commit": commit,
             "git_dirty": None if status is None else bool(status.strip()),
             "physics_hash": drill_env.simulator.physics_hash(),

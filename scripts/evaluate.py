@@ -3,8 +3,9 @@
 
 The policy runs, deterministically, through the benchmark's own run
 (:func:`bench.run_one`, i.e. :func:`agents.runner.run_episode` on ``DrillString-v0``
-started, as the benchmark's start k, from each scenario's cached steady state advanced
-a seeded extra :func:`agents.bench.start_extra_s` (k)) and the same metrics as the
+started, as the benchmark's start k, from the steady state of each scenario with the
+rock a seeded :func:`agents.bench.start_gap_m` (k) further below the hanging bit,
+advanced a seeded extra :func:`agents.bench.start_extra_s` (k)) and the same metrics as the
 benchmark are printed per scenario (mean over ``--episodes`` starts 0..N-1), plus the
 mean SI over the suite and over the held-out ones (``--scenario KEY=VAL,...``, and
 ``--held-out``: the benchmark's pre-registered set :data:`agents.bench.HELD_OUT`).
@@ -113,7 +114,7 @@ def build_parser():
                          "critical point's); default: the whole suite")
     ap.add_argument("--episodes", type=bench.positive_int, default=1, metavar="N",
                     help="starts 0..N-1 per scenario: the benchmark's seeded starts "
-                         "(agents.bench.start_extra_s; default 1)")
+                         "(agents.bench.start_gap_m, start_extra_s; default 1)")
     ap.add_argument("--episode-s", type=bench.positive_float,
                     default=bench.DEFAULT_EPISODE_S, metavar="S",
                     help=f"episode length [s] (default {bench.DEFAULT_EPISODE_S:g}, "
@@ -203,6 +204,7 @@ def main(argv=None) -> int:
                 r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
                                    "held_out": held, "seed": seed,
                                    "start_extra_s": bench.start_extra_s(seed),
+                                   "start_gap_m": bench.start_gap_m(seed),
                                    "episode_s": a.episode_s, "quick": False,
                                    "record": False, "keep_going": False})
             except RuntimeError as exc:  # "... failed:\n<traceback>": its first and last line

@@ -172,6 +172,7 @@ def test_quick_outputs(quick_runs):
         # --quick: K = 2 seeded starts per cell, their extra settles listed
         assert r["seed"] == "0;1" and r["n_seeds"] == "2"
         assert r["start_extra_s"] == ";".join(f"{bench.start_extra_s(k):g}" for k in (0, 1))
+        assert r["start_gap_m"] == ";".join(f"{bench.start_gap_m(k):g}" for k in (0, 1))
         assert r["obs"] == "full" and r["status"] == "ok"
         lo, mean, hi = (float(r[k]) for k in ("si_bha_lo", "si_bha", "si_bha_hi"))
         assert lo <= mean <= hi
@@ -443,6 +444,54 @@ def test_start_extra_is_seeded_and_bounded():
     assert len(set(ex)) > 45 and all(x == round(x, 3) for x in ex)  # ms grid
     assert agents_bench.start_extra_s(3, 0.0) == 0.0
     assert agents_bench.start_extra_s(3, 1.0) <= 1.0
+
+
+def test_start_gap_is_seeded_bounded_and_its_own_stream():
+    gaps = [agents_bench.start_gap_m(k) for k in range(50)]
+    assert gaps == [agents_bench.start_gap_m(k) for k in range(50)]  # deterministic
+    assert all(0.0 <= g <= agents_bench.START_GAP_M for g in gaps)
+    assert len(set(gaps)) > 45 and all(abs(g * 1e6 - round(g * 1e6)) < 1e-6 for g in gaps)
+    assert agents_bench.start_gap_m(3, 0.0) == 0.0
+    # not the extra settle's draw rescaled: the two perturbations are independent
+    ex = [agents_bench.start_extra_s(k) for k in range(50)]
+    assert abs(np.corrcoef(gaps, ex)[0, 1]) < 0.5
+
+
+def test_gap_start_is_an_independent_steady_start():
+    """With a rock gap the start is the steady start of the same scenario with the rock
+    that much further below the hanging bit (the paper's 60 s start: its own touchdown
+    and developed motion), then advanced like any start; the rest of the scenario is the
+    env's.  This checks the mechanics: the exact state, the clock, and that the env runs
+    from it (what the independent starts do to a cell's interval is measured on the
+    benchmark's scenarios, see the README's protocol paragraph)."""
+    import dataclasses
+
+    from agents.runner import run_episode
+    from drill_env.simulator import steady_start
+
+    registry.register("stand_in4", f"{__name__}:StandInOpenLoop", overwrite=True)
+    try:
+        env = registry.make_env("stand_in4", episode_s=0.5)
+        env.reset(seed=0)
+        ctrl = registry.make("stand_in4", env)
+        sc, n = env.unwrapped.scenario, env.unwrapped.core.batch.n_cells
+        plain_st = steady_start(sc, n_cells=n)
+        gap = agents_bench.start_gap_m(0)
+        assert gap > 0
+        st = agents_bench.perturbed_start(0.0, gap)(sc, plain_st)
+        ref = steady_start(dataclasses.replace(sc, rock_gap=sc.rock_gap + gap), n_cells=n)
+        np.testing.assert_array_equal(st.y, ref.y)
+        np.testing.assert_array_equal(st.profile, ref.profile)
+        assert st.t == 0.0 and not np.array_equal(st.y, plain_st.y)
+        both = agents_bench.perturbed_start(1.234, gap)(sc, plain_st)
+        assert both.t == 0.0 and not np.array_equal(both.y, st.y)
+        res = run_episode(env, ctrl, seed=0, record=True,
+                          start=agents_bench.perturbed_start(1.234, gap))
+        plain = run_episode(env, ctrl, seed=0, record=True)
+    finally:
+        registry.REGISTRY.pop("stand_in4", None)
+    assert res.traces["t"][0] == 0.0 and res.steps == plain.steps
+    assert res.traces["w"][0] != plain.traces["w"][0]
 
 
 def test_perturbed_start_is_the_steady_start_advanced():

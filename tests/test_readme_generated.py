@@ -89,6 +89,7 @@ def test_readme_leaderboard_block_is_generated_from_the_current_inputs():
     proto = meta["protocol"]
     # the README shows the full protocol, not a quick or single-start run
     assert not proto["quick"] and proto["starts"] >= 5 and proto["start_extra_s"] > 0
+    assert proto.get("start_gap_mm", 0) > 0  # independent starts (the basin, not only the phase)
     assert any(held for _, _, held in proto["scenarios"])
 
 
@@ -97,6 +98,7 @@ def test_readme_field_track_block_is_generated_from_the_current_inputs():
     proto = meta["protocol"]
     assert proto["track"] == "field"
     assert not proto["quick"] and proto["starts"] >= 5 and proto["start_extra_s"] > 0
+    assert proto.get("start_gap_mm", 0) > 0  # independent starts (the basin, not only the phase)
     assert any(held for _, _, held in proto["scenarios"])
 
 

@@ -254,7 +254,7 @@ def test_composite_beats_fixed_absorber_critical(name):
     skyhook 0.54-0.74 (0.616), groundhook 0.640, on-off 0.636, clipped-optimal 0.620
     (``soft_torque_fixed``, the same SoftTorque with the absorber held at K 0.2 % /
     C 100 %: 0.611)."""
-    from agents.bench import perturbed_start, start_extra_s
+    from agents.bench import perturbed_start, start_extra_s, start_gap_m
     from agents.fixed import FixedAbsorber
 
     def si(make):
@@ -262,7 +262,8 @@ def test_composite_beats_fixed_absorber_critical(name):
         for k in range(5):
             env = registry.make_env(name, episode_s=20.0)
             ctrl = make(env)
-            res = run_episode(env, ctrl, seed=k, start=perturbed_start(start_extra_s(k)))
+            res = run_episode(env, ctrl, seed=k,
+                              start=perturbed_start(start_extra_s(k), start_gap_m(k)))
             assert not res.metrics["terminated"]
             out.append(res.metrics["si_bha"])
             env.close()
