@@ -250,7 +250,8 @@ def test_composite_beats_fixed_absorber_critical(name):
     first 5 seeded starts (agents.bench.perturbed_start, paired: the same start state
     for both): each composite is below the nominal-voltage fixed absorber
     (``fixed_absorber`` at its documented 60 s tuning K 0.3 % / C 25 %) on every start,
-    and on average by more than 0.05.  Measured: fixed 0.73-0.82 (mean 0.764);
+    and on average by more than 0.05.  Measured with the former phase-only starts (the
+    independent starts of agents.bench.start_gap_m pass too): fixed 0.73-0.82 (mean 0.764);
     skyhook 0.54-0.74 (0.616), groundhook 0.640, on-off 0.636, clipped-optimal 0.620
     (``soft_torque_fixed``, the same SoftTorque with the absorber held at K 0.2 % /
     C 100 %: 0.611)."""
