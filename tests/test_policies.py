@@ -38,28 +38,28 @@ def test_shipped_policy_runs_an_episode_deterministically(path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "claim of the policies trained under the former, under-resolved integrator: with the "
-    "converged defaults the held-out scenario 119 rpm / 9.6 mm/s / 81-56 MPa / 2.3 mm is "
-    "bistable (stick-slip SI ~1.2 or violent bit bounce SI 33-46, by the last bits of the "
-    "start) and dominates the mean; measured 1.04 (policy) vs 1.07 (composite). Retrain "
-    "under the current physics"))
 def test_best_shipped_policy_beats_the_best_classical_on_the_held_out_set():
-    """The RL issue's claim, as the benchmark computes it (60 s episodes, seed 0): on
-    the pre-registered held-out scenarios (agents.bench.HELD_OUT) ``ppo_residual_rock``
-    has a lower mean SI (BHA) than SoftTorque + the closed-loop-tuned absorber, the
-    best classical controller there (0.226 against 0.392 when shipped)."""
+    """The RL issue's claim under the benchmark's protocol (60 s episodes, the seeded
+    independent starts 0-2 of :func:`agents.bench.run_cell`, paired): on the
+    pre-registered held-out scenarios (agents.bench.HELD_OUT) ``ppo_residual_rock`` has a
+    held-out mean SI (BHA) below 0.8 x that of SoftTorque + the closed-loop-tuned absorber
+    (the oracle classical controller).  A mean over 12 episodes, not one chaotic
+    trajectory: the README's K = 5 block gives 0.268 [0.218, 0.358] against 0.548
+    [0.416, 0.772]."""
     from agents import bench
 
     registry.discover_policies()
+    starts = [0, 1, 2]
     mean = {}
     for name in ("ppo_residual_rock", "soft_torque_absorber"):
         sis = []
         for i, h in enumerate(bench.HELD_OUT):
             task = {"entry": registry.get(name), "scenario": f"h{i}", "held_out": True,
-                    "options": dict(bench.CRITICAL, **h), "seed": 0, "quick": False,
-                    "episode_s": bench.DEFAULT_EPISODE_S, "record": False,
+                    "options": dict(bench.CRITICAL, **h), "seeds": starts,
+                    "start_extras": [bench.start_extra_s(k) for k in starts],
+                    "start_gaps": [bench.start_gap_m(k) for k in starts], "quick": False,
+                    "episode_s": bench.DEFAULT_EPISODE_S, "record_seed": None,
                     "keep_going": False}
-            sis.append(bench.run_one(task)["row"]["si_bha"])
+            sis += [r["row"]["si_bha"] for r in bench.run_cell(task)]
         mean[name] = float(np.mean(sis))
     assert mean["ppo_residual_rock"] < 0.8 * mean["soft_torque_absorber"], mean
