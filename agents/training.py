@@ -36,6 +36,7 @@ __all__ = ["ENV_ID", "META_KEYS", "ALGO_CHOICES", "DEFAULT_EVAL", "load_config",
            "PROJECT_SECTION", "PROJECT_KEYS", "ZOO_WRAPPERS",
            "resolve_config", "eval_scenarios", "algo_kwargs", "env_kwargs",
            "check_held_out", "add_config_args", "config_from_args", "make_callbacks",
+           "prefill_start_library",
            "save_model", "train", "TrainResult", "reward_floor", "RewardFloor", "ConfigError",
            "check_config"]
 
@@ -449,16 +450,20 @@ def env_kwargs_checked(cfg: dict) -> dict:
 
 
 def resolve_config(cfg: dict, n_envs: int | None = None, episode_s: float | None = None,
-                   eval_freq: int | None = None) -> dict:
+                   eval_freq: int | None = None, randomize_points: int | None = None) -> dict:
     """A copy of ``cfg`` with the command-line overrides and the ``eval`` block
     completed from :data:`DEFAULT_EVAL` (``episode_s`` [s] sets both the training
-    and the evaluation episodes)."""
+    and the evaluation episodes; ``randomize_points`` the training env's start
+    library, see :func:`prefill_start_library`)."""
     cfg = dict(cfg)
     reward_floor(cfg.get("reward_floor"))  # a bad value fails here, before training
     if n_envs:
         cfg["n_envs"] = n_envs
     if episode_s:
         cfg["env_kwargs"] = dict(cfg.get("env_kwargs") or {}, episode_s=episode_s)
+    if randomize_points:
+        cfg["env_kwargs"] = dict(cfg.get("env_kwargs") or {},
+                                 randomize_points=randomize_points)
     ev = dict(DEFAULT_EVAL, **(cfg.get("eval") or {}))
     if eval_freq:
         ev["freq"] = eval_freq
@@ -573,8 +578,8 @@ def _steps(text: str) -> int:
 
 def add_config_args(ap) -> None:
     """The options of ``train.py`` and ``tune.py`` that pick and override a config:
-    ``--algo --config --timesteps --eval-freq --n-envs --episode-s --seed
-    --threads``."""
+    ``--algo --config --timesteps --eval-freq --n-envs --episode-s
+    --randomize-points --seed --threads``."""
     from agents.bench import positive_float, positive_int
 
     ap.add_argument("--algo", required=True, choices=ALGO_CHOICES,
@@ -591,6 +596,12 @@ def add_config_args(ap) -> None:
     ap.add_argument("--episode-s", type=positive_float, metavar="S",
                     help="episode length [s] (default: the config's env_kwargs.episode_s; "
                          "also sets eval.episode_s)")
+    ap.add_argument("--randomize-points", type=positive_int, metavar="M",
+                    help="start library: draw the training scenarios from M fixed seeded "
+                         "points of the randomize box, whose steady starts are computed on "
+                         "all cores before training and then come from the cache (default: "
+                         "the config's env_kwargs.randomize_points, else a new draw and a "
+                         "new 60 s start per episode)")
     ap.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     ap.add_argument("--threads", type=positive_int, default=1,
                     help="torch threads (default 1: two were ~12x slower on 2 cores)")
@@ -602,7 +613,8 @@ def config_from_args(ap, a) -> tuple[dict, int]:
     import argparse
 
     try:
-        cfg = resolve_config(load_config(a.config), a.n_envs, a.episode_s, a.eval_freq)
+        cfg = resolve_config(load_config(a.config), a.n_envs, a.episode_s, a.eval_freq,
+                             a.randomize_points)
         check_config(cfg, a.algo)
         check_held_out(env_kwargs(cfg), eval_scenarios(cfg["eval"]["scenarios"]))
         if a.timesteps is not None and a.timesteps > MAX_TIMESTEPS:
@@ -752,6 +764,23 @@ def policy_obs_mode(env_kwargs: dict) -> str:
     return env_kwargs.get("sensing") or env_kwargs.get("obs", "full")
 
 
+def prefill_start_library(env_kw: dict, workers: int | None = None) -> int:
+    """Compute the steady starts of the training env's start library (its
+    ``randomize_points`` fixed points of the ``randomize`` box,
+    :meth:`drill_env.core.DrillCore.library_scenarios`) that the cache does not hold,
+    on ``workers`` processes (default: the cores), so that no training episode waits
+    for a 60 s start simulation; returns how many were computed (0 without a library
+    or with ``start="equilibrium"``)."""
+    if not env_kw.get("randomize_points") or env_kw.get("start", "steady") != "steady":
+        return 0
+    from drill_env.env import make_core
+    from drill_env.simulator import prefill_steady_starts
+
+    core = make_core(1, None, env_kw, "the training env")
+    scenarios = core.library_scenarios() if hasattr(core, "library_scenarios") else []
+    return prefill_steady_starts(scenarios, workers, n_cells=core.batch.n_cells)
+
+
 # -- one training run --------------------------------------------------------------------
 class TrainResult:
     """A finished run: the model (its env still open: ``model.get_env().close()``),
@@ -791,6 +820,11 @@ def train(cfg: dict, algo: str, seed: int, timesteps: int, out: Path,
     set_random_seed(seed)
     n_envs = int(cfg.get("n_envs", 1))
     residual = residual_spec(cfg.get("residual"))
+    t_lib = time.perf_counter()
+    n_lib = prefill_start_library(train_kw)
+    if n_lib:
+        print(f"start library: computed {n_lib} steady starts in "
+              f"{time.perf_counter() - t_lib:.0f} s", flush=True)
     venv = VecMonitor(training_vec_env(n_envs, train_kw, residual))
     floor = reward_floor(cfg.get("reward_floor"))
     if floor is not None:

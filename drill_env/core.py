@@ -114,6 +114,12 @@ SCENARIO_OPTIONS = {
 }
 RESET_OPTIONS = tuple(SCENARIO_OPTIONS) + ("randomize", "start", "settle_s")
 START_MODES = ("steady", "equilibrium")
+#: seed of the start library (``randomize_points``): point ``j`` of a box draws its
+#: values from ``default_rng([POINTS_SEED, j])``, the same in every process and for
+#: every library size (a library of M points is the first M of any larger one)
+POINTS_SEED = 20261217
+#: largest ``randomize_points``
+MAX_POINTS = 1_000_000
 
 #: the scalar entries of ``info`` (see :meth:`DrillCore.info_table`), in order
 INFO_KEYS = ("t", "si_bha", "si_bit", "ssi", "stick", "off_bottom", "stick_fraction",
@@ -706,6 +712,19 @@ class Termination:
 
 
 # =====================================================================================
+def _draw_box(rnd: dict, rng: np.random.Generator) -> dict:
+    """One draw of the checked box ``rnd`` from ``rng``: sorted-name order, uniform or
+    log-uniform (``kind == "log"``)."""
+    out = {}
+    for k in sorted(rnd):
+        lo, hi, kind = rnd[k]
+        if kind == "log":
+            out[k] = float(fm.exp(rng.uniform(fm.log(lo), fm.log(hi))))
+        else:
+            out[k] = float(rng.uniform(lo, hi))
+    return out
+
+
 @dataclass(frozen=True)
 class Episode:
     """What one reset resolved to: the scenario, the start mode and the option values."""
@@ -715,6 +734,7 @@ class Episode:
     settle_s: float
     values: dict
     sensing_seed: int | None = None  #: seed of the field preset's noise (drill_env.sensing)
+    point: int | None = None  #: the start-library point drawn (``randomize_points``)
 
 
 class DrillCore:
@@ -735,7 +755,7 @@ class DrillCore:
                  twist_off_torque: float | None = TWIST_OFF_TORQUE, charge_remaining: float = 1.0,
                  obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
                  n_cells: int = DEFAULT_CELLS, history: int = 0, horizon: int = 1200,
-                 action_zero: str = "absolute", sensing=None):
+                 action_zero: str = "absolute", sensing=None, randomize_points=None):
         self.n = check_int("num_envs", n, 1, MAX_ENVS)
         self.control_dt = check_real("control_dt", control_dt, *CONTROL_DT_RANGE, "s")
         if params is not None and not isinstance(params, RigParams):
@@ -765,6 +785,8 @@ class DrillCore:
                 base[k] = v
         self.defaults = self._check_values(base, "argument")
         self.default_randomize = self._check_randomize({} if randomize is None else randomize)
+        self.randomize_points = (None if randomize_points is None else
+                                 check_int("randomize_points", randomize_points, 1, MAX_POINTS))
         self.default_start = self._check_start(start)
         self.default_settle = self._check_settle(settle_s)
         # per-row episode bookkeeping
@@ -862,7 +884,10 @@ class DrillCore:
 
         Explicit values in ``options`` win over ``randomize`` ranges (from the
         options or the constructor); ranges are drawn in sorted-name order,
-        uniformly (or log-uniformly for ``(lo, hi, "log")``).
+        uniformly (or log-uniformly for ``(lo, hi, "log")``).  With
+        ``randomize_points`` = M, ``rng`` draws instead one of M fixed points of the
+        box (:meth:`point_values`), whose steady starts therefore repeat and come
+        from the cache (the start library).
         """
         options = check_reset_options(options, RESET_OPTIONS)
         explicit = self._check_values({k: v for k, v in options.items()
@@ -871,23 +896,44 @@ class DrillCore:
                else self.default_randomize)
         start = self._check_start(options.get("start", self.default_start))
         settle = self._check_settle(options.get("settle_s", self.default_settle))
-        values = dict(self.defaults)
-        for k in sorted(rnd):
-            lo, hi, kind = rnd[k]
-            if kind == "log":
-                values[k] = float(fm.exp(rng.uniform(fm.log(lo), fm.log(hi))))
-            else:
-                values[k] = float(rng.uniform(lo, hi))
+        point = None
+        if rnd and self.randomize_points is not None:
+            point = int(rng.integers(self.randomize_points))
+            drawn = self.point_values(point, rnd)
+        else:
+            drawn = _draw_box(rnd, rng)
+        values = dict(self.defaults, **drawn)
         values.update(explicit)
+        return Episode(self._scenario(values), start, settle, values,
+                       self.sensing.draw_seed(rng), point)
+
+    @staticmethod
+    def point_values(j: int, rnd: dict) -> dict:
+        """The randomised values of start-library point ``j`` of the checked box
+        ``rnd``: the draw of :meth:`resolve` from ``default_rng([POINTS_SEED, j])``."""
+        return _draw_box(rnd, np.random.default_rng([POINTS_SEED, int(j)]))
+
+    def library_scenarios(self, randomize: dict | None = None) -> list[Scenario]:
+        """The scenarios of the ``randomize_points`` start-library points of the box
+        (default: the constructor's ``randomize``), in point order; ``[]`` without a
+        library or a box.  Their steady starts are what a prefill computes
+        (:func:`drill_env.simulator.prefill_steady_starts`)."""
+        rnd = (self.default_randomize if randomize is None
+               else self._check_randomize(randomize))
+        if not rnd or self.randomize_points is None:
+            return []
+        return [self._scenario(dict(self.defaults, **self.point_values(j, rnd)))
+                for j in range(self.randomize_points)]
+
+    def _scenario(self, values: dict) -> Scenario:
         changes = {}
         for k, v in values.items():
             pname, fac, _ = SCENARIO_OPTIONS[k]
             if pname is not None:
                 changes[pname] = v * fac
         params = self.params.replace(**changes) if changes else self.params
-        sc = Scenario.paper(values["wd_rpm"], values["vd_mm_s"], values["kmr_pct"],
-                            values["cmr_pct"], params=params)
-        return Episode(sc, start, settle, values, self.sensing.draw_seed(rng))
+        return Scenario.paper(values["wd_rpm"], values["vd_mm_s"], values["kmr_pct"],
+                              values["cmr_pct"], params=params)
 
     # -- episodes -------------------------------------------------------------------
     def reset_rows(self, rows, episodes: list[Episode]) -> None:

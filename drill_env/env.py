@@ -70,7 +70,8 @@ def rig_core(n: int, render_mode: str | None = None, action_set: str = "full",
              charge_remaining: float = 1.0, episode_s: float = DEFAULT_EPISODE_S,
              obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
              n_cells: int = DEFAULT_CELLS, history_s: float = 10.0,
-             action_zero: str = "absolute", sensing=None) -> DrillCore:
+             action_zero: str = "absolute", sensing=None,
+             randomize_points: int | None = None) -> DrillCore:
     """The main rig's :class:`DrillCore` of ``n`` rows from the environment's keyword
     arguments (documented in :class:`DrillStringEnv`)."""
     episode_s = check_real("episode_s", episode_s, 0.0, EPISODE_MAX_S, "s", lo_open=True)
@@ -86,7 +87,8 @@ def rig_core(n: int, render_mode: str | None = None, action_set: str = "full",
                      charge_remaining=charge_remaining, obs_clip=obs_clip, dt=dt, tol=tol,
                      n_cells=n_cells, history=history,
                      horizon=max(1, int(round(episode_s / control_dt))),
-                     action_zero=action_zero, sensing=sensing)
+                     action_zero=action_zero, sensing=sensing,
+                     randomize_points=randomize_points)
     core.episode_s = float(episode_s)
     core.action_set, core.obs_set = action_set, core.sensing_preset
     return core
@@ -306,7 +308,13 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     parameter set, so use it for domain randomisation over continuous ranges
     (every new scenario would cost a 60 s settle, and a cache entry, with
     ``"steady"``); it is not the fully developed stick-slip cycle of an unstable
-    operating point, only its onset.
+    operating point, only its onset.  Or keep ``"steady"`` and pass
+    ``randomize_points=M`` (the start library): each reset then draws one of M
+    fixed, seeded points of the ``randomize`` box (point ``j`` from
+    ``default_rng([POINTS_SEED, j])``, the same in every process) instead of a new
+    continuous draw, so every start after the first of its point comes from the
+    cache; ``scripts/train.py`` computes the library's starts on all cores before
+    training (:func:`~drill_env.simulator.prefill_steady_starts`).
 
     ``reset(options=...)`` accepts (one episode; constructor arguments of the
     same names set the defaults that later resets and vector autoresets use):
@@ -409,7 +417,8 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     all of them with a margin of ~7 samples per period of the fastest, and is a
     rate a rig PLC can run; the simulator sub-steps adaptively inside),
     ``alpha`` (0.5), ``reward_velocity`` ("bha" | "bit"), the scenario defaults
-    above, ``randomize``, ``start`` ("steady" | "equilibrium"), ``settle_s``,
+    above, ``randomize``, ``randomize_points`` (None: continuous draws; M in
+    [1, 1e6]: the start library above), ``start`` ("steady" | "equilibrium"), ``settle_s``,
     ``params`` (a :class:`~drill_env.params.RigParams` base), ``actuator_tau``,
     ``actuator_rate``, ``twist_off_torque`` [N m] (None: off), ``charge_remaining``,
     ``episode_s`` (60 s: the horizon of the termination charge; the registered

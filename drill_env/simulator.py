@@ -717,11 +717,7 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
     """
     from . import cache
 
-    if not isinstance(scenario, Scenario):
-        raise OptionError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-    settle = check_settle("settle", settle)
-    dt, tol, n_cells = check_dt(dt), check_tol(tol), check_cells(n_cells)
-    key = f"steady-{cache.code_tag()}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
+    key, settle, dt, tol, n_cells = _steady_key(scenario, settle, dt, tol, n_cells)
     with _MEMO_LOCK:
         hit = _MEMO.get(key)
         if hit is not None:
@@ -749,6 +745,61 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
         while len(_MEMO) > MEMO_SIZE:
             _MEMO.popitem(last=False)
     return state
+
+
+def _steady_key(scenario, settle, dt, tol, n_cells) -> tuple:
+    """The cache key of a steady start and its checked settings."""
+    from . import cache
+
+    if not isinstance(scenario, Scenario):
+        raise OptionError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    settle = check_settle("settle", settle)
+    dt, tol, n_cells = check_dt(dt), check_tol(tol), check_cells(n_cells)
+    key = f"steady-{cache.code_tag()}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
+    return key, settle, dt, tol, n_cells
+
+
+def _steady_cached(scenario, n_cells) -> bool:
+    """Whether the default steady start of ``scenario`` is in memory or on disk."""
+    from . import cache
+
+    key, *_ = _steady_key(scenario, 60.0, DEFAULT_DT, DEFAULT_TOL, n_cells)
+    with _MEMO_LOCK:
+        if key in _MEMO:
+            return True
+    return cache.load(key, {"t": (), "y": (dyn.NX,), "profile": (n_cells,), "meta": (2,),
+                            "drive": (dyn.NU,)}) is not None
+
+
+def _prefill_one(scenario, n_cells) -> None:
+    steady_start(scenario, n_cells=n_cells)
+
+
+def prefill_steady_starts(scenarios, workers: int | None = None,
+                          n_cells: int = DEFAULT_CELLS) -> int:
+    """Compute the default steady starts (:func:`steady_start`) of ``scenarios`` that
+    the cache does not hold yet, in ``workers`` processes (default: the core count),
+    and load them into this process; returns how many were computed.
+
+    The workers store them in the disk cache, from which this process and any other
+    (a training's vector env, its evaluation, the next run) then load them.  Without
+    a usable disk cache this process computes them itself.  A start is the same
+    whichever process computes it (the kernel's arithmetic is fixed:
+    :mod:`drill_env.fixedmath`)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    n_cells = check_cells(n_cells)
+    missing = [sc for sc in scenarios if not _steady_cached(sc, n_cells)]
+    workers = (os.cpu_count() or 1) if workers is None else check_int("workers", workers, 1,
+                                                                         1024)
+    if workers > 1 and len(missing) > 1:
+        with ProcessPoolExecutor(min(workers, len(missing)),
+                                 mp_context=mp.get_context("spawn")) as ex:
+            list(ex.map(_prefill_one, missing, [n_cells] * len(missing), chunksize=1))
+    for sc in missing:
+        steady_start(sc, n_cells=n_cells)
+    return len(missing)
 
 
 def summarize(rec: Recording, scenario: Scenario, window_start: float = 60.0,

@@ -12,15 +12,20 @@ the window ``[60, 150] s``:
 * ``peak`` -- largest bit speed over ``w_d`` (the extremes of the steps).
 
 The **tight limit** of a metric is its value at the tightest rung.  Beside the ladder,
-the second-tightest rung runs again from perturbed starts (the rock ``PERTURB_NM``
-nanometres below the hanging bit), which shows whether the metric depends on its start
-at all.  A point is *converged* when the two tightest rungs and the perturbed starts
-agree within a third of the metric's tolerance (SI 1 %, stick 5 % of the value or
-0.2 % of the time, peak 2 %); then every rung's error is its distance to the tight
-limit.  Otherwise the point is *chaotic* (a nanometre at the start moves it) or needs
-a tighter ladder, and it is reported with the spread ``[min, max]`` of the tight rungs
-(the last three) and the perturbed starts; a rung passes when it lies inside that
-spread widened by the tolerance.
+the second-tightest rung and the default rung run again from perturbed starts (the rock
+``PERTURB_NM`` nanometres below the hanging bit), which shows whether the metric
+depends on its start at all.  A point is *converged* when the two tightest rungs and
+their perturbed starts agree within a third of the metric's tolerance (SI 1 %, stick
+5 % of the value or 0.2 % of the time, peak 2 %); then every rung's error is its
+distance to the tight limit.  Otherwise the point is *chaotic* (a nanometre at the
+start moves it) or needs a tighter ladder, and it is reported with the spread
+``[min, max]`` of the tight rungs (the last three) and their perturbed starts; a rung
+passes when it lies inside that spread widened by the tolerance.  The default rung is
+judged there like with like, by the **median of its own four starts** (the unperturbed
+one and the same perturbed ones): one chaotic trajectory against a spread would be a
+tight threshold on one chaotic trajectory.  (At 0.4 %/100 % the unperturbed start, the
+bit exactly on the rock, gives a start-up SI_bit of 1.77-2.12 on every rung and a
+nanometre of gap 2.3-2.9, on every rung too.)
 
 Beside our integrator, scipy's Radau and BDF (``drill_env.reference``: the same
 right-hand side, an independent integrator and delay) run a short window
@@ -42,6 +47,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -121,12 +127,15 @@ def _close(a: float, b: float, metric: str, frac: float = 1.0) -> bool:
     return abs(a - b) <= tol * max(abs(b), 1e-12)
 
 
-def judge(runs: list[dict], perturbed: list[dict] = ()) -> dict:
+def judge(runs: list[dict], perturbed: list[dict] = (),
+          perturbed_default: list[dict] = ()) -> dict:
     """Per window and metric of one point (``runs`` loosest rung first, ``perturbed``
-    the perturbed starts): the tight limit or spread and, per rung, the relative error
-    and whether it passes."""
+    the perturbed starts at the second-tightest rung, ``perturbed_default`` those at
+    the default rung): the tight limit or spread and, per rung, the relative error and
+    whether it passes (the default rung of a chaotic metric by its starts' median)."""
     ok_runs = [r for r in runs if "error" not in r]
     pert = [r for r in perturbed if "error" not in r]
+    pdef = [r for r in perturbed_default if "error" not in r]
     verdict = {}
     if len(ok_runs) < 2:
         return {"error": "fewer than two rungs ran"}
@@ -139,7 +148,12 @@ def judge(runs: list[dict], perturbed: list[dict] = ()) -> dict:
             converged = all(_close(v, vals[-1], mname, 1.0 / 3.0) for v in [vals[-2]] + pvals)
             lo, hi = min(tight), max(tight)
             rungs = []
-            for r, v in zip(ok_runs, vals):
+            for i, (r, v) in enumerate(zip(ok_runs, vals)):
+                family = None
+                if i == 0 and not converged and pdef and r is runs[0]:
+                    # the default, like with like: the median of its own starts
+                    family = sorted([v] + [q[wname][mname] for q in pdef])
+                    v = float(statistics.median(family))
                 if converged:
                     # (stick: relative to the stick tolerance where the limit is ~0)
                     ref = max(abs(vals[-1]), STICK_ABS if mname == "stick" else 1e-12)
@@ -151,8 +165,11 @@ def judge(runs: list[dict], perturbed: list[dict] = ()) -> dict:
                     if mname == "stick":
                         pad = max(pad, STICK_ABS)
                     passed = lo - pad <= v <= hi + pad
-                rungs.append({"dt": r["dt"], "tol": r["tol"], "value": v, "rel_err": err,
-                              "pass": bool(passed)})
+                rung = {"dt": r["dt"], "tol": r["tol"], "value": v, "rel_err": err,
+                        "pass": bool(passed)}
+                if family is not None:
+                    rung["starts"] = family
+                rungs.append(rung)
             verdict[wname][mname] = {"converged": bool(converged), "limit": vals[-1],
                                      "spread": [lo, hi], "rungs": rungs}
     return verdict
@@ -353,6 +370,7 @@ def main(argv=None) -> int:
             prev = json.loads(a.from_json.read_text())
             ladder = tuple(tuple(r) for r in prev["ladder"])
             runs, perturbed, ref_rows = prev["runs"], prev["perturbed"], prev["reference"]
+            perturbed_default = prev.get("perturbed_default", {})
             names = list(runs)
         except (OSError, ValueError, KeyError, TypeError) as exc:
             ap.error(f"--from-json {a.from_json}: not a convergence.json ({exc})")
@@ -361,20 +379,25 @@ def main(argv=None) -> int:
         wall = prev.get("wall_s", float("nan"))
     else:
         jobs = [(n, dt, tol, 0.0) for n in names for dt, tol in ladder]
-        jobs += [(n, *ladder[-2], g) for n in names for g in PERTURB_NM]
+        jobs += [(n, *rung, g) for n in names for rung in (ladder[-2], ladder[0])
+                 for g in PERTURB_NM]
         with ProcessPoolExecutor(a.workers) as ex:
             out = list(ex.map(run_point, *zip(*jobs)))
         runs = {n: [r for r in out if r["point"] == n and r["gap_nm"] == 0.0] for n in names}
-        perturbed = {n: [r for r in out if r["point"] == n and r["gap_nm"] != 0.0]
-                     for n in names}
+        perturbed, perturbed_default = (
+            {n: [r for r in out if r["point"] == n and r["gap_nm"] != 0.0
+                 and (r["dt"], r["tol"]) == tuple(rung)] for n in names}
+            for rung in (ladder[-2], ladder[0]))
         ref_rows = []
         if a.ref_window > 0:
             ref_names = [n for n in ("100/100", "0.4/50") if n in names]
             ref_rows = reference_runs(ref_names, a.ref_window, *ladder[-1])
         wall = time.perf_counter() - t0
-    results = {n: judge(runs[n], perturbed[n]) for n in names}
+    results = {n: judge(runs[n], perturbed[n], perturbed_default.get(n, ()))
+               for n in names}
     (a.out / "convergence.json").write_text(json.dumps(
-        {"ladder": ladder, "runs": runs, "perturbed": perturbed, "verdicts": results,
+        {"ladder": ladder, "runs": runs, "perturbed": perturbed,
+         "perturbed_default": perturbed_default, "verdicts": results,
          "perturb_nm": PERTURB_NM, "reference": ref_rows,
          "wall_s": wall, "default": [dyn.DEFAULT_TOL]}, indent=1, default=float))
     md = markdown(results, ladder, ref_rows)
@@ -387,7 +410,8 @@ def main(argv=None) -> int:
     n_all = sum(1 for v in results.values() if "error" not in v) * len(WINDOWS) * len(METRICS)
     counts = (f"{n_conv} of {n_all} (point, window, metric) converge on the ladder; the "
               f"default passes {n_all - n_fail} of {n_all} (SI within 1 %, stick 5 %, peak "
-              f"2 % of the tight limit, or inside the spread of the tight rungs)")
+              f"2 % of the tight limit; a chaotic one: the median of the default's four "
+              f"starts inside the spread of the tight rungs and their perturbed starts)")
     print(md)
     print(f"{len(names)} points x {len(ladder)} rungs in {wall:.0f} s; {counts}; "
           f"tables in {a.out}")

@@ -268,7 +268,10 @@ CLI = {
     "fig_rig4dof": (["--t-end", "--wd-rpm", "--vd-mm-s", "--json", "--out"],
                     ["--out", BAD_OUT + ".png"]),
     "ship_policy": (["--dest", "--description", "--rehash"], ["--dest", BAD_OUT]),
-    "train": (["--algo", "--config", "--timesteps", "--n-envs", "--episode-s", "--out"],
+    "bench_train": (["--config", "--algo", "--timesteps", "--points", "--workers", "--seed"],
+                    ["--timesteps", "0"]),
+    "train": (["--algo", "--config", "--timesteps", "--n-envs", "--episode-s",
+               "--randomize-points", "--out"],
               ["--algo", "ppo", "--config", str(ROOT / "agents/hyperparams/ppo.yml"),
                "--out", BAD_OUT]),
 }
