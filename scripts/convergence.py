@@ -24,8 +24,8 @@ passes when it lies inside that spread widened by the tolerance.  The default ru
 judged there like with like, by the **median of its own four starts** (the unperturbed
 one and the same perturbed ones): one chaotic trajectory against a spread would be a
 tight threshold on one chaotic trajectory.  (At 0.4 %/100 % the unperturbed start, the
-bit exactly on the rock, gives a start-up SI_bit of 1.77-2.12 on every rung and a
-nanometre of gap 2.3-2.9, on every rung too.)
+bit exactly on the rock, gives a start-up SI_bit of 1.77-2.08 on the four rungs, and
+1-3 nm of gap 2.31-2.65, at the default rung and at (5e-4, 1e-7) alike.)
 
 Beside our integrator, scipy's Radau and BDF (``drill_env.reference``: the same
 right-hand side, an independent integrator and delay) run a short window
