@@ -58,7 +58,7 @@ def _logistic(z):
     return ez / (1.0 + ez)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def bit_forces(d, v_bit, w, p, out):
     """Weight and torque on bit for depth of cut ``d`` [m], bit velocity ``v_bit`` [m/s]
     (positive down) and bit speed ``w`` [rad/s]; ``p`` is ``RigParams.to_array()``.

@@ -380,6 +380,16 @@ RED_OF = np.full(NX, -1)
 RED_OF[RED] = np.arange(NRED)
 
 
+# The reduced chain's rows (``RED``): velocity row ``r`` couples to the unknowns
+# before and after it through the band ``r - KL .. r + KU``; a position column ``c``
+# stands for its velocity ``c + 1`` (times ``gh``).  For the middle rows (``a = 2..5``,
+# ``r = 2a``: v_top, v_a, v_bit, w) the columns are ``r-3, r-2 | r-1, r | r+1, r+2``
+# (position, velocity of the unknown before | of this one | of the next one); the
+# first two and the last two rows are written out.  The sums run over the band in
+# ascending column order (so the bits do not depend on which entries are zero).
+assert tuple(RED) == (0, 2, 4, 6, 8, 10, 12, 13) and (KL, KU) == (3, 2) and NX == 14
+
+
 @nb.njit(cache=True)
 def tri_factor(m, gh, lo, dg, up):
     """Factor the reduced tridiagonal form of ``m = I - gh J`` (banded, see KL/KU).
@@ -387,26 +397,28 @@ def tri_factor(m, gh, lo, dg, up):
     Writes the Thomas multipliers into ``lo``, the reciprocal pivots into ``dg``
     and the super-diagonal into ``up``.  Returns False on a vanishing pivot (no
     pivoting: the matrix has the mechanical ``M + gh C + gh^2 K`` pattern)."""
-    for a in range(NRED):
-        lo[a] = 0.0
-        dg[a] = 0.0
-        up[a] = 0.0
-        r = RED[a]
-        for c in range(max(0, r - KL), min(NX, r + KU + 1)):
-            val = m[r, c]
-            if val == 0.0:
-                continue
-            col = c
-            if IS_POS[c]:
-                val *= gh
-                col = c + 1
-            b = RED_OF[col]
-            if b == a:
-                dg[a] += val
-            elif b == a - 1:
-                lo[a] += val
-            else:
-                up[a] += val
+    # I (row 0): I | th_dw, w_dw
+    lo[0] = 0.0
+    dg[0] = m[0, 0]
+    up[0] = m[0, 1] * gh + m[0, 2]
+    # w_dw (row 2): I | th_dw, w_dw | x_top, v_top
+    lo[1] = m[2, 0]
+    dg[1] = m[2, 1] * gh + m[2, 2]
+    up[1] = m[2, 3] * gh + m[2, 4]
+    for a in range(2, 6):
+        r = 2 * a
+        lo[a] = m[r, r - 3] * gh + m[r, r - 2]
+        dg[a] = m[r, r - 1] * gh + m[r, r]
+        up[a] = m[r, r + 1] * gh + m[r, r + 2]
+    # w_rt (row 12): th, w | th_rt, w_rt | I_m
+    lo[6] = m[12, 9] * gh + m[12, 10]
+    dg[6] = m[12, 11] * gh + m[12, 12]
+    up[6] = m[12, 13]
+    # I_m (row 13): th_rt, w_rt | I_m (its band also holds column w, two unknowns back:
+    # zero, as the motor current does not see the bit, and outside the tridiagonal form)
+    lo[7] = m[13, 11] * gh + m[13, 12]
+    dg[7] = m[13, 13]
+    up[7] = 0.0
     for a in range(NRED):
         if a > 0:
             lo[a] *= dg[a - 1]
@@ -417,25 +429,29 @@ def tri_factor(m, gh, lo, dg, up):
     return True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def tri_solve(m, gh, lo, dg, up, b, z):
     """Solve ``m k = b`` in place in ``b`` with the factors of :func:`tri_factor`
-    (``z`` is work space of length ``NRED``)."""
-    for a in range(NRED):
-        r = RED[a]
-        s = b[r]
-        for c in range(max(0, r - KL), min(NX, r + KU + 1)):
-            if IS_POS[c]:
-                s -= m[r, c] * b[c]
-        z[a] = s
+    (``z`` is work space of length ``NRED``): the position columns of each reduced row
+    move to the right-hand side, the chain is solved, the positions follow from
+    ``k_x = b_x + gh k_v``."""
+    z[0] = b[0] - m[0, 1] * b[1]
+    z[1] = b[2] - m[2, 1] * b[1] - m[2, 3] * b[3]
+    for a in range(2, 6):
+        r = 2 * a
+        z[a] = b[r] - m[r, r - 3] * b[r - 3] - m[r, r - 1] * b[r - 1] - m[r, r + 1] * b[r + 1]
+    z[6] = b[12] - m[12, 9] * b[9] - m[12, 11] * b[11]
+    z[7] = b[13] - m[13, 11] * b[11]
     for a in range(1, NRED):
         z[a] -= lo[a] * z[a - 1]
     z[NRED - 1] *= dg[NRED - 1]
     for a in range(NRED - 2, -1, -1):
         z[a] = (z[a] - up[a] * z[a + 1]) * dg[a]
-    for a in range(NRED):
-        b[RED[a]] = z[a]
-    for c in POS:
+    b[0] = z[0]
+    for a in range(1, 7):
+        b[2 * a] = z[a]
+    b[13] = z[7]
+    for c in range(1, 12, 2):  # the position states th_dw, x_top, x_a, x_bit, th, th_rt
         b[c] += gh * b[c + 1]
 
 
@@ -553,7 +569,7 @@ def observe(y, u, prof, period, p, row, t):
     observe_core(y, u, S, Sp, p, row, t)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _check(y):
     for i in range(NX):
         if not math.isfinite(y[i]):
@@ -808,6 +824,7 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     dg = np.empty(NRED)
     up = np.empty(NRED)
     z = np.empty(NRED)
+    cj = np.empty(NSTAGE)
     for k in range(NUH):
         u1[k] = drive[k]
         u2[k] = drive[k]
@@ -834,20 +851,13 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
     eps_t = 1e-12 * max(1.0, abs(t_end))
     while t_end - t > eps_t:
         u1[1] = drawworks_voltage(drive, t)
-        if rejected:
-            # a retry from the same state: f, the bit forces and the Jacobian are the
-            # ones already computed (kept in jraw), only the step changes
-            for i in range(NX):
-                for j in range(max(0, i - KL), min(NX, i + KU + 1)):
-                    m[i, j] = jraw[i, j]
-        else:
+        if not rejected:
+            # (a retry from the same state reuses f, the bit forces and the Jacobian
+            # jraw: only the step changes)
             S, Sp = read_surface(prof, y[TH], period)
-            rhs_core(y, u1, S, Sp, p, f1, m, frc, True)
-            for i in range(NX):
-                for j in range(max(0, i - KL), min(NX, i + KU + 1)):
-                    jraw[i, j] = m[i, j]
+            rhs_core(y, u1, S, Sp, p, f1, jraw, frc, True)
         # resolution bound: the bit's mode on the absorber and the rock (RES_HZ)
-        w2 = -m[V_BIT, X_BIT]
+        w2 = -jraw[V_BIT, X_BIT]
         if w2 > 0.0 and w2 < RES_W2:
             hcap = RES_THETA / math.sqrt(w2)
             if h > hcap:
@@ -868,9 +878,10 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
                 g0[k] = g1[k]
             have_prev = True
         gh = GAMMA * hh
+        # m = I - gh J (the whole array: off the band both are zero, and never read)
         for i in range(NX):
-            for j in range(max(0, i - KL), min(NX, i + KU + 1)):
-                m[i, j] = -gh * m[i, j]
+            for j in range(NX):
+                m[i, j] = -gh * jraw[i, j]
             m[i, i] += 1.0
         if not tri_factor(m, gh, lo, dg, up):
             status = PIVOT
@@ -889,10 +900,12 @@ def advance(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sampl
                 u2[1] = drawworks_voltage(drive, t + TAB_CT[st] * hh)
                 S2, Sp2 = read_surface(prof, y2[TH], period)
                 rhs_core(y2, u2, S2, Sp2, p, rs, m, frc2, False)
+            for j in range(st):
+                cj[j] = TAB_C[st, j] / hh
             for i in range(NX):
                 acc_r = rs[i]
                 for j in range(st):
-                    acc_r += TAB_C[st, j] / hh * us[j, i]
+                    acc_r += cj[j] * us[j, i]
                 us[st, i] = gh * acc_r
             us[st, I_DW] += gh * TAB_GT[st] * hh * ft
             tri_solve(m, gh, lo, dg, up, us[st], z)

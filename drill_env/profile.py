@@ -42,7 +42,7 @@ def new_profile(n_cells: int, surface: float) -> tuple[np.ndarray, np.ndarray]:
     return prof, meta
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def read_surface(prof, th, period):
     """Surface height ``S`` [m] under the blade at unwrapped angle ``th`` [rad] and
     its slope ``dS/dtheta`` [m/rad]."""

@@ -107,6 +107,83 @@ def test_reduced_tridiagonal_solve_equals_dense_solve():
             np.testing.assert_allclose(x, np.linalg.solve(m, b), rtol=1e-8, atol=1e-12)
 
 
+def _generic_tri(m, gh, b):
+    """The reduced solve written for any band (the kernel's form before it was written
+    out row by row for speed): the band's entries of each chain row, in ascending
+    column order, a position column standing for its velocity times ``gh``."""
+    lo, dg, up = (np.zeros(dyn.NRED) for _ in range(3))
+    for a, r in enumerate(dyn.RED):
+        for c in range(max(0, r - dyn.KL), min(dyn.NX, r + dyn.KU + 1)):
+            val = m[r, c]
+            if val == 0.0:
+                continue
+            col = c
+            if dyn.IS_POS[c]:
+                val *= gh
+                col = c + 1
+            k = dyn.RED_OF[col]
+            if k == a:
+                dg[a] += val
+            elif k == a - 1:
+                lo[a] += val
+            else:
+                up[a] += val
+    for a in range(dyn.NRED):
+        if a > 0:
+            lo[a] *= dg[a - 1]
+            dg[a] -= lo[a] * up[a - 1]
+        dg[a] = 1.0 / dg[a]
+    z = np.empty(dyn.NRED)
+    for a, r in enumerate(dyn.RED):
+        s = b[r]
+        for c in range(max(0, r - dyn.KL), min(dyn.NX, r + dyn.KU + 1)):
+            if dyn.IS_POS[c]:
+                s -= m[r, c] * b[c]
+        z[a] = s
+    for a in range(1, dyn.NRED):
+        z[a] -= lo[a] * z[a - 1]
+    z[-1] *= dg[-1]
+    for a in range(dyn.NRED - 2, -1, -1):
+        z[a] = (z[a] - up[a] * z[a + 1]) * dg[a]
+    x = b.copy()
+    x[dyn.RED] = z
+    for c in dyn.POS:
+        x[c] += gh * x[c + 1]
+    return x
+
+
+@pytest.mark.parametrize("rigid", [False, True])
+def test_written_out_tridiagonal_solve_is_the_generic_one_bit_for_bit(rigid):
+    """The kernel's row-by-row factor and solve give the same bits as the generic band
+    loop, for the model's Jacobians (saturated drives, rigid bit, off bottom) and for
+    matrices with every band entry random."""
+    sc, states = _states()
+    params = sc.params.replace(rigid=True) if rigid else sc.params
+    p = params.to_array()
+    rng = np.random.default_rng(7)
+    mats = []
+    for y in states:
+        for u in ([sc.v_cd, sc.v_c, sc.k_mr, sc.c_mr, 0.0], [400.0, -400.0, sc.k_mr, 0.0, 1e-4]):
+            _, jac, _ = rhs(y, u, y[dyn.X_BIT] - 1e-3 * rng.choice([-1, 1]), 5e-4, p, True)
+            mats.append(jac)
+    for _ in range(20):  # any band entry, zeros included
+        jac = np.zeros((dyn.NX, dyn.NX))
+        for i in range(dyn.NX):
+            for j in range(max(0, i - dyn.KL), min(dyn.NX, i + dyn.KU + 1)):
+                jac[i, j] = rng.normal() * 10.0 ** rng.uniform(-2, 6) * (rng.random() > 0.2)
+        mats.append(jac)
+    lo, dg, up, z = (np.empty(dyn.NRED) for _ in range(4))
+    for jac in mats:
+        for gh in (1e-6, 1e-4, 3e-3):
+            m = np.eye(dyn.NX) - gh * jac
+            if not dyn.tri_factor(m, gh, lo, dg, up):
+                continue
+            b = rng.normal(size=dyn.NX)
+            x = b.copy()
+            dyn.tri_solve(m, gh, lo, dg, up, x, z)
+            np.testing.assert_array_equal(x.view(np.uint64), _generic_tri(m, gh, b).view(np.uint64))
+
+
 def mechanical_energy(sim):
     """Kinetic + elastic + gravitational + magnetic energy [J] of the current state."""
     p = sim.scenario.params
