@@ -252,6 +252,7 @@ CLI = {
     "bench_sim": (["--t-end", "--radau-window", "--radau-rtol", "--json"],
                   ["--json", BAD_OUT + ".json"]),
     "bench_env": (["--seconds"], ["--seconds", "nan"]),
+    "bench_compare": (["--ref", "--rounds", "--json"], ["--rounds", "0"]),
     "bench_sweep": (["--ray-cpus", "--json", "--backends", "--spec"],
                     ["--json", BAD_OUT + ".json"]),
     "sweep": (["--out", "--workers", "--backend"], ["--out", BAD_OUT + ".csv"]),
@@ -354,6 +355,8 @@ def test_cli_specs_and_outputs(tmp_path):
               ("simulate", ["--plot", str(tmp_path / "x.nofmt")]),
               ("bench_sim", ["--radau-rtol", "0"]),
               ("bench_sweep", ["--ray-cpus", "0"]),
+              ("bench_compare", ["--ref", "no-such-ref"]),
+              ("bench_compare", ["--ref", "HEAD~100000"]),
               ("fig_rig4dof", ["--json", str(tmp_path / "f.png"), "--out",
                                str(tmp_path / "f.png")])]
     for name, argv in cases:

@@ -65,3 +65,38 @@ def test_simulate_bad_speed_message_names_the_option():
     proc = _run("--wd-rpm", "-5", timeout=120)
     assert proc.returncode == 2
     assert "--wd-rpm" in proc.stderr
+
+
+def _bench_compare():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_compare",
+                                                  ROOT / "scripts" / "bench_compare.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bench_compare_runs_the_exported_tree_not_this_checkout(tmp_path):
+    """``scripts/bench_compare.py`` times ``--ref``'s code: the export holds that commit's
+    ``drill_env`` and a workload process imports it, not this checkout (nor an editable
+    install of it); a name that is not a commit is a one-line error."""
+    bc = _bench_compare()
+    if subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"],
+                      capture_output=True).returncode != 0:
+        pytest.skip("not a git checkout")
+    (tmp_path / "ref").mkdir()
+    (tmp_path / "cache").mkdir()
+    commit = bc.export("HEAD", tmp_path / "ref")
+    assert len(commit) == 40
+    exported = tmp_path / "ref" / "drill_env" / "dynamics.py"
+    shown = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:drill_env/dynamics.py"],
+                           capture_output=True, check=True).stdout
+    assert exported.read_bytes() == shown
+    probe = "import drill_env.params, sys; print(drill_env.params.__file__)"
+    out = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path / "cache",
+                         env=bc.child_env(tmp_path / "ref", tmp_path / "cache"),
+                         capture_output=True, text=True, check=True).stdout.strip()
+    assert Path(out).resolve().parent == (tmp_path / "ref" / "drill_env").resolve()
+    with pytest.raises(ValueError, match="--ref 'no-such-ref' is not a commit"):
+        bc.export("no-such-ref", tmp_path / "ref")
