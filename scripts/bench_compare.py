@@ -11,7 +11,7 @@ every round), after a warm-up that excludes numba's compilation:
 * ``env random`` -- one ``DrillString-v0`` with uniform random actions (seeded), 400
   steps from a steady start;
 * ``env held`` -- the same with the action held at the smooth operating point of
-  ``bench_env.py`` (K 0.4 %, C 100 %);
+  ``bench_env.py`` (its ``HELD_OPTS``, ``HELD_INPUTS``: K 0.4 %, C 100 %);
 * ``vector N=64 random`` -- the native vector env, 20 steps of 64 rigs.
 
 It prints each side's best time over the rounds, the ratio of the bests and the median
@@ -84,9 +84,9 @@ out["soft 0.4/50"] = sim_case(0.4, 50.0)
 rng = np.random.default_rng(0)
 shape = gym.make("DrillString-v0").action_space.shape
 out["env random"] = env_case(rng.uniform(-1, 1, (400,) + shape).astype(np.float32))
-held = gym.make("DrillString-v0", kmr_pct=0.4, cmr_pct=100.0).unwrapped
-a = held.physical_to_action(k_mr=0.004 * 7.54e9, c_mr=5.13e4)
-out["env held"] = env_case(np.tile(a, (400, 1)).astype(np.float32), kmr_pct=0.4, cmr_pct=100.0)
+held_opts, held_inputs = json.loads(sys.argv[1])  # bench_env's smooth operating point
+a = gym.make("DrillString-v0", **held_opts).unwrapped.physical_to_action(**held_inputs)
+out["env held"] = env_case(np.tile(a, (400, 1)).astype(np.float32), **held_opts)
 envs = gym.make_vec("DrillString-v0", num_envs=64, vectorization_mode="vector_entry_point")
 acts = rng.uniform(-1, 1, (30, 64) + shape).astype(np.float32)
 envs.reset(seed=0)
@@ -157,7 +157,10 @@ def child_env(tree: Path, cache: Path) -> dict:
 def run_side(tree: Path, cache: Path) -> dict:
     """One round of the workloads on the ``drill_env`` in ``tree``, in a new process
     (started in ``cache``, so that the current folder adds no ``drill_env``)."""
-    proc = subprocess.run([sys.executable, "-c", WORKLOAD], cwd=str(cache),
+    from bench_env import HELD_INPUTS, HELD_OPTS
+
+    held = json.dumps([HELD_OPTS, HELD_INPUTS])
+    proc = subprocess.run([sys.executable, "-c", WORKLOAD, held], cwd=str(cache),
                           env=child_env(tree, cache), text=True, capture_output=True)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
     if proc.returncode != 0 or not lines:

@@ -35,6 +35,10 @@ import drill_env  # noqa: F401  (registers the ids)
 from drill_env.simulator import DEFAULT_DT
 
 ENV_ID = "DrillString-v0"
+#: the smooth operating point of the held-action figures: the env's scenario options and
+#: the physical inputs the action commands (K 0.4 % of 7.54e9 N/m, C 5.13e4 N s/m)
+HELD_OPTS = dict(kmr_pct=0.4, cmr_pct=100.0)
+HELD_INPUTS = dict(k_mr=0.004 * 7.54e9, c_mr=5.13e4)
 
 
 def _hst(env) -> np.ndarray:
@@ -174,10 +178,10 @@ def main(argv=None):
     w = gym.make(ENV_ID)
     w.reset(seed=0)
     w.step(rand1[0])
-    smooth_opts = dict(kmr_pct=0.4, cmr_pct=100.0)
+    smooth_opts = HELD_OPTS
     w2 = gym.make(ENV_ID, **smooth_opts)
     w2.reset(seed=0)
-    a_smooth = w2.unwrapped.physical_to_action(k_mr=0.004 * 7.54e9, c_mr=5.13e4)
+    a_smooth = w2.unwrapped.physical_to_action(**HELD_INPUTS)
     held1 = np.tile(a_smooth, (m, 1))
 
     rows = []
