@@ -24,9 +24,12 @@ code per idea and a vector env reproduces ``N`` scalar envs bit for bit:
     The episode logic over the parts: option resolution, resets of selected rows
     (steady start or equilibrium start), the control step, the ``info`` signals.
 
-Everything is vectorised over rows with numpy ufuncs on 1-D/2-D arrays (never on
-Python scalars, whose libm results may differ from numpy's in the last bit), so a
-row's numbers do not depend on how many rows are stepped with it.
+The control step (:meth:`DrillCore.step`) is one compiled call,
+:func:`drill_env.stepkernel.step_rows`: action map, inputs, integrator, reward and
+termination test row by row; the parts' own methods run the same row functions.  The
+rest is numpy on 1-D/2-D arrays, the logarithms and powers by
+:mod:`drill_env.fixedmath`, so a row's numbers do not depend on how many rows are
+stepped with it.
 """
 
 from __future__ import annotations
@@ -40,7 +43,8 @@ import numpy as np
 from . import dynamics as dyn
 from .dynamics import apply_inputs
 from . import fixedmath as fm
-from .fixedmath import exp10_each, log10_each
+from . import stepkernel as sk
+from .fixedmath import log10_each
 from .params import (PARAM_RANGES, OptionError, RigParams, _short, check_array, check_int,
                      check_real)
 from .profile import DEFAULT_CELLS
@@ -95,6 +99,7 @@ OBS_SPEC = (
     ("vd", "setpoint", "V_d / (7 mm/s) - 1"),
 )
 OBS_NAMES_ALL = tuple(s[0] for s in OBS_SPEC)
+assert len(OBS_SPEC) == sk.N_OBS_RAW  # the raw signals drill_env.stepkernel.obs_row fills
 OBS_SETS = {"full": tuple(range(len(OBS_SPEC))),
             "surface": tuple(i for i, s in enumerate(OBS_SPEC) if s[1] != "downhole")}
 _BLOCK_SCALE_S = 10.0  # block-position error unit: seconds of feed
@@ -327,10 +332,15 @@ class RigBatch:
 def piecewise_action(a: np.ndarray, mid: np.ndarray, lo, hi) -> np.ndarray:
     """The value ``a`` in ``[-1, 1]`` commands on a range ``[lo, hi]`` with ``a = 0`` at
     ``mid``: ``mid + a (mid - lo)`` for ``a < 0``, ``mid + a (hi - mid)`` for ``a >= 0``
-    (elementwise IEEE arithmetic).  The variant models' action map (around their nominal
-    inputs) and the main rig's ``action_zero="start"`` map (around the episode-start
-    inputs, in its normalised coordinates) are this one function."""
-    return np.where(a < 0.0, mid + a * (mid - lo), mid + a * (hi - mid))
+    (elementwise IEEE arithmetic, broadcast).  The variant models' action map (around
+    their nominal inputs) and the main rig's ``action_zero="start"`` map (around the
+    episode-start inputs, in its normalised coordinates) are this one function
+    (:func:`drill_env.stepkernel.piecewise_row`)."""
+    arrs = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (a, mid, lo, hi)))
+    flat = [np.ascontiguousarray(x).reshape(-1) for x in arrs]
+    out = np.empty(arrs[0].shape)
+    sk.piecewise_flat(*flat, out.reshape(-1))
+    return out
 
 
 def piecewise_inverse(x: np.ndarray, mid: np.ndarray, lo, hi) -> np.ndarray:
@@ -476,12 +486,9 @@ class ActionMap:
         return z
 
     def _from_z(self, z: np.ndarray) -> np.ndarray:
-        U = np.empty_like(z)
-        z0 = z[:, 0]
-        U[:, 0] = self.v_cd_nom * (1.0 + np.where(z0 < 0.0, z0, 0.5 * z0))
-        U[:, 1] = self.v_c_nom * (1.0 + z[:, 1])
-        U[:, 2] = self.k_max * exp10_each(0.5 * self.k_dec * (z[:, 2] - 1.0))
-        U[:, 3] = self.c_max * exp10_each(0.5 * self.c_dec * (z[:, 3] - 1.0))
+        U = np.empty((z.shape[0], 4))
+        sk.from_z_rows(np.ascontiguousarray(z, dtype=np.float64), self.v_cd_nom, self.v_c_nom,
+                       self.k_max, self.c_max, self.k_dec, self.c_dec, U)
         return U
 
     def to_action(self, rows=None, **physical) -> np.ndarray:
@@ -504,10 +511,10 @@ class ActionMap:
     def command(self, actions: np.ndarray) -> np.ndarray:
         """The commanded normalised inputs ``z`` of the action channels for clipped
         ``actions (N, dim)`` (see ``zero``)."""
-        a = np.clip(actions, -1.0, 1.0)
-        if self.zero == "start":
-            return piecewise_action(a, self.z_start[:, self.channels], -1.0, 1.0)
-        return a
+        out = np.empty((actions.shape[0], self.dim))
+        sk.command_rows(np.ascontiguousarray(actions, dtype=np.float64), self.channels,
+                        self.z_start, self.zero == "start", out)
+        return out
 
     @staticmethod
     def check(actions, shape) -> np.ndarray:
@@ -519,24 +526,19 @@ class ActionMap:
 
     def apply(self, actions: np.ndarray, rows=None) -> np.ndarray:
         """Clip ``actions (N, dim)``, update the held inputs of ``rows`` (default all;
-        a bool mask) and return the physical inputs ``U (N, 4)`` of all rows."""
-        cmd = self.z.copy() if self.lagged else self.z_held.copy()
-        cmd[:, self.channels] = self.command(actions)
-        if self.lagged:
-            z_old = self.z
-            z_new = self.lam * z_old + (1.0 - self.lam) * cmd
-            z_new = z_old + np.clip(z_new - z_old, -self.step_max, self.step_max)
-            held = z_old + self.mean_c * (z_new - z_old)
-        else:
-            z_new = held = cmd
-        if rows is None:
-            self.z = z_new
-            self.z_held = held
-        else:
-            self.z[rows] = z_new[rows]
-            self.z_held[rows] = held[rows]
-        self.U_held = self._from_z(self.z_held)
+        a bool mask) and return the physical inputs ``U (N, 4)`` of all rows
+        (:func:`drill_env.stepkernel.apply_row`, the fused step's arithmetic)."""
+        active = (np.ones(self.n, dtype=np.bool_) if rows is None
+                  else np.asarray(rows, dtype=np.bool_))
+        sk.apply_rows(active, np.ascontiguousarray(actions, dtype=np.float64), *self.kernel_args())
         return self.U_held
+
+    def kernel_args(self) -> tuple:
+        """The map's arrays in the order :func:`drill_env.stepkernel.apply_row` takes
+        them after ``actions``."""
+        return (self.channels, self.zero == "start", self.lagged, self.lam, self.mean_c,
+                self.step_max, self.z, self.z_start, self.z_held, self.U_held, self.v_cd_nom,
+                self.v_c_nom, self.k_max, self.c_max, self.k_dec, self.c_dec)
 
 
 # =====================================================================================
@@ -551,10 +553,6 @@ class Observer(ClippedBox):
     (default 10: ten times the operating value), which bounds the space.
     """
 
-    # raw columns of RigBatch.OBS feeding each OBS_SPEC entry (None: computed)
-    _COLS = (dyn.O_WRT, dyn.O_STQ, dyn.O_IM, dyn.O_HOOK, dyn.O_WDW, dyn.O_XTOP, dyn.O_W,
-             dyn.O_VBIT, dyn.O_VA, dyn.O_WOB, dyn.O_TOB, dyn.O_DOC, dyn.O_VCD, dyn.O_VC,
-             dyn.O_KMR, dyn.O_CMR)
     _J_BLOCK = 5
     _J_K, _J_C = 14, 15
     _J_WD, _J_VD = 16, 17
@@ -575,7 +573,6 @@ class Observer(ClippedBox):
         self.scale = np.ones((self.n, m))
         self.v_op = np.ones(self.n)
         self.i_op = np.ones(self.n)  # |drawworks current| at the operating point [A]
-        self._cols = np.array(self._COLS, dtype=np.int64)
 
 
     def reset_row(self, i: int, scenario: Scenario, op, x_top0: float, k_dec: float,
@@ -600,38 +597,12 @@ class Observer(ClippedBox):
         self.i_op[i] = abs(op.I) if op.I != 0.0 else 1.0
 
     def __call__(self, batch: RigBatch, t_episode: np.ndarray) -> np.ndarray:
-        """The ``(N, dim)`` float32 observations of all rows."""
-        O = batch.OBS
+        """The ``(N, dim)`` float32 observations of all rows
+        (:func:`drill_env.stepkernel.obs_row`)."""
         out = np.empty((self.n, self.dim), dtype=np.float32)
-        # the logarithms by the C library per element (batch-size and CPU independent,
-        # drill_env.fixedla), the rest in one kernel
-        _obs_kernel(O, batch.WD, batch.VD, t_episode, self.v_op, self._cols,
-                    log10_each(O[:, dyn.O_KMR]), log10_each(O[:, dyn.O_CMR]), self.center,
+        sk.obs_rows(batch.OBS, batch.WD, batch.VD, t_episode, self.v_op, self.center,
                     self.scale, self.index, self.clip, out)
         return out
-
-
-@nb.njit(cache=False)
-def _obs_kernel(OBS, WD, VD, T, v_op, cols, logk, logc, center, scale, index, clip, out):
-    """Raw signals of :data:`OBS_SPEC` per row, ``(raw - center) / scale`` clipped."""
-    m = center.shape[1]
-    raw = np.empty(m)
-    for i in range(OBS.shape[0]):
-        for j in range(cols.shape[0]):
-            raw[j] = OBS[i, cols[j]]
-        raw[5] -= v_op[i] * T[i]  # block position: lead over the nominal feed
-        raw[14] = logk[i]
-        raw[15] = logc[i]
-        raw[16] = WD[i]
-        raw[17] = VD[i]
-        for jj in range(index.shape[0]):
-            j = index[jj]
-            z = (raw[j] - center[i, j]) / scale[i, j]
-            if z > clip:
-                z = clip
-            elif z < -clip:
-                z = -clip
-            out[i, jj] = z
 
 
 # =====================================================================================
@@ -657,9 +628,12 @@ class SmoothnessReward:
         self.control_dt = float(control_dt)
 
     def __call__(self, acc_before: np.ndarray, acc_after: np.ndarray) -> np.ndarray:
-        dw = acc_after[:, dyn.A_EW2] - acc_before[:, dyn.A_EW2]
-        dv = acc_after[:, self.col_v] - acc_before[:, self.col_v]
-        return -(self.alpha * dw + (1.0 - self.alpha) * dv) / self.control_dt
+        """The rewards ``(N,)`` of the period between the accumulators ``acc_before``
+        and ``acc_after`` (:func:`drill_env.stepkernel.reward_row`)."""
+        out = np.empty(acc_before.shape[0])
+        sk.reward_rows(np.ascontiguousarray(acc_before), np.ascontiguousarray(acc_after),
+                       self.col_v, self.alpha, self.control_dt, out)
+        return out
 
     def si(self, acc: np.ndarray, col_v: int | None = None) -> np.ndarray:
         """Running SI of each row since its episode start (0 at ``t = 0``)."""
@@ -695,20 +669,24 @@ class Termination:
 
     def __call__(self, batch: RigBatch) -> tuple[np.ndarray, list]:
         """``(terminated (N,) bool, reasons)``: reasons[i] is None or a string."""
-        bad = batch.STATUS != dyn.OK
-        twist = np.abs(batch.OBS[:, dyn.O_STQ]) > self.twist_off_torque
-        term = bad | twist
+        term = np.empty(batch.n, dtype=np.bool_)
+        sk.terminated_rows(batch.STATUS, batch.OBS, self.twist_off_torque, term)
+        return term, self.reasons(batch, term)
+
+    def reasons(self, batch: RigBatch, term: np.ndarray) -> list:
+        """The reason of each row flagged in ``term`` (None for the others): the kernel
+        status if it is not OK, else the twist-off torque."""
         reasons = [None] * batch.n
         if not term.any():
-            return term, reasons
+            return reasons
         for i in np.flatnonzero(term):
-            if bad[i]:
+            if batch.STATUS[i] != dyn.OK:
                 reasons[i] = f"divergence: {dyn.STATUS_TEXT[int(batch.STATUS[i])]}"
             else:
                 reasons[i] = (f"twist-off: surface pipe torque "
                               f"{batch.OBS[i, dyn.O_STQ] / 1e3:.1f} kN m beyond "
                               f"{self.twist_off_torque / 1e3:.1f} kN m")
-        return term, reasons
+        return reasons
 
 
 # =====================================================================================
@@ -798,7 +776,6 @@ class DrillCore:
         self.done = np.zeros(self.n, dtype=bool)
         self.th0 = np.zeros(self.n)
         self.x_bit0 = np.zeros(self.n)
-        self._acc_before = np.zeros((self.n, dyn.NACC))
         self.history = check_int("history (history_s / control_dt)", history, 0, 1_000_000,
                                  "steps")
         if self.history > 0:
@@ -998,23 +975,20 @@ class DrillCore:
         rows not active keep their state, reward 0 and ``terminated`` False.
         """
         b = self.batch
-        U = self.actions.apply(actions, active)
-        b.set_inputs(U, active)
-        np.copyto(self._acc_before, b.ACC)
-        if active is None:
-            b.advance(self.control_dt)
-        else:
-            b.advance(np.where(active, self.control_dt, 0.0))
-        reward = self.reward_fn(self._acc_before, b.ACC)
-        term, reasons = self.termination(b)
-        if active is not None:
-            reward = np.where(active, reward, 0.0)
-            term &= active
-            reasons = [r if active[i] else None for i, r in enumerate(reasons)]
-            self.steps += active
-        else:
-            self.steps += 1
-        if self.charge_remaining > 0 and np.any(term):
+        mask = b._all if active is None else np.asarray(active, dtype=np.bool_)
+        reward = np.empty(self.n)
+        term = np.empty(self.n, dtype=np.bool_)
+        # the action map, inputs, integrator, reward and termination test in one call
+        # (drill_env.stepkernel; the parts' own methods are the same arithmetic)
+        kernel = sk.step_rows_parallel if self.n > 1 else sk.step_rows
+        kernel(np.ascontiguousarray(actions, dtype=np.float64), mask,
+               *self.actions.kernel_args(), b.Y, b.PROF, b.META, b.T, b.T_END, b.dt, b.tol,
+               b.HST, b.DRIVE, b.P, b.WD, b.VD, b.ACC, b.STATUS, b.OBS, self.control_dt,
+               self.reward_fn.col_v, self.reward_fn.alpha,
+               self.termination.twist_off_torque, reward, term)
+        reasons = self.termination.reasons(b, term)
+        self.steps += mask
+        if self.charge_remaining > 0 and term.any():
             left = np.maximum(self.horizon - self.steps, 0)
             reward = np.where(term, reward - self.charge_remaining * left, reward)
         self.done |= term

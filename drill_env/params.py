@@ -156,6 +156,13 @@ def check_array(name: str, value, shape=None, what: str = "") -> np.ndarray:
     """``value`` as a float64 array (of ``shape`` if given): real numbers of an integer
     or float dtype (not bool, complex, strings, objects, a masked array), all finite;
     :class:`OptionError` naming ``name`` otherwise (``what``: the expected value)."""
+    if (type(value) is np.ndarray and value.dtype.kind == "f"
+            and (shape is None or value.shape == tuple(shape))):
+        # the common case (an action from a policy), without the general path's
+        # conversions and warning filters: the same checks, the same result
+        a = value.astype(np.float64)
+        if np.isfinite(a).all():
+            return a
     what = what or (f"a real-valued array of shape {shape}" if shape is not None
                     else "real numbers")
     if np.ma.isMaskedArray(value):

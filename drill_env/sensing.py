@@ -373,12 +373,13 @@ class SensingLayer(ClippedBox):
             self._sense(clean, rows)
 
     def step(self, clean: np.ndarray, batch, active=None) -> None:
-        rows = np.arange(self.n) if active is None else np.flatnonzero(active)
-        self.k[rows] += 1
+        sel = slice(None) if active is None else np.flatnonzero(active)
+        self.k[sel] += 1
         self.batch = batch
-        self.va_before[rows] = self.va_last[rows]
-        self.va_last[rows] = batch.OBS[rows, dyn.O_VA]
+        self.va_before[sel] = self.va_last[sel]
+        self.va_last[sel] = batch.OBS[sel, dyn.O_VA]
         if self.field:
+            rows = np.arange(self.n) if active is None else sel
             self._draw_local(rows)
             self._sense(clean, rows)
 
