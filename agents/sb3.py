@@ -97,8 +97,10 @@ class DrillVecEnv(VecEnv):
         Wrap an existing native env instead of building one.
 
     ``seed(s)`` (SB3's) makes the next :meth:`reset` seed row ``i`` with ``s + i``
-    (the native env's convention); ``set_options(d)`` passes ``d`` to the next reset
-    (one dict for all rows: the native env applies the same options to every row).
+    (the native env's convention), :meth:`seed_rows` with given seeds (the training
+    runs' independent streams, :func:`agents.training.training_row_seeds`);
+    ``set_options(d)`` passes ``d`` to the next reset (one dict for all rows: the
+    native env applies the same options to every row).
     """
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
@@ -135,6 +137,17 @@ class DrillVecEnv(VecEnv):
                 d["termination"] = str(info["termination"][i])
             out[i] = d
         return out
+
+    def seed_rows(self, seeds) -> None:
+        """Seed row ``i`` of the next :meth:`reset` with ``seeds[i]`` (``num_envs``
+        whole numbers >= 0)."""
+        seeds = list(seeds)
+        if len(seeds) != self.num_envs or not all(
+                isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0
+                for s in seeds):
+            raise ValueError(f"seed_rows needs {self.num_envs} whole numbers >= 0, got "
+                             f"{seeds!r}")
+        self._seeds = [int(s) for s in seeds]
 
     def reset(self) -> np.ndarray:
         opts = self._options

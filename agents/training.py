@@ -36,9 +36,9 @@ __all__ = ["ENV_ID", "META_KEYS", "ALGO_CHOICES", "DEFAULT_EVAL", "load_config",
            "PROJECT_SECTION", "PROJECT_KEYS", "ZOO_WRAPPERS",
            "resolve_config", "eval_scenarios", "algo_kwargs", "env_kwargs",
            "check_held_out", "add_config_args", "config_from_args", "make_callbacks",
-           "prefill_start_library",
+           "prefill_start_library", "training_row_seeds", "TRAIN_ROWS_SEED",
            "save_model", "train", "TrainResult", "reward_floor", "RewardFloor", "ConfigError",
-           "check_config"]
+           "check_config", "seed_arg"]
 
 ENV_ID = "DrillString-v0"
 #: config keys that are not keyword arguments of the algorithm
@@ -48,6 +48,34 @@ META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "rand
 ALGO_CHOICES = ("ppo", "sac", "td3", "recurrent_ppo")
 DEFAULT_EVAL = {"freq": 50000, "episode_s": 20.0, "n_episodes": 1,
                 "scenarios": ["critical", "hard_rock"]}
+
+
+#: entropy tag of the training rows' seeds (:func:`training_row_seeds`)
+TRAIN_ROWS_SEED = 20261218
+
+
+def training_row_seeds(seed: int, n_envs: int) -> list[int]:
+    """The seeds of the ``n_envs`` training rows of training seed ``seed``: the 32-bit
+    words of ``numpy.random.SeedSequence([TRAIN_ROWS_SEED, seed])`` (NumPy's way to
+    seed independent streams).
+
+    SB3's ``VecEnv.seed(s)`` seeds row ``i`` with ``s + i``: training seeds ``s`` and
+    ``s + 1`` would then share ``n_envs - 1`` rows' scenario streams (the same
+    randomised episodes, in the same order, shifted by one row), and a mean over
+    training seeds would count correlated runs as independent ones."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
+    words = np.random.SeedSequence([TRAIN_ROWS_SEED, int(seed)]).generate_state(int(n_envs))
+    return [int(w) for w in words]
+
+
+def _drill_vec_env(venv):
+    """The :class:`agents.sb3.DrillVecEnv` inside SB3's ``VecEnvWrapper`` chain."""
+    from .sb3 import DrillVecEnv
+
+    while not isinstance(venv, DrillVecEnv):
+        venv = venv.venv
+    return venv
 
 
 # -- reward floor ------------------------------------------------------------------------
@@ -576,6 +604,19 @@ def _steps(text: str) -> int:
     return int(v)
 
 
+def seed_arg(text: str) -> int:
+    """``--seed``: a whole number in [0, 2^32) (numpy's and SB3's seed range)."""
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= v < 2 ** 32:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2^32), got {v}")
+    return v
+
+
 def add_config_args(ap) -> None:
     """The options of ``train.py`` and ``tune.py`` that pick and override a config:
     ``--algo --config --timesteps --eval-freq --n-envs --episode-s
@@ -602,7 +643,9 @@ def add_config_args(ap) -> None:
                          "all cores before training and then come from the cache (default: "
                          "the config's env_kwargs.randomize_points, else a new draw and a "
                          "new 60 s start per episode)")
-    ap.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    ap.add_argument("--seed", type=seed_arg, default=0,
+                    help="seed, 0 .. 2^32 - 1 (default 0): torch, the policy's sampling "
+                         "and the training rows' independent streams (training_row_seeds)")
     ap.add_argument("--threads", type=positive_int, default=1,
                     help="torch threads (default 1: two were ~12x slower on 2 cores)")
 
@@ -785,14 +828,16 @@ def prefill_start_library(env_kw: dict, workers: int | None = None) -> int:
 class TrainResult:
     """A finished run: the model (its env still open: ``model.get_env().close()``),
     the evaluation callback (``.rows``, ``.best``), the env steps and the wall
-    times [s] (``train_wall_s`` excludes the evaluations) and the validated
-    ``residual`` block (``None``: a plain policy)."""
+    times [s] (``train_wall_s`` excludes the evaluations), the validated
+    ``residual`` block (``None``: a plain policy) and the training rows' seeds
+    (:func:`training_row_seeds`)."""
 
     def __init__(self, model, callback, steps: int, wall_s: float, train_wall_s: float,
-                 residual: dict | None = None):
+                 residual: dict | None = None, row_seeds: list[int] | None = None):
         self.model, self.callback = model, callback
         self.steps, self.wall_s, self.train_wall_s = steps, wall_s, train_wall_s
         self.residual = residual
+        self.row_seeds = row_seeds
 
 
 def train(cfg: dict, algo: str, seed: int, timesteps: int, out: Path,
@@ -845,6 +890,9 @@ def train(cfg: dict, algo: str, seed: int, timesteps: int, out: Path,
     n_act = int(np.prod(venv.action_space.shape))
     model = algos[algo](cfg["policy"], venv, seed=seed, verbose=0, tensorboard_log=tb,
                         device="cpu", **algo_kwargs(cfg, algo, n_act))
+    # SB3 seeded the rows seed + i: replace them by independent streams per training seed
+    row_seeds = training_row_seeds(seed, n_envs)
+    _drill_vec_env(venv).seed_rows(row_seeds)
     t_start = time.perf_counter()
     ev_cb = make_callbacks(out, scen, ev, train_kw, algo, t_start, on_eval, residual)()
     cbs = [ev_cb]
@@ -863,4 +911,4 @@ def train(cfg: dict, algo: str, seed: int, timesteps: int, out: Path,
                 progress_bar=progress, tb_log_name=algo)
     wall = time.perf_counter() - t_start
     return TrainResult(model, ev_cb, int(model.num_timesteps), wall, wall - ev_cb.eval_wall,
-                       residual)
+                       residual, row_seeds)

@@ -39,6 +39,7 @@ DEFAULT_CONFIG = Path("agents/hyperparams/ppo_residual_rock_floor.yml")  # under
 
 def build_parser() -> argparse.ArgumentParser:
     from agents.bench import positive_int
+    from agents.training import seed_arg
 
     ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
                                  description=__doc__.splitlines()[0])
@@ -53,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="start-library size, at most 100,000 (default %(default)s)")
     ap.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
                     help="processes computing the library (default: the cores, %(default)s)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of both trainings (default 0)")
+    ap.add_argument("--seed", type=seed_arg, default=0,
+                    help="seed of both trainings, 0 .. 2^32 - 1 (default 0)")
     return ap
 
 

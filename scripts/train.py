@@ -146,7 +146,7 @@ def main(argv=None) -> int:
     zp = save_model(model, out / a.algo, a.algo, policy_obs_mode(train_kw),
                     train_kw.get("action_set", "full"),
                     {"env_steps": steps, "train_wall_s": round(train_wall, 1),
-                     "seed": a.seed, "config": str(a.config),
+                     "seed": a.seed, "row_seeds": res.row_seeds, "config": str(a.config),
                      "eval_mean_si": ev_cb.rows[-1]["mean_si"] if ev_cb.rows else None},
                     residual=res.residual)
     write_eval_csv(ev_cb.rows, out / "eval.csv")

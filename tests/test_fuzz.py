@@ -272,7 +272,7 @@ CLI = {
     "bench_train": (["--config", "--algo", "--timesteps", "--points", "--workers", "--seed"],
                     ["--timesteps", "0"]),
     "train": (["--algo", "--config", "--timesteps", "--n-envs", "--episode-s",
-               "--randomize-points", "--out"],
+               "--randomize-points", "--seed", "--out"],
               ["--algo", "ppo", "--config", str(ROOT / "agents/hyperparams/ppo.yml"),
                "--out", BAD_OUT]),
 }

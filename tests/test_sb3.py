@@ -470,3 +470,42 @@ def test_ship_policy_copies_best_with_its_provenance(trained, tmp_path, capsys):
         assert res.steps == 20 and np.isfinite(res.metrics["si_bha"])
     finally:
         registry.REGISTRY.pop("ppo_ship_test", None)
+
+
+def test_training_seeds_draw_independent_row_streams():
+    """SB3's ``seed(s)`` seeds row i with s + i: training seeds 0 and 1 would share
+    n - 1 rows' randomised scenarios.  The training rows' seeds
+    (``training_row_seeds``) share none, and train() uses them (its sidecar records
+    them)."""
+    from agents.training import training_row_seeds
+
+    box = {"randomize": {"wd_rpm": (80.0, 160.0), "vd_mm_s": (4.0, 9.0)}}
+
+    def first_scenarios(seed, independent):
+        v = DrillVecEnv(4, start="equilibrium", settle_s=0.0, **box)
+        v.seed(seed)  # what SB3's model constructor does
+        if independent:
+            v.seed_rows(training_row_seeds(seed, 4))
+        v.reset()
+        vals = [tuple(sorted(ep.values.items())) for ep in v.venv.core.episodes]
+        v.close()
+        return vals
+
+    sb3_0, sb3_1 = first_scenarios(0, False), first_scenarios(1, False)
+    assert sb3_0[1:] == sb3_1[:-1]  # the overlap this removes
+    ind_0, ind_1 = first_scenarios(0, True), first_scenarios(1, True)
+    assert not set(ind_0) & set(ind_1)
+    assert ind_0 == first_scenarios(0, True)  # deterministic
+    assert training_row_seeds(3, 8) == training_row_seeds(3, 8)
+    assert len(set(training_row_seeds(0, 64) + training_row_seeds(1, 64))) == 128
+    with pytest.raises(ValueError, match="seed"):
+        training_row_seeds(-1, 2)
+    with pytest.raises(ValueError, match="seed_rows"):
+        DrillVecEnv(2, **VKW).seed_rows([1])
+
+
+def test_training_sidecar_records_the_row_seeds(trained):
+    from agents.training import training_row_seeds
+
+    meta = json.loads((trained["ppo"] / "ppo.json").read_text())
+    assert meta["seed"] == 1 and meta["row_seeds"] == training_row_seeds(1, 2)
