@@ -85,7 +85,8 @@ START_EXTRA_S = 5.0
 #: the seeded extra rock gap of a start's hanging start is drawn uniformly from
 #: [0, START_GAP_M] [m] (:func:`start_gap_m`)
 START_GAP_M = 1e-3
-#: entropy of the start draws: start k uses ``numpy.random.default_rng([START_SEED, k])``
+#: entropy of the start draws: start k's extra time uses
+#: ``numpy.random.default_rng([START_SEED, k])``, its rock gap ``([START_SEED, k, 1])``
 START_SEED = 20260501
 #: bootstrap resamples and the seed of every interval (the tables are reproducible)
 N_RESAMPLES = 9999
@@ -267,8 +268,9 @@ def run_one(task: dict) -> dict:
     ``held_out``, ``seed``, ``episode_s``, ``quick``, ``record``, ``keep_going`` and
     optionally ``env_id`` (a key of :data:`ENVS`; default ``DrillString-v0``) and
     ``start_extra_s`` and ``start_gap_m`` (the benchmark protocol's seeded start,
-    :func:`perturbed_start`; absent or 0: the plain steady start).  The controller is built (``from_env``, with
-    any tuning) on the env's plain reset, so its design does not depend on the start.
+    :func:`perturbed_start`; absent or 0: the plain steady start).  The controller is
+    built (``from_env``, with any tuning) on the env's plain reset, so its design does
+    not depend on the start.
     """
     extra = float(task.get("start_extra_s") or 0.0)
     gap = float(task.get("start_gap_m") or 0.0)

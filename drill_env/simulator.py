@@ -702,6 +702,11 @@ def cache_dir() -> Path:
     return cache.cache_dir()
 
 
+def _state_shapes(n_cells: int) -> dict:
+    """The arrays of a cached :class:`SimState` and their shapes (checked on load)."""
+    return {"t": (), "y": (dyn.NX,), "profile": (n_cells,), "meta": (2,), "drive": (dyn.NU,)}
+
+
 def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_DT,
                  tol: float = DEFAULT_TOL, n_cells: int = DEFAULT_CELLS,
                  use_disk: bool = True) -> SimState:
@@ -726,8 +731,7 @@ def steady_start(scenario: Scenario, settle: float = 60.0, dt: float = DEFAULT_D
         return hit.copy()
     state = None
     if use_disk:
-        z = cache.load(key, {"t": (), "y": (dyn.NX,), "profile": (n_cells,), "meta": (2,),
-                             "drive": (dyn.NU,)})
+        z = cache.load(key, _state_shapes(n_cells))
         if z is not None:
             state = SimState(float(z["t"]), z["y"], z["profile"], z["meta"], z["drive"])
     if state is None:
@@ -767,8 +771,7 @@ def _steady_cached(scenario, n_cells) -> bool:
     with _MEMO_LOCK:
         if key in _MEMO:
             return True
-    return cache.load(key, {"t": (), "y": (dyn.NX,), "profile": (n_cells,), "meta": (2,),
-                            "drive": (dyn.NU,)}) is not None
+    return cache.load(key, _state_shapes(n_cells)) is not None
 
 
 def _prefill_one(scenario, n_cells) -> None:
