@@ -5,7 +5,9 @@ the surface-only observations) on ``DrillString-v0``.
 The training env is the native batched vector env (:class:`agents.sb3.DrillVecEnv` over
 :class:`drill_env.vector_env.DrillStringVectorEnv`) with the config's ``env_kwargs``
 and domain randomisation (``randomize``, drawn at every reset from each row's seeded
-RNG), wrapped in ``VecMonitor`` and ``VecNormalize`` (saved with the model).  An
+RNG; the rows' seeds are ``agents.training.training_row_seeds(--seed, n_envs)``,
+independent streams for every training seed, recorded as ``row_seeds`` in the sidecar),
+wrapped in ``VecMonitor`` and ``VecNormalize`` (saved with the model).  An
 evaluation callback runs the current policy, deterministically, through
 :func:`agents.runner.run_episode` on scalar envs of the eval scenarios (checkpoint selection) of the
 config's ``eval`` block (benchmark suite names or ``key=val,...`` as the benchmark's
