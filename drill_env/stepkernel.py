@@ -6,14 +6,17 @@ lag and rate limit), ``z`` to the physical inputs ``U``, the inputs held in the 
 one control period of the integrator, the reward from the kernel's accumulators, the
 termination test and the observation.  Done by numpy on a 1-row batch, the Python and
 numpy overhead around the integrator was half of a held-smooth step.  :func:`step_rows`
-does it all in one call (:func:`step_rows_parallel` spreads the rows over numba's
-threads).
+does all but the observation in one call (:func:`step_rows_parallel` spreads the rows
+over numba's threads); the observation is a second call, :func:`obs_rows`, which the
+sensing layer may then replace.
 
 Each idea is written once, here, as a function of one row: :func:`from_z_row`,
-:func:`command_row`, :func:`lag_row`, :func:`obs_row`, :func:`reward_row`.  The core's
-parts (:class:`~drill_env.core.ActionMap`, :class:`~drill_env.core.Observer`,
-:class:`~drill_env.core.SmoothnessReward`) call the same functions through the
-batch loops below, so the fused step and the parts' own methods are one arithmetic:
+:func:`command_row`, :func:`lag_row`, :func:`apply_row`, :func:`obs_row`,
+:func:`reward_row`, :func:`terminated_row`, :func:`piecewise_row`.  The core's parts
+(:class:`~drill_env.core.ActionMap`, :class:`~drill_env.core.Observer`,
+:class:`~drill_env.core.SmoothnessReward`, :class:`~drill_env.core.Termination`,
+:func:`~drill_env.core.piecewise_action`) call the same functions through the batch
+loops below, so the fused step and the parts' own methods are one arithmetic:
 plain IEEE operations in a fixed order (no ``fastmath``, so no fused multiply-add), the
 logarithms and powers those of :mod:`drill_env.fixedmath`.  A row's numbers therefore
 do not depend on the batch size, the thread count, or which path computed them.
