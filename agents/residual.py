@@ -96,9 +96,9 @@ class RowView:
         from drill_env.core import INPUT_NAMES
 
         am = self._venv.core.actions
-        z = am.z_held.copy()
-        z[self.i, am.channels] = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        return dict(zip(INPUT_NAMES, am._from_z(z)[self.i].tolist()))
+        z = am.z_held[self.i:self.i + 1].copy()
+        z[0, am.channels] = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        return dict(zip(INPUT_NAMES, am._from_z(z, [self.i])[0].tolist()))
 
 
 class ResidualVectorEnv(VectorWrapper):

@@ -44,7 +44,6 @@ from . import dynamics as dyn
 from .dynamics import apply_inputs
 from . import fixedmath as fm
 from . import stepkernel as sk
-from .fixedmath import log10_each
 from .params import (PARAM_RANGES, OptionError, RigParams, _short, check_array, check_int,
                      check_real)
 from .profile import DEFAULT_CELLS
@@ -345,12 +344,13 @@ def piecewise_action(a: np.ndarray, mid: np.ndarray, lo, hi) -> np.ndarray:
 
 def piecewise_inverse(x: np.ndarray, mid: np.ndarray, lo, hi) -> np.ndarray:
     """The (unclipped) ``a`` of :func:`piecewise_action` that commands ``x`` (0 where the
-    side of the range it falls on is empty)."""
-    dn = mid - lo
-    up = hi - mid
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(x < mid, np.where(dn > 0, (x - mid) / np.where(dn > 0, dn, 1.0), 0.0),
-                        np.where(up > 0, (x - mid) / np.where(up > 0, up, 1.0), 0.0))
+    side of the range it falls on is empty; :func:`drill_env.stepkernel.piecewise_inverse_row`,
+    broadcast)."""
+    arrs = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x, mid, lo, hi)))
+    flat = [np.ascontiguousarray(v).reshape(-1) for v in arrs]
+    out = np.empty(arrs[0].shape)
+    sk.piecewise_inverse_flat(*flat, out.reshape(-1))
+    return out
 
 
 ACTION_ZERO = ("absolute", "start")
@@ -471,42 +471,47 @@ class ActionMap:
         phys = np.array([[scenario.v_cd, scenario.v_c, scenario.k_mr, scenario.c_mr]])
         z = self._to_z(phys, np.array([i]))[0]
         self.z[i] = self.z_start[i] = self.z_held[i] = np.clip(z, -1.0, 1.0)
-        self.U_held[i] = self._from_z(self.z_held)[i]
+        self.U_held[i] = self._from_z(self.z_held[i:i + 1], [i])[0]
 
     # -- mapping --------------------------------------------------------------------
+    def _scales(self, rows=None) -> tuple:
+        """The six per-row scales of the map, of ``rows`` (default all)."""
+        scales = (self.v_cd_nom, self.v_c_nom, self.k_max, self.c_max, self.k_dec, self.c_dec)
+        return scales if rows is None else tuple(a[rows] for a in scales)
+
     def _to_z(self, U: np.ndarray, rows) -> np.ndarray:
-        z = np.empty_like(U)
-        r = U[:, 0] / self.v_cd_nom[rows] - 1.0
-        z[:, 0] = np.where(r < 0.0, r, 2.0 * r)
-        z[:, 1] = U[:, 1] / self.v_c_nom[rows] - 1.0
-        # the logarithms and powers by the C library, element by element (fixedla):
-        # numpy's SIMD loops are dispatched per CPU and differ in the last bit
-        z[:, 2] = 1.0 + 2.0 * log10_each(U[:, 2] / self.k_max[rows]) / self.k_dec[rows]
-        z[:, 3] = 1.0 + 2.0 * log10_each(U[:, 3] / self.c_max[rows]) / self.c_dec[rows]
+        """``z`` of the physical inputs ``U (len(rows), 4)`` of ``rows``
+        (:func:`drill_env.stepkernel.to_z_row`)."""
+        z = np.empty((U.shape[0], 4))
+        sk.to_z_rows(np.ascontiguousarray(U, dtype=np.float64), *self._scales(rows), z)
         return z
 
-    def _from_z(self, z: np.ndarray) -> np.ndarray:
+    def _from_z(self, z: np.ndarray, rows=None) -> np.ndarray:
+        """The physical inputs of ``z (len(rows), 4)`` of ``rows`` (default: all rows)
+        (:func:`drill_env.stepkernel.from_z_row`)."""
         U = np.empty((z.shape[0], 4))
-        sk.from_z_rows(np.ascontiguousarray(z, dtype=np.float64), self.v_cd_nom, self.v_c_nom,
-                       self.k_max, self.c_max, self.k_dec, self.c_dec, U)
+        sk.from_z_rows(np.ascontiguousarray(z, dtype=np.float64), *self._scales(rows), U)
         return U
 
     def to_action(self, rows=None, **physical) -> np.ndarray:
         """The (unclipped) action that commands the given physical inputs (keywords
-        ``v_cd, v_c, k_mr, c_mr`` in V, V, N/m, N s/m; omitted channels: the start
-        value), for ``rows`` (default all).  Shape ``(len(rows), dim)``."""
-        rows = np.arange(self.n) if rows is None else np.atleast_1d(rows)
+        ``v_cd, v_c, k_mr, c_mr`` in V, V, N/m, N s/m, numbers or one per row; omitted
+        channels: the start value), for ``rows`` (default all).  Shape ``(len(rows),
+        dim)`` (:func:`drill_env.stepkernel.to_action_rows`)."""
+        idx = np.arange(self.n) if rows is None else np.arange(self.n)[np.atleast_1d(rows)]
         unknown = set(physical) - set(INPUT_NAMES)
         if unknown:
             raise ValueError(f"unknown inputs {sorted(unknown)}; known: {INPUT_NAMES}")
-        U = self._from_z(self.z_start)[rows]
+        U_set = np.zeros((idx.shape[0], 4))
+        given = np.zeros(4, dtype=np.bool_)
         for c, name in enumerate(INPUT_NAMES):
             if name in physical:
-                U[:, c] = physical[name]
-        z = self._to_z(U, rows)[:, self.channels]
-        if self.zero == "start":
-            return piecewise_inverse(z, self.z_start[rows][:, self.channels], -1.0, 1.0)
-        return z
+                U_set[:, c] = physical[name]
+                given[c] = True
+        out = np.empty((idx.shape[0], self.dim))
+        sk.to_action_rows(idx, self.z_start, U_set, given, self.channels, self.zero == "start",
+                          *self._scales(), out)
+        return out
 
     def command(self, actions: np.ndarray) -> np.ndarray:
         """The commanded normalised inputs ``z`` of the action channels for clipped

@@ -10,9 +10,10 @@ does all but the observation in one call (:func:`step_rows_parallel` spreads the
 over numba's threads); the observation is a second call, :func:`obs_rows`, which the
 sensing layer may then replace.
 
-Each idea is written once, here, as a function of one row: :func:`from_z_row`,
-:func:`command_row`, :func:`lag_row`, :func:`apply_row`, :func:`obs_row`,
-:func:`reward_row`, :func:`terminated_row`, :func:`piecewise_row`.  The core's parts
+Each idea is written once, here, as a function of one row: :func:`from_z_row` (and its
+inverse :func:`to_z_row`), :func:`command_row`, :func:`lag_row`, :func:`apply_row`, :func:`obs_row`,
+:func:`reward_row`, :func:`terminated_row`, :func:`piecewise_row` (and its inverse
+:func:`piecewise_inverse_row`; :func:`to_action_rows` composes the inverse map).  The core's parts
 (:class:`~drill_env.core.ActionMap`, :class:`~drill_env.core.Observer`,
 :class:`~drill_env.core.SmoothnessReward`, :class:`~drill_env.core.Termination`,
 :func:`~drill_env.core.piecewise_action`) call the same functions through the batch
@@ -30,7 +31,9 @@ import numpy as np
 from . import dynamics as dyn
 from . import fixedmath as fm
 
-__all__ = ["piecewise_row", "piecewise_flat", "from_z_row", "from_z_rows", "command_row",
+__all__ = ["piecewise_row", "piecewise_flat", "from_z_row", "from_z_rows", "to_z_row",
+           "to_z_rows", "piecewise_inverse_row", "piecewise_inverse_flat", "to_action_rows",
+           "command_row",
            "command_rows", "lag_row", "apply_row", "apply_rows", "obs_row", "obs_rows",
            "reward_row", "reward_rows", "terminated_row", "terminated_rows", "step_rows",
            "step_rows_parallel", "N_OBS_RAW", "OBS_COLS"]
@@ -56,6 +59,25 @@ def from_z_row(z, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec, out):
 
 
 @nb.njit(cache=True)
+def to_z_row(U, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec, out):
+    """The inverse of :func:`from_z_row`: physical inputs ``U (4,)`` of one row to their
+    normalised ``z`` in ``out``."""
+    r = U[0] / v_cd_nom - 1.0
+    out[0] = r if r < 0.0 else 2.0 * r
+    out[1] = U[1] / v_c_nom - 1.0
+    out[2] = 1.0 + 2.0 * fm.log10(U[2] / k_max) / k_dec
+    out[3] = 1.0 + 2.0 * fm.log10(U[3] / c_max) / c_dec
+
+
+@nb.njit(cache=True)
+def to_z_rows(U, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec, out):
+    """:func:`to_z_row` for every row of ``U (N, 4)``."""
+    for i in range(U.shape[0]):
+        to_z_row(U[i], v_cd_nom[i], v_c_nom[i], k_max[i], c_max[i], k_dec[i], c_dec[i],
+                 out[i])
+
+
+@nb.njit(cache=True)
 def piecewise_row(a, mid, lo, hi):
     """The value ``a`` in ``[-1, 1]`` commands on ``[lo, hi]`` with ``a = 0`` at ``mid``
     (:func:`drill_env.core.piecewise_action`, one element)."""
@@ -67,6 +89,48 @@ def piecewise_flat(a, mid, lo, hi, out):
     """:func:`piecewise_row` of every element of equally long 1-D arrays."""
     for j in range(a.shape[0]):
         out[j] = piecewise_row(a[j], mid[j], lo[j], hi[j])
+
+
+@nb.njit(cache=True)
+def piecewise_inverse_row(x, mid, lo, hi):
+    """The (unclipped) ``a`` of :func:`piecewise_row` that commands ``x`` (0 where the
+    side of the range it falls on is empty)."""
+    if x < mid:
+        dn = mid - lo
+        return (x - mid) / dn if dn > 0.0 else 0.0
+    up = hi - mid
+    return (x - mid) / up if up > 0.0 else 0.0
+
+
+@nb.njit(cache=True)
+def piecewise_inverse_flat(x, mid, lo, hi, out):
+    """:func:`piecewise_inverse_row` of every element of equally long 1-D arrays."""
+    for j in range(x.shape[0]):
+        out[j] = piecewise_inverse_row(x[j], mid[j], lo[j], hi[j])
+
+
+@nb.njit(cache=True)
+def to_action_rows(rows, z_start, U_set, given, channels, zero_start, v_cd_nom, v_c_nom,
+                   k_max, c_max, k_dec, c_dec, out):
+    """The (unclipped) actions of ``rows`` that command the physical inputs ``U_set
+    (len(rows), 4)`` in the ``given`` channels and the start inputs in the others
+    (:meth:`drill_env.core.ActionMap.to_action`): :func:`from_z_row` of the start,
+    :func:`to_z_row`, and with ``zero_start`` :func:`piecewise_inverse_row` around the
+    start."""
+    U = np.empty(4)
+    z = np.empty(4)
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        from_z_row(z_start[i], v_cd_nom[i], v_c_nom[i], k_max[i], c_max[i], k_dec[i],
+                   c_dec[i], U)
+        for c in range(4):
+            if given[c]:
+                U[c] = U_set[j, c]
+        to_z_row(U, v_cd_nom[i], v_c_nom[i], k_max[i], c_max[i], k_dec[i], c_dec[i], z)
+        for k in range(channels.shape[0]):
+            c = channels[k]
+            out[j, k] = (piecewise_inverse_row(z[c], z_start[i, c], -1.0, 1.0) if zero_start
+                         else z[c])
 
 
 @nb.njit(cache=True)

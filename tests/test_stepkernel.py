@@ -113,3 +113,75 @@ def test_piecewise_action_broadcasts_and_maps_both_sides():
     np.testing.assert_allclose(got, [[-1.0, 1.0], [0.6, -0.75]], rtol=1e-15)
     assert piecewise_action(0.0, 3.0, 1.0, 5.0).shape == ()
     assert float(piecewise_action(-0.5, 3.0, 1.0, 5.0)) == 2.0
+
+
+def _to_action_formula(am, rows, physical):
+    """The inverse action map as the documented numpy formula (the map's former code):
+    the start inputs with the given ones replaced, ``z`` of them, the action channels,
+    and around the start for ``action_zero="start"``."""
+    from drill_env.core import INPUT_NAMES
+    from drill_env.fixedmath import log10_each
+
+    U = am._from_z(am.z_start)[rows]
+    for c, name in enumerate(INPUT_NAMES):
+        if name in physical:
+            U[:, c] = physical[name]
+    z = np.empty_like(U)
+    r = U[:, 0] / am.v_cd_nom[rows] - 1.0
+    z[:, 0] = np.where(r < 0.0, r, 2.0 * r)
+    z[:, 1] = U[:, 1] / am.v_c_nom[rows] - 1.0
+    z[:, 2] = 1.0 + 2.0 * log10_each(U[:, 2] / am.k_max[rows]) / am.k_dec[rows]
+    z[:, 3] = 1.0 + 2.0 * log10_each(U[:, 3] / am.c_max[rows]) / am.c_dec[rows]
+    z = z[:, am.channels]
+    if am.zero != "start":
+        return z
+    mid = am.z_start[rows][:, am.channels]
+    dn, up = mid + 1.0, 1.0 - mid
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(z < mid, np.where(dn > 0, (z - mid) / np.where(dn > 0, dn, 1.0), 0.0),
+                        np.where(up > 0, (z - mid) / np.where(up > 0, up, 1.0), 0.0))
+
+
+@pytest.mark.parametrize("zero", ["absolute", "start"])
+def test_inverse_action_map_is_the_documented_formula_bit_for_bit(zero):
+    """``ActionMap.to_action`` (one compiled call, :func:`to_action_rows`, what a
+    residual policy's base controller calls for every row at every step) is the
+    documented inverse map to the last bit, for one row, a list of rows, a mask and all
+    rows, numbers or one value per row; and it inverts the forward map."""
+    core = DrillCore(4, action_zero=zero, randomize={"wd_rpm": (80.0, 170.0),
+                                                      "vd_mm_s": (4.0, 10.0),
+                                                      "kmr_pct": (0.1, 100.0, "log")})
+    rng = np.random.default_rng(5)
+    core.reset_rows(list(range(4)), [core.resolve(None, rng) for _ in range(4)])
+    am = core.actions
+    for k in range(60):
+        kw = {}
+        if k % 2:
+            kw["v_cd"] = rng.uniform(0.0, 600.0)
+        if k % 3:
+            kw["k_mr"] = 10.0 ** rng.uniform(2.0, 10.5)  # beyond the range: unclipped
+        if k % 5:
+            kw["c_mr"] = 10.0 ** rng.uniform(0.5, 5.0, 4)[: 4]  # one per row
+        rows = [None, [k % 4], [3, 1], np.array([True, False, True, True])][k % 4]
+        idx = np.arange(4) if rows is None else np.arange(4)[np.atleast_1d(rows)]
+        if "c_mr" in kw:
+            kw["c_mr"] = kw["c_mr"][: len(idx)]
+        np.testing.assert_array_equal(_bits(am.to_action(rows, **kw)),
+                                      _bits(_to_action_formula(am, idx, kw)))
+    # the round trip: the action of the physical inputs an action commands is that
+    # action; around the start, the start inputs' action is 0
+    a = rng.uniform(-1.0, 1.0, (4, am.dim))
+    U = am._from_z(_z_of(am, a))
+    back = am.to_action(**dict(zip(("v_cd", "v_c", "k_mr", "c_mr"), U.T)))
+    if zero == "absolute":
+        np.testing.assert_allclose(back, a, atol=1e-12)
+    else:
+        np.testing.assert_allclose(am.to_action(), 0.0, atol=1e-12)
+
+
+def _z_of(am, a):
+    """The normalised inputs that actions ``a`` command (no lag): the held ``z`` with the
+    action channels replaced by their commanded values."""
+    z = am.z_start.copy()
+    z[:, am.channels] = am.command(a)
+    return z
