@@ -161,7 +161,7 @@ def test_inverse_action_map_is_the_documented_formula_bit_for_bit(zero):
         if k % 3:
             kw["k_mr"] = 10.0 ** rng.uniform(2.0, 10.5)  # beyond the range: unclipped
         if k % 5:
-            kw["c_mr"] = 10.0 ** rng.uniform(0.5, 5.0, 4)[: 4]  # one per row
+            kw["c_mr"] = 10.0 ** rng.uniform(0.5, 5.0, 4)  # one per row (cut to the rows below)
         rows = [None, [k % 4], [3, 1], np.array([True, False, True, True])][k % 4]
         idx = np.arange(4) if rows is None else np.arange(4)[np.atleast_1d(rows)]
         if "c_mr" in kw:
