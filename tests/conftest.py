@@ -10,6 +10,15 @@ os.environ.setdefault("DRILL_ENV_CACHE", os.path.join(tempfile.gettempdir(), "dr
 
 from drill_env.simulator import Scenario, steady_start  # noqa: E402
 
+#: the longest test files, started first so that none is the tail of a parallel run
+#: (pytest-xdist hands out whole files in collection order)
+FIRST = ("test_reproducible.py", "test_tune.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(FIRST)}
+    items.sort(key=lambda it: rank.get(it.path.name, len(FIRST)))  # (stable otherwise)
+
 
 @pytest.fixture(scope="session")
 def rigid():

@@ -5,14 +5,15 @@ Run as a script in a subprocess (the test sets ``OPENBLAS_CORETYPE``,
 ``NUMBA_CPU_NAME``, a fresh ``NUMBA_CACHE_DIR`` and ``DRILL_ENV_CACHE`` per machine
 variant) and prints one JSON object on its last line of stdout::
 
-    python tests/repro_worker.py hashes [--steps N]
+    python tests/repro_worker.py hashes [--steps N] [--ir]
     python tests/repro_worker.py ulp [--steps N]
 
 ``hashes``: ``{"tableau": sha of drill_env.dynamics' Rosenbrock tableau as imported,
 "runs": {run: sha}, "seconds": float}``, one SHA-256 per run
 over every step's observation (float32 bytes), reward, ``terminated``/``truncated``
 and every numeric entry of ``info`` (``signals`` included, float64 bytes, sorted
-keys).  Runs: ``env:<id>`` (a seeded small random action sequence; the variant ids
+keys), and with ``--ir`` also ``"ir": {kernel: {"ir_chars", "calls"}}`` (:func:`libm_calls`,
+after the runs).  Runs: ``env:<id>`` (a seeded small random action sequence; the variant ids
 from their developed stick-slip start), ``ctrl:<name>`` (each classical controller of
 :mod:`agents.registry`, ``quick`` tuning, on its benchmark env at the critical
 scenario, whose start is the developed stick-slip), ``variant:<id>:<controller>``
@@ -33,11 +34,15 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import sys
 import time
 
 import numpy as np
 
+#: libm entry points and the LLVM intrinsics that lower to them (the ``--ir`` scan)
+LIBM = re.compile(r"call[^\n]*@(llvm\.)?(exp|exp2|expm1|log|log2|log10|log1p|pow|powi|sin|cos|"
+                  r"tan|sinh|cosh|tanh|asin|acos|atan|atan2|hypot|cbrt|sincos)(\.f64)?\(")
 EPISODE_S = 6.0  #: main-rig episodes [s] (120 control steps; two stick-slip periods)
 VARIANT_STEPS = 100  #: control steps of the variant episodes
 
@@ -224,6 +229,26 @@ def hashes() -> dict:
             "seconds": time.perf_counter() - t0}
 
 
+def libm_calls(prefix: str = "drill_env") -> dict:
+    """Every numba function of the modules named ``prefix...`` that this process compiled
+    (those of :mod:`drill_env.fixedmath` aside): the size of its LLVM IR and the
+    :data:`LIBM` calls in it.  Kernels loaded from numba's cache have no IR (``ir_chars``
+    0): run it in a process with a fresh ``NUMBA_CACHE_DIR``, after the runs have
+    compiled them."""
+    import numba
+
+    out = {}
+    for mname, mod in list(sys.modules.items()):
+        if not mname.startswith(prefix) or mname == "drill_env.fixedmath":
+            continue
+        for k, v in vars(mod).items():
+            if isinstance(v, numba.core.registry.CPUDispatcher) and v.signatures:
+                irs = list(v.inspect_llvm().values())
+                calls = sorted(set(m.group(0)[-30:] for ir in irs for m in LIBM.finditer(ir)))
+                out[f"{mname}.{k}"] = {"ir_chars": sum(len(ir) for ir in irs), "calls": calls}
+    return out
+
+
 def ulp() -> dict:
     out = {}
     for env_id in ("DrillString-v0", "DrillString-Liu8DOF-v0"):
@@ -243,6 +268,8 @@ def main(argv=None) -> int:
         EPISODE_S, VARIANT_STEPS = n * 0.05, n
     if mode == "hashes":
         res = hashes()
+        if "--ir" in argv:
+            res["ir"] = libm_calls()
     elif mode == "ulp":
         res = ulp()
     else:

@@ -1,8 +1,7 @@
 """The fixed-arithmetic elementary functions (:mod:`drill_env.fixedmath`): accurate, and
-the only ones the kernels call."""
+the only ones the kernels call (``tests/test_reproducible.py`` reads the kernels' IR)."""
 
 import math
-import re
 
 import gymnasium as gym
 import numpy as np
@@ -78,52 +77,24 @@ def test_the_identities_hold():
     np.testing.assert_allclose(t, (e - 1) / (e + 1), rtol=1e-14, atol=1e-16)
 
 
-#: libm entry points and the LLVM intrinsics that lower to them
-LIBM = re.compile(r"call[^\n]*@(llvm\.)?(exp|exp2|expm1|log|log2|log10|log1p|pow|powi|sin|cos|"
-                  r"tan|sinh|cosh|tanh|asin|acos|atan|atan2|hypot|cbrt|sincos)(\.f64)?\(")
-
-
-_CHECK = r"""
-import json, re, sys
-import gymnasium as gym
-import numba
-import drill_env  # noqa: F401
-LIBM = re.compile(sys.argv[1])
-for env_id in sorted(i for i in gym.registry if i.startswith("DrillString")):
-    env = gym.make(env_id)
-    env.reset(seed=0)
-    for _ in range(3):
-        env.step(env.action_space.sample())
-gym.make("DrillString-v0", sensing="field").reset(seed=0)
-out = {}
-for mname, mod in list(sys.modules.items()):
-    if not mname.startswith("drill_env") or mname == "drill_env.fixedmath":
-        continue
-    for k, v in vars(mod).items():
-        if isinstance(v, numba.core.registry.CPUDispatcher) and v.signatures:
-            irs = list(v.inspect_llvm().values())
-            calls = sorted(set(m.group(0)[-30:] for ir in irs for m in LIBM.finditer(ir)))
-            out[f"{mname}.{k}"] = {"ir_chars": sum(len(ir) for ir in irs), "calls": calls}
-print(json.dumps(out))
-"""
-
-
-@pytest.mark.slow
-def test_no_kernel_calls_the_c_librarys_elementary_functions(tmp_path):
-    """Compiled afresh (an empty ``NUMBA_CACHE_DIR``: kernels loaded from the cache have
-    no IR to inspect) after one short episode of every env id: no per-step kernel's
-    LLVM IR calls a libm function or an intrinsic that lowers to one."""
-    import json
-    import os
-    import subprocess
+def test_the_ir_scan_sees_a_libm_call(monkeypatch):
+    """The scan behind ``test_reproducible.test_no_kernel_calls_the_c_librarys_elementary_
+    functions`` (which reads the IR of every kernel a fresh process compiled) can fail: a
+    numba function of a ``drill_env`` module that calls ``math.exp`` and ``math.tanh`` is
+    reported, and one that calls :mod:`drill_env.fixedmath` is not."""
     import sys
+    import types
 
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    r = subprocess.run([sys.executable, "-c", _CHECK, LIBM.pattern], env=env,
-                       capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr[-2000:]
-    kernels = json.loads(r.stdout.strip().splitlines()[-1])
-    assert len(kernels) > 20 and "drill_env.dynamics.rhs_core" in kernels, sorted(kernels)
-    assert all(k["ir_chars"] > 0 for k in kernels.values())
-    bad = {name: k["calls"] for name, k in kernels.items() if k["calls"]}
-    assert not bad, bad
+    import repro_worker
+
+    mod = types.ModuleType("drill_env._libm_probe")
+    exec("import math, numba\nfrom drill_env import fixedmath as fm\n"
+         "@numba.njit\ndef bad(x):\n    return math.exp(x) + math.tanh(x)\n"
+         "@numba.njit\ndef good(x):\n    return fm.exp(x) + fm.tanh(x)\n", mod.__dict__)
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    assert mod.bad(0.5) == pytest.approx(mod.good(0.5), rel=1e-15)
+    out = repro_worker.libm_calls(prefix=mod.__name__)
+    assert set(out) == {f"{mod.__name__}.bad", f"{mod.__name__}.good"}
+    assert out[f"{mod.__name__}.good"]["ir_chars"] > 0 and not out[f"{mod.__name__}.good"]["calls"]
+    calls = " ".join(out[f"{mod.__name__}.bad"]["calls"])
+    assert "exp" in calls and "tanh" in calls, calls

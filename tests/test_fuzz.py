@@ -10,7 +10,7 @@ would be valid but expensive, such as a steady start or a long settle, are kept 
 the draws).  Bounded: ``max_examples`` per test, the whole file ~1 min on 2 cores.
 
 ``FUZZ_COUNTS`` tallies the campaign (inputs, refusals, tracebacks, hangs);
-``python -m pytest tests/test_fuzz.py -s`` prints it at the end.
+``python -m pytest tests/test_fuzz.py -n 0 -s`` prints it at the end.
 """
 
 from __future__ import annotations

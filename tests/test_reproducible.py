@@ -12,18 +12,19 @@ and every design-time LAPACK result is rounded before it drives an episode.
 episodes of every registered ``DrillString*`` id and every classical controller, from
 their stick-slip starts, and of the ``field`` preset with the field track's controllers
 on the field sensors, hashed) in subprocesses that emulate other machines:
-``OPENBLAS_CORETYPE`` unset / ``Prescott`` (SSE3) / ``Haswell`` (AVX2+FMA), and
-``NUMBA_CPU_NAME=generic`` (no host-specific code generation), each with a fresh
-numba cache (so numba really compiles for its target) and a fresh steady-start cache,
-and requires the same hashes everywhere.  Two subprocesses run at a time (~1.5 min on
-2 idle cores).
+``OPENBLAS_CORETYPE`` unset / ``Prescott`` (SSE3) / ``Haswell`` (AVX2+FMA),
+``NUMBA_CPU_NAME=generic`` (no host-specific code generation), and a machine without
+FMA as far as glibc's libm is concerned (below), each with a fresh numba cache (so
+numba really compiles for its target) and a fresh steady-start cache, and requires the
+same hashes everywhere.  Two subprocesses run at a time (~3 min on 2 idle cores).
 
 The C library's ``exp``/``tanh``/``sin``/``pow``... have FMA variants (glibc selects
 them on FMA machines; ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA`` changed ~0.1 % of
 their results in the last bit, and then every trajectory but RGD's): the per-step
-paths use :mod:`drill_env.fixedmath` instead, and
-``test_trajectories_identical_without_fma_libm`` (slow) runs the hashes with glibc's
-FMA variants hidden and requires the host's.  The Rosenbrock tableau
+paths use :mod:`drill_env.fixedmath` instead, the variant ``no_fma_libm`` hides glibc's
+FMA variants (numba, numpy and OpenBLAS read the CPU themselves and are unaffected),
+and ``test_no_kernel_calls_the_c_librarys_elementary_functions`` reads the LLVM IR of
+every kernel the host's run compiled afresh.  The Rosenbrock tableau
 is computed in a fixed order (:func:`drill_env.fixedla.rosenbrock_tableau`):
 ``test_tableau_independent_of_blas`` checks its bits under every kernel.
 """
@@ -50,6 +51,7 @@ VARIANTS = {
     "blas_prescott": {"OPENBLAS_CORETYPE": "Prescott"},
     "blas_haswell": {"OPENBLAS_CORETYPE": "Haswell"},
     "numba_generic": {"NUMBA_CPU_NAME": "generic"},
+    "no_fma_libm": {"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-FMA4"},
 }
 _UNSET = ("OPENBLAS_CORETYPE", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_CACHE_DIR",
           "DRILL_ENV_CACHE", "GOTO_CORETYPE")
@@ -80,12 +82,14 @@ def _run_worker(args, settings, tmp: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def variant_runs(tmp_path_factory):
-    """``{variant: worker output}`` of the ``hashes`` mode (two subprocesses at a time)."""
+    """``{variant: worker output}`` of the ``hashes`` mode (two subprocesses at a time;
+    the host's also scans the LLVM IR of the kernels it compiled: ``--ir``)."""
     base = tmp_path_factory.mktemp("repro")
 
     def one(item):
         name, settings = item
-        return name, _run_worker(["hashes"], settings, base / name)
+        return name, _run_worker(["hashes"] + (["--ir"] if name == "host" else []), settings,
+                                 base / name)
 
     with ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count() or 1))) as ex:
         out = dict(ex.map(one, VARIANTS.items()))
@@ -126,23 +130,17 @@ def test_tableau_independent_of_blas(variant_runs):
     assert len(set(tabs.values())) == 1, tabs
 
 
-@pytest.mark.slow
-def test_trajectories_identical_without_fma_libm(tmp_path):
-    """A machine without FMA, as far as glibc's libm is concerned (``GLIBC_TUNABLES``
-    hides AVX2/FMA from its ifunc selection; numba, numpy and OpenBLAS read the CPU
-    themselves and are unaffected).  The C library's ``exp``/``tanh``/``sin``/``pow``
-    have FMA variants that differ in the last bit on a fraction of the arguments; the
-    per-step paths call :mod:`drill_env.fixedmath` instead, so every hash is the
-    host's (this failed before that module: ``tests/test_fixedmath.py`` checks that no
-    kernel calls the C library's functions)."""
-    settings = {"host": {}, "no_fma_libm": {"GLIBC_TUNABLES":
-                                            "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-FMA4"}}
-    with ThreadPoolExecutor(max_workers=2) as ex:
-        res = dict(ex.map(lambda kv: (kv[0], _run_worker(["hashes"], kv[1], tmp_path / kv[0])),
-                          settings.items()))
-    ref, other = res["host"]["runs"], res["no_fma_libm"]["runs"]
-    diff = sorted(k for k in ref if other.get(k) != ref[k])
-    assert not diff, diff
+def test_no_kernel_calls_the_c_librarys_elementary_functions(variant_runs):
+    """The host's run compiled every per-step kernel afresh (an empty ``NUMBA_CACHE_DIR``:
+    kernels loaded from the cache have no IR to inspect), after the episodes of every env
+    id, controller and variant: no kernel's LLVM IR calls a libm function or an intrinsic
+    that lowers to one (``repro_worker.LIBM``; :mod:`drill_env.fixedmath` excepted).
+    Before that module, ``no_fma_libm`` gave other hashes."""
+    kernels = variant_runs["host"]["ir"]
+    assert len(kernels) > 20 and "drill_env.dynamics.rhs_core" in kernels, sorted(kernels)
+    assert all(k["ir_chars"] > 0 for k in kernels.values())
+    bad = {name: k["calls"] for name, k in kernels.items() if k["calls"]}
+    assert not bad, bad
 
 
 def test_one_ulp_changes_the_hash(variant_runs):
