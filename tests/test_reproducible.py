@@ -11,17 +11,20 @@ and every design-time LAPACK result is rounded before it drives an episode.
 ``test_trajectories_identical_across_machines`` runs ``tests/repro_worker.py`` (short
 episodes of every registered ``DrillString*`` id and every classical controller, from
 their stick-slip starts, and of the ``field`` preset with the field track's controllers
-on the field sensors, hashed) in subprocesses that emulate other machines:
-``OPENBLAS_CORETYPE`` unset / ``Prescott`` (SSE3) / ``Haswell`` (AVX2+FMA),
-``NUMBA_CPU_NAME=generic`` (no host-specific code generation), and a machine without
-FMA as far as glibc's libm is concerned (below), each with a fresh numba cache (so
-numba really compiles for its target) and a fresh steady-start cache, and requires the
-same hashes everywhere.  Two subprocesses run at a time (~3 min on 2 idle cores).
+on the field sensors, hashed) in subprocesses that emulate other machines, each
+differing from the host in two ways: an old CPU (OpenBLAS's ``Prescott`` kernels, SSE3,
+and no FMA as far as glibc's libm is concerned, below) and a new one (``Haswell``
+kernels, AVX2+FMA, with ``NUMBA_CPU_NAME=generic``: no host-specific code generation).
+Each has a fresh numba cache (so numba really compiles for its target) and a fresh
+steady-start cache, and the test requires the host's hashes everywhere (two changes
+cannot restore the host's bits by chance; split a variant in :data:`VARIANTS` to tell
+which of its two made a difference).  Two subprocesses run at a time (~2 min on 2 idle
+cores).
 
 The C library's ``exp``/``tanh``/``sin``/``pow``... have FMA variants (glibc selects
 them on FMA machines; ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA`` changed ~0.1 % of
 their results in the last bit, and then every trajectory but RGD's): the per-step
-paths use :mod:`drill_env.fixedmath` instead, the variant ``no_fma_libm`` hides glibc's
+paths use :mod:`drill_env.fixedmath` instead, the variant ``sse3_no_fma`` hides glibc's
 FMA variants (numba, numpy and OpenBLAS read the CPU themselves and are unaffected),
 and ``test_no_kernel_calls_the_c_librarys_elementary_functions`` reads the LLVM IR of
 every kernel the host's run compiled afresh.  The Rosenbrock tableau
@@ -48,10 +51,9 @@ WORKER = ROOT / "tests" / "repro_worker.py"
 #: the machine variants: name -> environment settings (None: unset)
 VARIANTS = {
     "host": {},
-    "blas_prescott": {"OPENBLAS_CORETYPE": "Prescott"},
-    "blas_haswell": {"OPENBLAS_CORETYPE": "Haswell"},
-    "numba_generic": {"NUMBA_CPU_NAME": "generic"},
-    "no_fma_libm": {"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-FMA4"},
+    "sse3_no_fma": {"OPENBLAS_CORETYPE": "Prescott",
+                    "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-FMA4"},
+    "haswell_generic": {"OPENBLAS_CORETYPE": "Haswell", "NUMBA_CPU_NAME": "generic"},
 }
 _UNSET = ("OPENBLAS_CORETYPE", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_CACHE_DIR",
           "DRILL_ENV_CACHE", "GOTO_CORETYPE")
@@ -135,7 +137,7 @@ def test_no_kernel_calls_the_c_librarys_elementary_functions(variant_runs):
     kernels loaded from the cache have no IR to inspect), after the episodes of every env
     id, controller and variant: no kernel's LLVM IR calls a libm function or an intrinsic
     that lowers to one (``repro_worker.LIBM``; :mod:`drill_env.fixedmath` excepted).
-    Before that module, ``no_fma_libm`` gave other hashes."""
+    Before that module, glibc's FMA variants hidden gave other hashes."""
     kernels = variant_runs["host"]["ir"]
     assert len(kernels) > 20 and "drill_env.dynamics.rhs_core" in kernels, sorted(kernels)
     assert all(k["ir_chars"] > 0 for k in kernels.values())
