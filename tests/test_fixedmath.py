@@ -3,7 +3,6 @@ the only ones the kernels call (``tests/test_reproducible.py`` reads the kernels
 
 import math
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
