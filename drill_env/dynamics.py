@@ -970,7 +970,7 @@ def _advance_row(i, Y, PROF, META, T, t_end, h_max, tol, HST, DRIVE, P, WD, VD, 
         return
     rec = np.empty((1, NOBS))
     status, t, _ = advance(Y[i], PROF[i], META[i], T[i], t_end[i], h_max, tol, HST[i],
-                           DRIVE[i], P[i], WD[i], VD[i], 0.0, 0.0, rec, ACC[i])
+                           DRIVE[i], P[i], WD[i], VD[i], 0.0, 0.0, rec, ACC[i], math.inf)
     T[i] = t
     STATUS[i] = status
     u = np.empty(NUH)

@@ -23,7 +23,12 @@ start moves it) or needs a tighter ladder, and it is reported with the spread
 passes when it lies inside that spread widened by the tolerance.  The default rung is
 judged there like with like, by the **median of its own four starts** (the unperturbed
 one and the same perturbed ones): one chaotic trajectory against a spread would be a
-tight threshold on one chaotic trajectory.  (At 0.4 %/100 % the unperturbed start, the
+tight threshold on one chaotic trajectory.  Where the point converged, the default
+passes only if **each** of its four starts is within the tolerance of the limit (its
+error is the worst of the four): a limit that no nanometre at the start moves must not
+move the default either.  (A looser error weight for the stuck bit's speed passed on
+its unperturbed starts alone, while two of its four starts at 90 rpm / 5 mm/s rigid
+visited the other cycle, peak 2.58 and 2.70 against 2.36 w_d.)  (At 0.4 %/100 % the unperturbed start, the
 bit exactly on the rock, gives a start-up SI_bit of 1.77-2.08 on the four rungs, and
 1-3 nm of gap 2.31-2.65, at the default rung and at (5e-4, 1e-7) alike.)
 
@@ -159,6 +164,12 @@ def judge(runs: list[dict], perturbed: list[dict] = (),
                     ref = max(abs(vals[-1]), STICK_ABS if mname == "stick" else 1e-12)
                     err = abs(v - vals[-1]) / ref
                     passed = _close(v, vals[-1], mname)
+                    if i == 0 and pdef and r is runs[0]:
+                        # a converged limit does not depend on the start, so neither
+                        # may the default: each of its four starts, the worst printed
+                        family = sorted([v] + [q[wname][mname] for q in pdef])
+                        err = max(abs(x - vals[-1]) for x in family) / ref
+                        passed = all(_close(x, vals[-1], mname) for x in family)
                 else:
                     err = float("nan")
                     pad = TOL[mname] * max(abs(lo), abs(hi))
@@ -410,7 +421,7 @@ def main(argv=None) -> int:
     n_all = sum(1 for v in results.values() if "error" not in v) * len(WINDOWS) * len(METRICS)
     counts = (f"{n_conv} of {n_all} (point, window, metric) converge on the ladder; the "
               f"default passes {n_all - n_fail} of {n_all} (SI within 1 %, stick 5 %, peak "
-              f"2 % of the tight limit; a chaotic one: the median of the default's four "
+              f"2 % of the tight limit at each of its four starts; a chaotic one: the median of its four "
               f"starts inside the spread of the tight rungs and their perturbed starts)")
     print(md)
     print(f"{len(names)} points x {len(ladder)} rungs in {wall:.0f} s; {counts}; "

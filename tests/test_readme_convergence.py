@@ -103,5 +103,19 @@ def test_judge_compares_the_default_like_with_like():
     low = [_run(4, v, g) for v, g in ((1.70, 1), (1.60, 2), (2.40, 3))]
     assert not conv.judge(runs, tight_pert, low)["start-up"]["si_bit"]["rungs"][0]["pass"]
     flat = [_run(d, 1.0) for d in (4, 3, 2, 1)]
-    e = conv.judge(flat, [_run(2, 1.0, 1)], [_run(4, 5.0, 1)])["start-up"]["si_bit"]
+    e = conv.judge(flat, [_run(2, 1.0, 1)], [_run(4, 1.005, 1)])["start-up"]["si_bit"]
     assert e["converged"] and e["rungs"][0]["value"] == 1.0 and e["rungs"][0]["pass"]
+    assert e["rungs"][0]["rel_err"] == pytest.approx(0.005)  # the worst of its starts
+
+
+def test_a_converged_default_passes_only_on_all_its_starts():
+    """A converged limit does not depend on the start, so a default whose perturbed
+    start lands elsewhere fails, though its unperturbed start sits on the limit."""
+    conv = _convergence()
+    flat = [_run(d, 1.0) for d in (4, 3, 2, 1)]
+    e = conv.judge(flat, [_run(2, 1.0, 1)], [_run(4, 1.0, 1), _run(4, 1.3, 2)])
+    r0 = e["start-up"]["si_bit"]["rungs"][0]
+    assert e["start-up"]["si_bit"]["converged"] and r0["value"] == 1.0
+    assert not r0["pass"] and r0["rel_err"] == pytest.approx(0.3)
+    assert r0["starts"] == [1.0, 1.0, 1.3]
+    assert all(r["pass"] for r in e["start-up"]["si_bit"]["rungs"][1:])
