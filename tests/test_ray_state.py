@@ -15,6 +15,7 @@ import drill_env  # noqa: F401  (registers the ids)
 from drill_env.models.base import ModelSimulator
 from drill_env.models import make_model
 from drill_env.pickling import own_arrays
+from ray_util import init_local_ray
 
 N_STEPS = 4
 
@@ -161,7 +162,7 @@ def ray_one_cpu():
     ray = pytest.importorskip("ray")
     started = not ray.is_initialized()
     if started:
-        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+        init_local_ray(ray, num_cpus=1)
     yield ray
     if started:
         ray.shutdown()

@@ -18,6 +18,7 @@ import pytest
 
 from agents import sweep
 from agents.sweep import Spec, SpecError, SweepError, read_table, run_sweep
+from ray_util import init_local_ray
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "sweep.py"
@@ -242,7 +243,7 @@ def ray_local():
     ray = pytest.importorskip("ray")
     if ray.is_initialized():
         ray.shutdown()
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    init_local_ray(ray, num_cpus=2)
     yield ray
     ray.shutdown()
 
