@@ -27,10 +27,11 @@ tight threshold on one chaotic trajectory.  Where the point converged, the defau
 passes only if **each** of its four starts is within the tolerance of the limit (its
 error is the worst of the four): a limit that no nanometre at the start moves must not
 move the default either.  (A looser error weight for the stuck bit's speed passed on
-its unperturbed starts alone, while two of its four starts at 90 rpm / 5 mm/s rigid
-visited the other cycle, peak 2.58 and 2.70 against 2.36 w_d.)  (At 0.4 %/100 % the unperturbed start, the
-bit exactly on the rock, gives a start-up SI_bit of 1.77-2.08 on the four rungs, and
-1-3 nm of gap 2.31-2.65, at the default rung and at (5e-4, 1e-7) alike.)
+its unperturbed start alone, while two of its four starts at 90 rpm / 5 mm/s rigid
+visited the other cycle: peak 2.58 and 2.70 against 2.36 w_d.)  (At 0.4 %/100 % the
+unperturbed start, the bit exactly on the rock, gives a start-up SI_bit of 1.77-2.08 on
+the four rungs, and 1-3 nm of gap 2.31-2.65, at the default rung and at (5e-4, 1e-7)
+alike.)
 
 Beside our integrator, scipy's Radau and BDF (``drill_env.reference``: the same
 right-hand side, an independent integrator and delay) run a short window
@@ -421,8 +422,9 @@ def main(argv=None) -> int:
     n_all = sum(1 for v in results.values() if "error" not in v) * len(WINDOWS) * len(METRICS)
     counts = (f"{n_conv} of {n_all} (point, window, metric) converge on the ladder; the "
               f"default passes {n_all - n_fail} of {n_all} (SI within 1 %, stick 5 %, peak "
-              f"2 % of the tight limit at each of its four starts; a chaotic one: the median of its four "
-              f"starts inside the spread of the tight rungs and their perturbed starts)")
+              f"2 % of the tight limit at each of its four starts; a chaotic one: the "
+              f"median of its four starts inside the spread of the tight rungs and their "
+              f"perturbed starts)")
     print(md)
     print(f"{len(names)} points x {len(ladder)} rungs in {wall:.0f} s; {counts}; "
           f"tables in {a.out}")
