@@ -1272,6 +1272,23 @@ def import_ray():
     return ray
 
 
+def init_ray(address: str | None = None, num_cpus: int | None = None, **kwargs):
+    """``ray.init`` without the dashboard: join the cluster at ``address`` (or at
+    ``RAY_ADDRESS``), else start a local instance of ``num_cpus`` CPUs (default: all).
+
+    A local instance runs its workers at the driver's priority.  Ray's default
+    ``worker_niceness`` of 15 leaves them what the other processes of the machine do
+    not take: beside one busy process on 2 cores, a worker's ``import drill_env`` took
+    49 s instead of 1.8 s.  ``kwargs`` go to ``ray.init``.  Returns the ``ray`` module.
+    """
+    ray = import_ray()
+    if address is None and not os.environ.get("RAY_ADDRESS"):
+        kwargs["num_cpus"] = num_cpus
+        kwargs.setdefault("_system_config", {"worker_niceness": 0})
+    ray.init(address=address, include_dashboard=False, **kwargs)
+    return ray
+
+
 class RayBackend:
     """One Ray task per point (``num_cpus=1``, one BLAS thread).
 
@@ -1301,8 +1318,7 @@ class RayBackend:
             return
         ray = self.ray
         if not ray.is_initialized():
-            ray.init(address=self.address, include_dashboard=False, log_to_driver=False,
-                     configure_logging=False)
+            init_ray(self.address, log_to_driver=False, configure_logging=False)
             self._owned = True
         self._fn = ray.remote(num_cpus=1, max_retries=1,
                               runtime_env={"env_vars": dict(THREAD_ENV)})(_run_task)

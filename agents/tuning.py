@@ -201,7 +201,7 @@ def tune(base: dict, algo: str, space: dict, timesteps: int, seed: int = 0,
     cpus_per_trial : float
         Ray CPUs reserved per trial.
     """
-    from agents.sweep import import_ray
+    from agents.sweep import import_ray, init_ray
 
     ray = import_ray()
     from ray import tune as rt
@@ -210,7 +210,7 @@ def tune(base: dict, algo: str, space: dict, timesteps: int, seed: int = 0,
 
     owned = not ray.is_initialized()
     if owned:
-        ray.init(address=address, include_dashboard=False, configure_logging=False)
+        init_ray(address, configure_logging=False)
     try:
         freq = int(base["eval"]["freq"])
         sched = ASHAScheduler(time_attr="env_steps", max_t=int(timesteps),

@@ -77,6 +77,38 @@ def step_causes(make, actions, n_steps: int = 400) -> dict:
     return {"smooth": acc - cap, "chatter": cap, "switch": rej + forced, "forced": forced}
 
 
+def steps_by_stiffness(make, actions, n_steps: int = 800) -> list[tuple]:
+    """Integrator steps (accepted + rejected) per control step, split by the absorber
+    stiffness ``K_mr`` the action commands: the bit's mode on the absorber alone,
+    ``sqrt(K_mr / m_bit) / 2 pi``, below 1 % of ``K_mr_max``; up to the resolution
+    frequency (:data:`drill_env.dynamics.RES_HZ`, where the resolution bound holds the
+    step); above it (the mode left to the error control, which follows its ringing
+    after each change of ``K_mr``).  Returns ``(band, share of control steps,
+    integrator steps per control step, share of all integrator steps)`` rows."""
+    from drill_env import dynamics as dyn
+    env = make()
+    env.reset(seed=1)
+    par = env.unwrapped.params
+    k_res = par.string.m_bit * (2.0 * np.pi * dyn.RES_HZ) ** 2 / par.absorber.K_mr_max
+    edges = [("K < 1 %", 0.0, 0.01),
+             (f"1 % <= K < {100 * k_res:.0f} %", 0.01, k_res),
+             (f"K >= {100 * k_res:.0f} % (> {dyn.RES_HZ:g} Hz)", k_res, np.inf)]
+    ks, cost = np.empty(n_steps), np.empty(n_steps)
+    for i in range(n_steps):
+        c0 = _kernel_steps(env)
+        _, _, te, tr, info = env.step(actions[i % len(actions)])
+        cost[i] = _kernel_steps(env) - c0
+        ks[i] = info["k_mr"] / par.absorber.K_mr_max
+        if te or tr:
+            env.reset()
+    out = []
+    for name, lo, hi in edges:
+        sel = (ks >= lo) & (ks < hi)
+        per = float(cost[sel].mean()) if sel.any() else float("nan")
+        out.append((name, float(sel.mean()), per, float(cost[sel].sum() / cost.sum())))
+    return out
+
+
 def bench_single(make, actions, seconds: float):
     """Steps/s of one scalar env; returns (steps/s, integrator steps per env step)."""
     env = make()
@@ -210,6 +242,9 @@ def main(argv=None):
     causes = {"random actions": step_causes(lambda: gym.make(ENV_ID), rand1),
               "held smooth action": step_causes(lambda: gym.make(ENV_ID, **smooth_opts),
                                                 held1)}
+    rng_k = np.random.default_rng(1)
+    by_k = steps_by_stiffness(lambda: gym.make(ENV_ID),
+                              rng_k.uniform(-1, 1, (800, 4)).astype(np.float32))
     pend = bench_pendulum(s)
     rows.append(("Pendulum-v1, 1 env (gym.make), random actions", pend, float("nan")))
     us = kernel_cost_us()
@@ -234,6 +269,10 @@ def main(argv=None):
         print(f"  {name:<20} smooth {c['smooth']:7.1f}  chatter (resolution bound) "
               f"{c['chatter']:7.1f}  switch (rejected + forced) {c['switch']:7.1f}  "
               f"of which forced {c['forced']:.2f}")
+    print("random actions by the commanded absorber stiffness (1 env, 800 steps): share of "
+          "control steps, integrator steps per control step, share of integrator steps:")
+    for name, share, per, cshare in by_k:
+        print(f"  {name:<26} {100 * share:5.1f} %  {per:7.1f}  {100 * cshare:5.1f} %")
     print()
     return rows
 

@@ -68,8 +68,7 @@ def make(name: str, cpus: int, address: str | None):
         return sweep.LocalBackend(int(name[5:]))
     ray = sweep.import_ray()
     if not ray.is_initialized():
-        ray.init(address=address, num_cpus=None if address else cpus,
-                 include_dashboard=False, log_to_driver=False)
+        sweep.init_ray(address, num_cpus=cpus, log_to_driver=False)
     return sweep.RayBackend(address)
 
 

@@ -15,7 +15,7 @@ import drill_env  # noqa: F401  (registers the ids)
 from drill_env.models.base import ModelSimulator
 from drill_env.models import make_model
 from drill_env.pickling import own_arrays
-from ray_util import init_local_ray
+from agents.sweep import init_ray
 
 N_STEPS = 4
 
@@ -162,7 +162,7 @@ def ray_one_cpu():
     ray = pytest.importorskip("ray")
     started = not ray.is_initialized()
     if started:
-        init_local_ray(ray, num_cpus=1)
+        init_ray(num_cpus=1, log_to_driver=False)
     yield ray
     if started:
         ray.shutdown()

@@ -17,8 +17,7 @@ from pathlib import Path
 import pytest
 
 from agents import sweep
-from agents.sweep import Spec, SpecError, SweepError, read_table, run_sweep
-from ray_util import init_local_ray
+from agents.sweep import Spec, SpecError, SweepError, init_ray, read_table, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "sweep.py"
@@ -243,9 +242,16 @@ def ray_local():
     ray = pytest.importorskip("ray")
     if ray.is_initialized():
         ray.shutdown()
-    init_local_ray(ray, num_cpus=2)
+    init_ray(num_cpus=2, log_to_driver=False)
     yield ray
     ray.shutdown()
+
+
+def test_a_local_ray_runs_its_workers_at_the_drivers_priority(ray_local):
+    """``init_ray`` starts the local workers at the driver's niceness, not Ray's 15 (at
+    15, beside one busy process on 2 cores, a worker gets about a tenth of a core)."""
+    nice = ray_local.remote(lambda: os.nice(0))
+    assert ray_local.get([nice.remote() for _ in range(2)]) == [os.nice(0)] * 2
 
 
 @pytest.mark.parametrize("name, spec", [("sim", SIMULATE), ("ep", EPISODE), ("lin", LINEAR)])

@@ -15,7 +15,7 @@ pytest.importorskip("stable_baselines3")
 yaml = pytest.importorskip("yaml")
 
 from agents import training, tuning  # noqa: E402
-from ray_util import init_local_ray  # noqa: E402
+from agents.sweep import init_ray  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 HYPER = ROOT / "agents" / "hyperparams"
@@ -54,7 +54,7 @@ def searched(tmp_path_factory):
     space.write_text(yaml.safe_dump(SPACE))
     if ray.is_initialized():
         ray.shutdown()
-    init_local_ray(ray, num_cpus=2)
+    init_ray(num_cpus=2, log_to_driver=False)
     try:
         rc = _load("tune").main(["--algo", "ppo", "--config", str(cfg), "--space", str(space),
                                  "--samples", "1", "--timesteps", str(TIMESTEPS),
