@@ -9,6 +9,12 @@ the peak memory.
 
     python scripts/bench_sim.py                 # full: Radau over the whole 150 s
     python scripts/bench_sim.py --radau-window 10   # Radau over 60-70 s only (faster)
+
+Then, for each case, where the integrator's work goes over the window ``[60, t_end]``:
+the accepted and rejected steps split by the bit's speed at the step's start (stuck
+below 1 % of the set-point, 1-30 %, 30-150 %, above), against the share of the time the
+bit spends there.  (The kernel pauses after every step, which does not change the
+steps: it returns after a step, never cutting one short.)
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ try:
 except ImportError:  # imported by path (tests): scripts/ is not on sys.path
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     import _cli
+import numpy as np
+
+from drill_env import dynamics as dyn
 from drill_env.reference import solve_radau
 from drill_env.simulator import DEFAULT_DT, DEFAULT_TOL, Scenario, Simulator, summarize
 
@@ -45,6 +54,40 @@ def run_ours(sc, t_end):
     return sim, rec, wall
 
 
+#: bands of the bit's speed w / w_d for :func:`steps_by_phase` (lower edges)
+PHASES = (("stuck (< 1 %)", 0.0), ("1-30 %", 0.01), ("30-150 %", 0.3), ("> 150 %", 1.5))
+
+
+def steps_by_phase(sim, t_end: float) -> list[dict]:
+    """The integrator's steps from ``sim``'s state to ``t_end`` split by the bit's speed
+    (``w / w_d``, :data:`PHASES`) at each step's start: the shares of the time, of the
+    accepted and of the rejected steps, and the mean accepted step [s].  The simulator
+    is left where it was: the steps run on a copy of its state, one kernel call each."""
+    st = sim.state
+    sc = sim.scenario
+    hst = np.zeros(dyn.NHST)
+    acc = np.zeros(dyn.NACC)
+    rec = np.empty((1, dyn.NOBS))
+    edges = np.array([edge for _, edge in PHASES[1:]])
+    tot = np.zeros((len(PHASES), 3))  # per phase: time, accepted, rejected
+    t = st.t
+    while t < t_end - 1e-9:
+        k = int(np.searchsorted(edges, st.y[dyn.W] / sc.wd, side="right"))
+        a0, r0 = hst[1], hst[2]
+        status, t_new, _ = dyn.advance(st.y, st.profile, st.meta, t, t_end, sim.dt, sim.tol,
+                                       hst, st.drive, sim.p, sc.wd, sc.vd, 0.0, 0.0, rec, acc,
+                                       t + 1e-12)
+        if status != dyn.OK:
+            raise RuntimeError(f"the phase split diverged at t = {t:.3f} s")
+        tot[k] += (t_new - t, hst[1] - a0, hst[2] - r0)
+        t = t_new
+    share = tot / np.maximum(tot.sum(axis=0), 1e-300)
+    return [{"phase": name, "time": share[k, 0], "accepted": share[k, 1],
+             "rejected": share[k, 2], "mean_step_s": tot[k, 0] / max(tot[k, 1], 1.0),
+             "n_accepted": int(tot[k, 1]), "n_rejected": int(tot[k, 2])}
+            for k, (name, _) in enumerate(PHASES)]
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
                                  description=__doc__.splitlines()[0])
@@ -58,6 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"Radau's rtol, in [{RADAU_RTOL_MIN:g}, 1e-2] (default 1e-6)")
     ap.add_argument("--no-radau", action="store_true",
                     help="skip the scipy Radau reference (only the simulator is timed)")
+    ap.add_argument("--no-phases", action="store_true",
+                    help="skip the split of the steps by the bit's speed")
     ap.add_argument("--json", type=Path, default=None,
                     help="also write the rows and the peak RSS as JSON (default: not written)")
     return ap
@@ -100,6 +145,11 @@ def main(argv=None) -> int:
                "steps_rejected": rej, "steps_forced": sim.forced_steps,
                "us_per_step": wall / (acc + rej) * 1e6, "py_peak_mb": py_peak / 2**20,
                "si_bha": s["si_bha"], "si_bit": s["si_bit"]}
+        if not args.no_phases and args.t_end > 60.0:
+            at60 = Simulator(sc)
+            at60.reset_hanging()
+            at60.run(60.0, sample_dt=None)
+            row["phases"] = steps_by_phase(at60, args.t_end)
         if not args.no_radau:
             if args.radau_window is None:
                 t_a, dur = 0.0, args.t_end
@@ -139,6 +189,15 @@ def main(argv=None) -> int:
             print(f"  {r['case']}: Radau (rtol {args.radau_rtol:g}) over {r['radau_window_s']} s took "
                   f"{r['radau_wall_s']:.1f} s wall ({r['radau_steps']} steps, {r['radau_nfev']} RHS "
                   f"calls); drill_env {r['ours_same_window_wall_s']:.3f} s on the same window")
+    for r in rows:
+        if "phases" in r:
+            print(f"  {r['case']}: steps over [60, {args.t_end:g}] s by the bit's speed w / w_d "
+                  f"at the step's start (shares of the window)")
+            print(f"    {'phase':>14} {'time':>6} {'accepted':>9} {'rejected':>9} "
+                  f"{'mean step ms':>13}")
+            for q in r["phases"]:
+                print(f"    {q['phase']:>14} {q['time']:6.1%} {q['accepted']:9.1%} "
+                      f"{q['rejected']:9.1%} {q['mean_step_s'] * 1e3:13.3f}")
     print(f"peak resident memory of this process: {peak_rss:.0f} MiB "
           f"(Python-side peak during a run: {max(r['py_peak_mb'] for r in rows):.1f} MiB)")
     if args.json:

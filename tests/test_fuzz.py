@@ -252,6 +252,7 @@ CLI = {
     "bench_sim": (["--t-end", "--radau-window", "--radau-rtol", "--json"],
                   ["--json", BAD_OUT + ".json"]),
     "bench_env": (["--seconds"], ["--seconds", "nan"]),
+    "action_convergence": (["--seeds", "--steps", "--workers", "--out"], ["--out", BAD_OUT]),
     "bench_compare": (["--ref", "--rounds", "--json"], ["--rounds", "0"]),
     "bench_sweep": (["--ray-cpus", "--json", "--backends", "--spec"],
                     ["--json", BAD_OUT + ".json"]),

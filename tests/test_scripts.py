@@ -100,3 +100,34 @@ def test_bench_compare_runs_the_exported_tree_not_this_checkout(tmp_path):
     assert Path(out).resolve().parent == (tmp_path / "ref" / "drill_env").resolve()
     with pytest.raises(ValueError, match="--ref 'no-such-ref' is not a commit"):
         bc.export("no-such-ref", tmp_path / "ref")
+
+
+def test_bench_sim_phase_split_adds_up_to_the_simulators_steps():
+    """``bench_sim.steps_by_phase`` pauses the kernel after every step: its split adds up
+    to the steps the simulator takes over the same window in one call, and at the
+    paper's rigid point the stuck bit takes far more than its share of the rejections
+    (the switch into and out of the stick)."""
+    import importlib.util
+
+    from drill_env.simulator import Scenario, Simulator
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    spec = importlib.util.spec_from_file_location("bench_sim", ROOT / "scripts" / "bench_sim.py")
+    bench_sim = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench_sim)
+    sc = Scenario.paper(kmr_pct=100.0, cmr_pct=100.0)
+    sim = Simulator(sc)
+    sim.reset_hanging()
+    sim.run(60.0, sample_dt=None)
+    start = sim.state
+    phases = bench_sim.steps_by_phase(sim, 70.0)
+    assert sim.t == 60.0  # the split ran on a copy
+    one = Simulator(sc)
+    one.reset(start)
+    one.run(70.0, sample_dt=None)
+    assert sum(q["n_accepted"] for q in phases) == one.steps[0]
+    assert sum(q["n_rejected"] for q in phases) == one.steps[1]
+    for key in ("time", "accepted", "rejected"):
+        assert sum(q[key] for q in phases) == pytest.approx(1.0)
+    stuck = phases[0]
+    assert stuck["time"] > 0.0 and stuck["rejected"] > 2.0 * stuck["time"]
