@@ -8,11 +8,12 @@ equilibrium and sets the bit's mode on it ringing (up to 1.26 kHz, above
 ``dynamics.RES_HZ``: left to the error control), and the bit flies off the rock and lands
 again.  Here seeded windows of such actions (``numpy.random.default_rng(1000 + seed)``)
 run from the env's steady start (``DrillString-v0``, its default scenario) at each rung
-of the convergence ladder and at a reference rung, and the env's own metrics of the window so far (``info``:
-``si_bit``, ``si_bha``, ``off_bottom_fraction``, ``stick_fraction``) at each checkpoint
-are compared, window by window, with the reference.  The reference's largest step
-alone resolves the bit's mode on the stiffest absorber (``REFERENCE``: 25 us, 0.2 rad of
-the 1.27 kHz mode), so it does not rest on the error control that the ladder tests.
+of the convergence ladder and at a reference rung, and the env's own metrics of the
+window so far (``info``: ``si_bit``, ``si_bha``, ``off_bottom_fraction``,
+``stick_fraction``) at each checkpoint are compared, window by window, with the
+reference.  The reference's largest step alone resolves the bit's mode on the stiffest
+absorber (``REFERENCE``: 25 us, 0.2 rad of the 1.26 kHz mode), so it does not rest on
+the error control that the ladder tests.
 
 A window is compared with itself only while it is *predictable*: the reference runs
 it again from a kicked start (the bit's rotary speed times ``1 + 1e-6 z``, ``z`` standard
@@ -59,7 +60,7 @@ TOL = {"si_bit": convergence.TOL["si_bit"], "si_bha": convergence.TOL["si_bha"],
        "stick_fraction": convergence.TOL["stick"]}
 CHECKPOINTS = (5, 10, 20, 40, 80, 160)
 KICK_REL = 1e-6  #: relative kick of the start's rotary speed of the bit
-#: (dt, tol) of the reference: 0.2 rad per largest step at 1.27 kHz (K_mr 100 %)
+#: (dt, tol) of the reference: 0.2 rad per largest step at 1.26 kHz (K_mr 100 %)
 REFERENCE = (2.5e-5, 1e-8)
 
 

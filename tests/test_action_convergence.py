@@ -5,7 +5,7 @@ step (``K_mr`` from 0.001 to 100 %: each change sets the bit's mode on the absor
 ringing, at up to 1.26 kHz, above ``dynamics.RES_HZ``).  24 seeded windows of 10 uniform
 random control steps (0.5 s) from the env's steady start run at the default, at
 (5e-4, 1e-7) and at the script's reference (2.5e-5, 1e-8: its largest step alone
-resolves the 1.27 kHz mode), and again at the reference from a kicked start.  The
+resolves the 1.26 kHz mode), and again at the reference from a kicked start.  The
 windows are still predictable (the kick stays far below the tolerance), so a window's
 difference from the reference is the integrator's error, and each window is compared
 with itself -- not a threshold on a chaotic trajectory.  Errors are in units of each
