@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 from drill_env import dynamics as dyn
+from drill_env.simulator import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS, STEPS = 24, 10
@@ -61,7 +62,8 @@ def test_the_windows_switch_the_absorber_across_its_range(run):
     """The windows exercise what the validation set does not: stiff absorbers whose mode
     is above RES_HZ, and nearly free bits."""
     k = np.concatenate([w["k_frac"] for w in run["rungs"][0]])
-    k_res = dyn.RES_W2 * 120.0 / 7.54e9  # the bit's mode on the absorber at RES_HZ
+    par = Scenario.paper().params
+    k_res = dyn.RES_W2 * par.string.m_bit / par.K_mr_max  # the bit's mode at RES_HZ
     assert k.size == SEEDS * STEPS
     assert np.mean(k > k_res) >= 0.10
     assert np.mean(k < 1e-4) >= 0.10
