@@ -7,7 +7,10 @@ control period (0.05 s).  Episodes autoreset inside the timed window (the resets
 from the in-memory steady-start cache).  Also reports the integrator steps per control
 step, which set the cost of the physics, and the same figures with the action held at a
 smooth operating point (absorber K 0.4 %, C 100 %, nominal voltages) to separate the
-Python overhead from the physics.
+Python overhead from the physics.  The random actions' integrator steps are also split
+by the absorber stiffness the action commands and, replayed one integrator step at a
+time, by the bit's contact with the rock (in flight, on bottom in phase I or II, a
+touchdown or lift-off): where the physics costs steps.
 
 Usage::
 
@@ -77,22 +80,28 @@ def step_causes(make, actions, n_steps: int = 400) -> dict:
     return {"smooth": acc - cap, "chatter": cap, "switch": rej + forced, "forced": forced}
 
 
-def steps_by_stiffness(make, actions, n_steps: int = 800) -> list[tuple]:
-    """Integrator steps (accepted + rejected) per control step, split by the absorber
-    stiffness ``K_mr`` the action commands: the bit's mode on the absorber alone,
-    ``sqrt(K_mr / m_bit) / 2 pi``, below 1 % of ``K_mr_max``; up to the resolution
+def _k_bands(par) -> list[tuple]:
+    """The bands of the commanded absorber stiffness, as fractions of ``K_mr_max``:
+    ``(name, lo, hi)``.  The edges come from the bit's mode on the absorber alone,
+    ``sqrt(K_mr / m_bit) / 2 pi``: below 1 % of ``K_mr_max``; up to the resolution
     frequency (:data:`drill_env.dynamics.RES_HZ`, where the resolution bound holds the
     step); above it (the mode left to the error control, which follows its ringing
-    after each change of ``K_mr``).  Returns ``(band, share of control steps,
-    integrator steps per control step, share of all integrator steps)`` rows."""
+    after each change of ``K_mr``)."""
     from drill_env import dynamics as dyn
+    k_res = par.string.m_bit * (2.0 * np.pi * dyn.RES_HZ) ** 2 / par.absorber.K_mr_max
+    return [("K < 1 %", 0.0, 0.01),
+            (f"1 % <= K < {100 * k_res:.0f} %", 0.01, k_res),
+            (f"K >= {100 * k_res:.0f} % (> {dyn.RES_HZ:g} Hz)", k_res, np.inf)]
+
+
+def steps_by_stiffness(make, actions, n_steps: int = 800) -> list[tuple]:
+    """Integrator steps (accepted + rejected) per control step, split by the absorber
+    stiffness ``K_mr`` the action commands (:func:`_k_bands`).  Returns ``(band, share
+    of control steps, integrator steps per control step, share of all integrator
+    steps)`` rows."""
     env = make()
     env.reset(seed=1)
     par = env.unwrapped.params
-    k_res = par.string.m_bit * (2.0 * np.pi * dyn.RES_HZ) ** 2 / par.absorber.K_mr_max
-    edges = [("K < 1 %", 0.0, 0.01),
-             (f"1 % <= K < {100 * k_res:.0f} %", 0.01, k_res),
-             (f"K >= {100 * k_res:.0f} % (> {dyn.RES_HZ:g} Hz)", k_res, np.inf)]
     ks, cost = np.empty(n_steps), np.empty(n_steps)
     for i in range(n_steps):
         c0 = _kernel_steps(env)
@@ -102,11 +111,74 @@ def steps_by_stiffness(make, actions, n_steps: int = 800) -> list[tuple]:
         if te or tr:
             env.reset()
     out = []
-    for name, lo, hi in edges:
+    for name, lo, hi in _k_bands(par):
         sel = (ks >= lo) & (ks < hi)
         per = float(cost[sel].mean()) if sel.any() else float("nan")
         out.append((name, float(sel.mean()), per, float(cost[sel].sum() / cost.sum())))
     return out
+
+
+#: the bit's contact over one integrator step (:func:`steps_by_contact`)
+CONTACT = ("in flight", "on bottom, phase I", "on bottom, phase II", "touchdown or lift-off")
+
+
+def steps_by_contact(make, actions, n_steps: int = 800) -> dict:
+    """Integrator steps split by the bit's contact with the rock over each step and by
+    the commanded stiffness band (:func:`_k_bands`), over ``n_steps`` control steps.
+
+    Each control step is replayed from a copy of the row taken before it, one kernel
+    call per integrator step (:func:`drill_env.dynamics.advance` paused after each
+    step, with the inputs the env's step held), so every integrator step is classified:
+    :data:`CONTACT` from the off-bottom integral over the step (off bottom at both ends,
+    on bottom at both ends, or a touchdown or lift-off inside: half the step) and, on
+    bottom, the bit law's phase at the step's start.  The replay must end on the env's
+    own state bit for bit (else ``RuntimeError``).  Returns ``{"bands": names,
+    "table": (bands, CONTACT, 4)}`` with the time [s], accepted, rejected and
+    resolution-capped steps (``hstate[4]``) of each cell, and ``"off_bottom_s"``, the
+    env's own off-bottom time over the same control steps.
+    """
+    from drill_env import dynamics as dyn
+    env = make()
+    env.reset(seed=1)
+    core, par = env.unwrapped.core, env.unwrapped.params
+    b = core.batch
+    bands = _k_bands(par)
+    edges = np.array([lo for _, lo, _ in bands[1:]])
+    tab = np.zeros((len(bands), len(CONTACT), 4))
+    rec, obs = np.empty((1, dyn.NOBS)), np.empty(dyn.NOBS)
+    period = 2.0 * np.pi / b.P[0, dyn.P_N]
+    off_env = 0.0
+    for i in range(n_steps):
+        y, prof, meta = b.Y[0].copy(), b.PROF[0].copy(), b.META[0].copy()
+        hst, acc, t = b.HST[0].copy(), b.ACC[0].copy(), float(b.T[0])
+        off0 = acc[dyn.A_OFF]
+        _, _, te, tr, _ = env.step(actions[i % len(actions)])
+        off_env += b.ACC[0, dyn.A_OFF] - off0
+        drive = b.DRIVE[0].copy()  # the inputs the step held
+        k = int(np.searchsorted(edges, drive[dyn.U_KMR] / par.absorber.K_mr_max,
+                                side="right"))
+        t_end = t + core.control_dt
+        u = drive[:dyn.NUH].copy()
+        while t < t_end:
+            u[1] = dyn.drawworks_voltage(drive, t)
+            dyn.observe(y, u, prof, period, b.P[0], obs, t)
+            before = (acc[dyn.A_OFF], hst[1], hst[2], hst[4])
+            status, t_new, _ = dyn.advance(y, prof, meta, t, t_end, b.dt, b.tol, hst, drive,
+                                           b.P[0], float(b.WD[0]), float(b.VD[0]), 0.0, 0.0,
+                                           rec, acc, t + 1e-12)
+            if status != dyn.OK:
+                raise RuntimeError(f"the contact split diverged at t = {t:.3f} s")
+            h = t_new - t
+            off = (acc[dyn.A_OFF] - before[0]) / h
+            c = (0 if off > 0.75 else 3 if off > 0.25
+                 else 1 if obs[dyn.O_PHASE] == 1.0 else 2)
+            tab[k, c] += (h, hst[1] - before[1], hst[2] - before[2], hst[4] - before[3])
+            t = t_new
+        if not (np.array_equal(y, b.Y[0]) and t == b.T[0]):
+            raise RuntimeError(f"the replay of control step {i} left the env's trajectory")
+        if te or tr:
+            env.reset()
+    return {"bands": [name for name, _, _ in bands], "table": tab, "off_bottom_s": off_env}
 
 
 def bench_single(make, actions, seconds: float):
@@ -188,6 +260,34 @@ def kernel_cost_us() -> float:
     return el / (_kernel_steps(env) - k0) * 1e6
 
 
+def print_contact(split: dict, n_steps: int) -> None:
+    """Print :func:`steps_by_contact`'s table: per stiffness band and contact, the share
+    of the time, integrator steps (accepted + rejected) per control step, share of all
+    integrator steps, rejected share, resolution-capped share of the accepted steps and
+    the mean accepted step; then the bound on what a free flight would save."""
+    tab = split["table"]
+    steps = tab[..., 1] + tab[..., 2]
+    t_all, s_all = tab[..., 0].sum(), steps.sum()
+    print(f"random actions by the commanded stiffness and the bit's contact (1 env, {n_steps} "
+          f"steps, replayed step by step):")
+    print(f"  {'band':<26} {'contact':<22} {'time':>6} {'steps/ctl':>9} {'share':>6} "
+          f"{'rej.':>6} {'capped':>6} {'mean h':>9}")
+    rows = [(name, tab[k]) for k, name in enumerate(split["bands"])]
+    rows.append(("all bands", tab.sum(axis=0)))
+    for name, part in rows:
+        for c, contact in enumerate(CONTACT):
+            tm, ac, rj, cp = part[c]
+            if ac + rj == 0:
+                continue
+            print(f"  {name:<26} {contact:<22} {100 * tm / t_all:5.1f}% {(ac + rj) / n_steps:9.1f} "
+                  f"{100 * (ac + rj) / s_all:5.1f}% {100 * rj / (ac + rj):5.1f}% "
+                  f"{100 * cp / max(ac, 1):5.1f}% {1e3 * tm / max(ac, 1):6.3f} ms")
+    flight = steps[:, 0].sum() / s_all
+    print(f"  in flight: {100 * flight:.1f} % of the integrator steps; with every one of them "
+          f"free, {(1 - flight) * s_all / n_steps:.0f} per control step would remain "
+          f"(at most {1 / (1 - flight):.2f} x fewer)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
                                  description=__doc__.split("\n")[0])
@@ -245,6 +345,8 @@ def main(argv=None):
     rng_k = np.random.default_rng(1)
     by_k = steps_by_stiffness(lambda: gym.make(ENV_ID),
                               rng_k.uniform(-1, 1, (800, 4)).astype(np.float32))
+    by_c = steps_by_contact(lambda: gym.make(ENV_ID),
+                            np.random.default_rng(1).uniform(-1, 1, (800, 4)).astype(np.float32))
     pend = bench_pendulum(s)
     rows.append(("Pendulum-v1, 1 env (gym.make), random actions", pend, float("nan")))
     us = kernel_cost_us()
@@ -273,6 +375,7 @@ def main(argv=None):
           "control steps, integrator steps per control step, share of integrator steps:")
     for name, share, per, cshare in by_k:
         print(f"  {name:<26} {100 * share:5.1f} %  {per:7.1f}  {100 * cshare:5.1f} %")
+    print_contact(by_c, 800)
     print()
     return rows
 

@@ -131,3 +131,41 @@ def test_bench_sim_phase_split_adds_up_to_the_simulators_steps():
         assert sum(q[key] for q in phases) == pytest.approx(1.0)
     stuck = phases[0]
     assert stuck["time"] > 0.0 and stuck["rejected"] > 2.0 * stuck["time"]
+
+
+def test_bench_env_contact_split_replays_the_env_and_adds_up():
+    """``bench_env.steps_by_contact`` replays each control step one integrator step at a
+    time from a copy of the row (and raises if the replay does not end on the env's state
+    bit for bit).  Its split adds up to the env's own step counters over the same
+    actions, its time to the control steps' time, and its off-bottom time (the steps in
+    flight, and half of each step with a touchdown or lift-off inside: the trapezoid of
+    the indicator) to the env's own integral.  Under random actions the bit is both in
+    flight and on bottom, and in flight on an absorber whose mode is above ``RES_HZ``
+    the error control follows the ringing with far shorter steps than on a soft one."""
+    import importlib.util
+
+    import gymnasium as gym
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    spec = importlib.util.spec_from_file_location("bench_env", ROOT / "scripts" / "bench_env.py")
+    bench_env = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench_env)
+    n = 160  # inside one episode (1,200 steps): the env's counters are never reset
+    actions = np.random.default_rng(1).uniform(-1, 1, (n, 4)).astype(np.float32)
+    split = bench_env.steps_by_contact(lambda: gym.make(bench_env.ENV_ID), actions, n)
+    tab = split["table"]
+    env = gym.make(bench_env.ENV_ID)
+    env.reset(seed=1)
+    for a in actions:
+        env.step(a)
+    hst = env.unwrapped.core.batch.HST[0]
+    assert tab[..., 1].sum() == hst[1] and tab[..., 2].sum() == hst[2]
+    assert tab[..., 3].sum() == hst[4]
+    assert tab[..., 0].sum() == pytest.approx(n * env.unwrapped.core.control_dt, rel=1e-12)
+    flight = tab[:, 0, 0].sum() + 0.5 * tab[:, 3, 0].sum()
+    assert flight == pytest.approx(split["off_bottom_s"], rel=1e-9)
+    assert tab[:, 0, 1].sum() > 0 and tab[:, 1:3, 1].sum() > 0
+    soft, stiff = tab[0, 0], tab[2, 0]
+    assert soft[1] > 0 and stiff[1] > 0
+    assert stiff[0] / stiff[1] < soft[0] / soft[1] / 3.0
