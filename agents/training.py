@@ -137,7 +137,7 @@ ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky
 
 def load_config(path) -> dict:
     """The config of an RL Zoo hyperparameter file, read by
-    :func:`agents.sweep.read_document` (size cap, UTF-8, no YAML anchors/aliases,
+    :func:`agents.documents.read_document` (size cap, UTF-8, no YAML anchors/aliases,
     nesting depth); :class:`ConfigError` otherwise.
 
     The file is ``{DrillString-v0: {...}, project: {...}}`` (:func:`from_file_layout`:
@@ -146,7 +146,7 @@ def load_config(path) -> dict:
     algorithm keyword arguments the rest of this module takes.  A file with the flat
     mapping under ``DrillString-v0`` (the former layout, ``runs/*/config.yml``) reads
     the same."""
-    from agents.sweep import read_document
+    from agents.documents import read_document
 
     doc = read_document(path, "config", error=ConfigError)
     if not isinstance(doc, dict) or ENV_ID not in doc:

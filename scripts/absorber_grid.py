@@ -56,7 +56,7 @@ try:
 except ImportError:  # imported by path (tests): scripts/ is not on sys.path
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     import _cli
-from agents import sweep
+from agents import sweep, sweep_backends, sweep_kinds
 from drill_env import cli
 
 DEFAULT_KMR_PCT = (0.001, 0.01, 0.1, 0.2, 0.4, 1.0, 2.0, 5.0, 10.0, 100.0)
@@ -161,8 +161,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     cli.check_window(ap, a)
     if not 0.0 <= a.alpha <= 1.0:
         ap.error(f"--alpha must be in [0, 1], got {a.alpha:g}")
-    if not 1 <= a.workers <= sweep.MAX_WORKERS:
-        ap.error(f"--workers must be in [1, {sweep.MAX_WORKERS}], got {a.workers}")
+    if not 1 <= a.workers <= sweep_backends.MAX_WORKERS:
+        ap.error(f"--workers must be in [1, {sweep_backends.MAX_WORKERS}], got {a.workers}")
     _cli.check_outputs(ap, ("--out", a.out, "dir"))
     try:
         grid_spec(a)  # the engine's checks of every point (e.g. K_mr >= 0.001 %)
@@ -190,7 +190,7 @@ def run_point(task: tuple) -> dict:
     """Simulate one (K_mr %, C_mr %) point from the hanging start; return its CSV row.
 
     ``task = (kmr_pct, cmr_pct, wd_rpm, vd_mm_s, t_end, window_start, alpha,
-    sample_dt)``; a pure function of it (:func:`agents.sweep.run_simulate`: a fresh
+    sample_dt)``; a pure function of it (:func:`agents.sweep_kinds.run_simulate`: a fresh
     scenario and simulator, fixed step settings, no random numbers).
     """
     from drill_env.simulator import DEFAULT_DT, DEFAULT_TOL
@@ -198,8 +198,8 @@ def run_point(task: tuple) -> dict:
     names = ("kmr_pct", "cmr_pct", "wd_rpm", "vd_mm_s", "t_end", "window_start", "alpha",
              "sample_dt")
     p = dict(zip(names, task), dt=DEFAULT_DT, tol=DEFAULT_TOL,
-             **{k: None for k in sweep.SCENARIO_KEYS if k not in names})
-    return _row({**p, **sweep.run_simulate(p)})
+             **{k: None for k in sweep_kinds.SCENARIO_KEYS if k not in names})
+    return _row({**p, **sweep_kinds.run_simulate(p)})
 
 
 def run_grid(a: argparse.Namespace) -> tuple[list[dict], float]:

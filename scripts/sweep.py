@@ -50,6 +50,7 @@ except ImportError:  # imported by path (tests): scripts/ is not on sys.path
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # noqa: E402
     import _cli  # noqa: E402
 from agents import sweep  # noqa: E402
+from agents import sweep_kinds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -77,11 +78,11 @@ def print_kinds() -> None:
         k = sweep.kind(name)
         print(f"{name}: {k.description}")
         for pname, par in k.params.items():
-            d = ("required" if par.default is sweep.REQUIRED else "default: the rig's"
+            d = ("required" if par.default is sweep_kinds.REQUIRED else "default: the rig's"
                  if par.default is None else f"default {par.default!r}")
             print(f"  {pname:<16} {par.help} ({d})")
         print(f"  {'seed':<16} per-point seed (default: derived from the spec's seed)")
-        print("  results: " + ", ".join([*k.metrics, *sweep.TAIL]))
+        print("  results: " + ", ".join([*k.metrics, *sweep_kinds.TAIL]))
 
 
 def _fmt(v) -> str:

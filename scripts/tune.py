@@ -82,7 +82,7 @@ def main(argv=None) -> int:
     _cli.check_number(ap, "--cpus-per-trial", a.cpus_per_trial, 0.0, 1024.0, lo_open=True)
     try:
         if a.space is not None:
-            from agents.sweep import read_document
+            from agents.documents import read_document
 
             space = read_document(a.space, "search space", error=tuning.SpaceError)
         else:

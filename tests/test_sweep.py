@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from agents import sweep
+from agents import sweep, sweep_table
 from agents.sweep import Spec, SpecError, SweepError, init_ray, read_table, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -319,9 +319,9 @@ def test_format_1_tables_still_read(tmp_path, local_runs):
     table = tmp_path / "old.csv"
     run_sweep(SIMULATE, table, workers=1, progress=False)
     lines = table.read_text().splitlines()
-    meta = json.loads(lines[0][len(sweep.HEADER):])
+    meta = json.loads(lines[0][len(sweep_table.HEADER):])
     meta["format"] = 1
-    old = [sweep.HEADER + json.dumps(meta)] + [line.rsplit(",", 1)[0] for line in lines[1:]]
+    old = [sweep_table.HEADER + json.dumps(meta)] + [line.rsplit(",", 1)[0] for line in lines[1:]]
     table.write_text("\n".join(old) + "\n")
     _, rows = read_table(table)
     assert _metrics(rows) == _metrics(local_runs[("sim", 1)].rows)
@@ -333,10 +333,10 @@ KILL_SPEC = ("kind: simulate\nfixed: {t_end: 12.0, window_start: 6.0}\n"
              "grid: {kmr_pct: [0.3, 0.4, 1.0, 100.0], cmr_pct: [50.0, 100.0]}\n")
 
 
-@pytest.mark.skipif(sweep.fcntl is None, reason="no fcntl: tables are not locked")
+@pytest.mark.skipif(sweep_table.fcntl is None, reason="no fcntl: tables are not locked")
 def test_a_second_writer_stops_at_once(tmp_path):
     table = tmp_path / "locked.csv"
-    fd = sweep._acquire(table)  # another writer holds the table
+    fd = sweep_table._acquire(table)  # another writer holds the table
     try:
         with pytest.raises(sweep.TableLocked, match="being written by another sweep"):
             run_sweep(SIMULATE, table, workers=1, progress=False)
@@ -351,11 +351,11 @@ def test_a_second_writer_stops_at_once(tmp_path):
         assert len(err) == 1 and "being written by another sweep" in err[0], out.stderr
         assert f"pid {os.getpid()}" in err[0]
     finally:
-        sweep._release(fd)
+        sweep_table._release(fd)
     assert run_sweep(SIMULATE, table, workers=1, progress=False, stop_after=1).n_run == 1
 
 
-@pytest.mark.skipif(sweep.fcntl is None, reason="no fcntl: tables are not locked")
+@pytest.mark.skipif(sweep_table.fcntl is None, reason="no fcntl: tables are not locked")
 def test_two_concurrent_sweeps_leave_no_duplicates(tmp_path):
     spec = tmp_path / "two.yml"
     spec.write_text(KILL_SPEC)
