@@ -11,8 +11,8 @@ a Python expression, ``env_kwargs``, ``env_wrapper``), so::
 
 trains with them unchanged.  Two of the project's training options are wrappers here,
 listed under ``env_wrapper`` (the zoo applies them to every scalar env, outside its
-``Monitor``, in the order listed; :func:`agents.training.load_config` reads the same
-entries back (:data:`agents.training.ZOO_WRAPPERS`) as the ``residual`` block and the
+``Monitor``, in the order listed; :func:`agents.train_config.load_config` reads the same
+entries back (:data:`agents.train_config.ZOO_WRAPPERS`) as the ``residual`` block and the
 ``reward_floor`` of ``scripts/train.py``, which applies them to the native vector env instead):
 
 * :class:`ResidualWrapper` -- ``{agents.zoo.ResidualWrapper: {base: NAME, base_kw:

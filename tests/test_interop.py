@@ -35,7 +35,7 @@ import yaml
 import gymnasium as gym
 
 import drill_env  # noqa: F401  (registers the ids)
-from agents import training
+from agents import train_config, training
 from drill_env.models import ENV_IDS as MODEL_IDS
 from drill_env.registration import ENV_IDS as RIG_IDS
 
@@ -169,7 +169,7 @@ def test_zoo_builds_what_train_py_builds(path, tmp_path):
                             device="cpu", verbose=0, seed=0)
     model, _ = exp.setup_experiment()
     try:
-        assert type(model) is training._algo_class(algo)
+        assert type(model) is train_config._algo_class(algo)
         assert exp.n_envs == cfg["n_envs"] == model.n_envs
         assert exp.env_kwargs == dict(cfg["env_kwargs"], randomize=cfg["randomize"])
         kw = training.algo_kwargs(cfg, algo, int(np.prod(model.action_space.shape)))
