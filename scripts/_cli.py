@@ -11,7 +11,8 @@ of a traceback for a user error.
 * :func:`run` -- ``sys.exit(run(main))``: a :class:`drill_env.params.OptionError` (any
   ``ValueError``), an ``OSError`` on a user-given path or a YAML error that escapes
   ``main`` prints ``<script>: error: <one line>`` and exits 2; Ctrl-C exits 130 with one
-  line.  Other exceptions are bugs and keep their traceback.
+  line; a closed output pipe (``| head``) exits 141 quietly.  Other exceptions are bugs
+  and keep their traceback.
 * :class:`HelpFormatter` / :class:`RawDescriptionHelpFormatter` -- every option's help
   states its default: a help that does not mention one gets ``(default: VALUE)``
   appended, or ``(off by default)`` for an on/off flag; an option whose default is
@@ -179,12 +180,45 @@ def _user_errors() -> tuple:
     return tuple(errs)
 
 
-def run(main, argv=None) -> int:
-    """``main(argv)`` with user errors turned into one line and exit status 2."""
+def _stdout_reader_gone() -> bool:
+    """Whether standard output is a pipe whose reading end is closed (``... | head``
+    that has read enough): ``poll`` reports an error on the writing end."""
     try:
-        return main(argv)
+        import select
+
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & select.POLLERR for _, ev in poller.poll(0))
+    except (AttributeError, OSError, ValueError):  # no poll (Windows), no real stdout
+        return False
+
+
+#: exit status after the reader of standard output went away (as a Unix tool killed by
+#: SIGPIPE reports it: 128 + 13)
+CLOSED_PIPE = 141
+
+
+def run(main, argv=None):
+    """``main(argv)`` with user errors turned into one line and exit status 2.
+
+    A reader that closes the output pipe early (``script.py | head``) ends the script
+    quietly with :data:`CLOSED_PIPE`: nothing more can reach it, and standard output is
+    pointed at ``/dev/null`` so that the interpreter's last flush does not fail either.
+    A ``BrokenPipeError`` on anything else (a socket) stays a one-line error."""
+    try:
+        out = main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return out
     except KeyboardInterrupt:
         print(f"{Path(sys.argv[0]).name}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError as exc:
+        if not _stdout_reader_gone():
+            return fail(str(exc) or type(exc).__name__)
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return CLOSED_PIPE
     except _user_errors() as exc:
         return fail(str(exc) or type(exc).__name__)

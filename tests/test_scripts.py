@@ -169,3 +169,30 @@ def test_bench_env_contact_split_replays_the_env_and_adds_up():
     soft, stiff = tab[0, 0], tab[2, 0]
     assert soft[1] > 0 and stiff[1] > 0
     assert stiff[0] / stiff[1] < soft[0] / soft[1] / 3.0
+
+
+def test_a_closed_output_pipe_ends_a_script_quietly(capsys):
+    """``script.py | head``: once the reader has closed the pipe, a script ends with status
+    141 (as a tool killed by SIGPIPE) and nothing on stderr -- no one-line error, no
+    "Exception ignored" from the interpreter's last flush.  A ``BrokenPipeError`` that is
+    not the output's (standard output still open) stays a one-line error, exit 2."""
+    env = os.environ.copy()
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before the script writes
+    try:
+        proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "sweep.py"), "--kinds"],
+                              stdout=w, stderr=subprocess.PIPE, cwd=ROOT, env=env,
+                              timeout=300)
+    finally:
+        os.close(w)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == b""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import _cli
+
+    def broken_socket(argv):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    assert _cli.run(broken_socket) == 2
+    assert "error: [Errno 32] Broken pipe" in capsys.readouterr().err
