@@ -94,28 +94,19 @@ def _k_bands(par) -> list[tuple]:
             (f"K >= {100 * k_res:.0f} % (> {dyn.RES_HZ:g} Hz)", k_res, np.inf)]
 
 
-def steps_by_stiffness(make, actions, n_steps: int = 800) -> list[tuple]:
+def steps_by_stiffness(split: dict, n_steps: int) -> list[tuple]:
     """Integrator steps (accepted + rejected) per control step, split by the absorber
-    stiffness ``K_mr`` the action commands (:func:`_k_bands`).  Returns ``(band, share
-    of control steps, integrator steps per control step, share of all integrator
+    stiffness ``K_mr`` the action commands (:func:`_k_bands`), from the
+    :func:`steps_by_contact` table of ``n_steps`` control steps (a control step lies
+    in one band: its time share is its share of the control steps).  Returns ``(band,
+    share of control steps, integrator steps per control step, share of all integrator
     steps)`` rows."""
-    env = make()
-    env.reset(seed=1)
-    par = env.unwrapped.params
-    ks, cost = np.empty(n_steps), np.empty(n_steps)
-    for i in range(n_steps):
-        c0 = _kernel_steps(env)
-        _, _, te, tr, info = env.step(actions[i % len(actions)])
-        cost[i] = _kernel_steps(env) - c0
-        ks[i] = info["k_mr"] / par.absorber.K_mr_max
-        if te or tr:
-            env.reset()
-    out = []
-    for name, lo, hi in _k_bands(par):
-        sel = (ks >= lo) & (ks < hi)
-        per = float(cost[sel].mean()) if sel.any() else float("nan")
-        out.append((name, float(sel.mean()), per, float(cost[sel].sum() / cost.sum())))
-    return out
+    tab = split["table"]
+    steps = (tab[..., 1] + tab[..., 2]).sum(axis=1)
+    share = tab[..., 0].sum(axis=1) / tab[..., 0].sum()
+    return [(name, float(share[k]),
+             float(steps[k] / (share[k] * n_steps)) if share[k] > 0 else float("nan"),
+             float(steps[k] / steps.sum())) for k, name in enumerate(split["bands"])]
 
 
 #: the bit's contact over one integrator step (:func:`steps_by_contact`)
@@ -342,11 +333,9 @@ def main(argv=None):
     causes = {"random actions": step_causes(lambda: gym.make(ENV_ID), rand1),
               "held smooth action": step_causes(lambda: gym.make(ENV_ID, **smooth_opts),
                                                 held1)}
-    rng_k = np.random.default_rng(1)
-    by_k = steps_by_stiffness(lambda: gym.make(ENV_ID),
-                              rng_k.uniform(-1, 1, (800, 4)).astype(np.float32))
     by_c = steps_by_contact(lambda: gym.make(ENV_ID),
                             np.random.default_rng(1).uniform(-1, 1, (800, 4)).astype(np.float32))
+    by_k = steps_by_stiffness(by_c, 800)
     pend = bench_pendulum(s)
     rows.append(("Pendulum-v1, 1 env (gym.make), random actions", pend, float("nan")))
     us = kernel_cost_us()

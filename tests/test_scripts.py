@@ -139,7 +139,8 @@ def test_bench_env_contact_split_replays_the_env_and_adds_up():
     bit for bit).  Its split adds up to the env's own step counters over the same
     actions, its time to the control steps' time, and its off-bottom time (the steps in
     flight, and half of each step with a touchdown or lift-off inside: the trapezoid of
-    the indicator) to the env's own integral.  Under random actions the bit is both in
+    the indicator) to the env's own integral; the stiffness split derived from it is the
+    one counted control step by control step.  Under random actions the bit is both in
     flight and on bottom, and in flight on an absorber whose mode is above ``RES_HZ``
     the error control follows the ringing with far shorter steps than on a soft one."""
     import importlib.util
@@ -157,9 +158,23 @@ def test_bench_env_contact_split_replays_the_env_and_adds_up():
     tab = split["table"]
     env = gym.make(bench_env.ENV_ID)
     env.reset(seed=1)
-    for a in actions:
-        env.step(a)
     hst = env.unwrapped.core.batch.HST[0]
+    k_max = env.unwrapped.params.absorber.K_mr_max
+    bands = [(lo, hi) for _, lo, hi in bench_env._k_bands(env.unwrapped.params)]
+    band_of, cost = np.empty(n, dtype=int), np.empty(n)
+    for i, a in enumerate(actions):
+        c0 = hst[1] + hst[2]
+        _, _, _, _, info = env.step(a)
+        cost[i] = hst[1] + hst[2] - c0
+        band_of[i] = next(k for k, (lo, hi) in enumerate(bands)
+                          if lo <= info["k_mr"] / k_max < hi)
+    # the stiffness split, derived from the contact table, is the per-control-step one
+    for k, (_, share, per, of_all) in enumerate(bench_env.steps_by_stiffness(split, n)):
+        sel = band_of == k
+        assert share == pytest.approx(sel.mean(), rel=1e-12)
+        if sel.any():
+            assert per == pytest.approx(cost[sel].mean(), rel=1e-9)
+            assert of_all == pytest.approx(cost[sel].sum() / cost.sum(), rel=1e-9)
     assert tab[..., 1].sum() == hst[1] and tab[..., 2].sum() == hst[2]
     assert tab[..., 3].sum() == hst[4]
     assert tab[..., 0].sum() == pytest.approx(n * env.unwrapped.core.control_dt, rel=1e-12)
