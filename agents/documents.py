@@ -1,7 +1,7 @@
 """Files from outside, read as data: :func:`read_document` parses a YAML or JSON
 document with a size cap, as UTF-8, without YAML anchors or aliases and with bounded
 nesting, and raises one-line errors that name the file.  Shared by sweep specs
-(:func:`agents.sweep_spec.load_spec`), training configs (:mod:`agents.training`) and
+(:func:`agents.sweep.spec.load_spec`), training configs (:mod:`agents.rl.training`) and
 Tune search spaces (``scripts/tune.py``).
 """
 

@@ -31,7 +31,7 @@ class KickedStart(gym.Wrapper):
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         if self.kick_seed:
-            from drill_env import dynamics as dyn
+            from drill_env.sim import dynamics as dyn
 
             z = np.random.default_rng(self.kick_seed).standard_normal()
             Y = self.env.unwrapped.core.batch.Y
@@ -40,10 +40,10 @@ class KickedStart(gym.Wrapper):
 
 
 def kicked_metrics(make_env, make_ctrl, k: int = K_STARTS, seed: int = 0) -> list[dict]:
-    """The :func:`agents.runner.run_episode` metrics of ``k`` starts (kick seeds ``0 ..
+    """The :func:`agents.controllers.runner.run_episode` metrics of ``k`` starts (kick seeds ``0 ..
     k-1``; 0 is the unperturbed start): ``make_env()`` a fresh env, ``make_ctrl(env)``
     the controller for it."""
-    from agents.runner import run_episode
+    from agents.controllers.runner import run_episode
 
     out = []
     for s in range(k):

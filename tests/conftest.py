@@ -8,7 +8,7 @@ import pytest
 # keep the steady-start disk cache of a test run out of the user's home
 os.environ.setdefault("DRILL_ENV_CACHE", os.path.join(tempfile.gettempdir(), "drill_env_test_cache"))
 
-from drill_env.simulator import Scenario, steady_start  # noqa: E402
+from drill_env.sim.simulator import Scenario, steady_start  # noqa: E402
 
 #: the longest test files, started first so that none is the tail of a parallel run
 #: (pytest-xdist hands out whole files in collection order)

@@ -8,19 +8,19 @@ variant) and prints one JSON object on its last line of stdout::
     python tests/repro_worker.py hashes [--steps N] [--ir]
     python tests/repro_worker.py ulp [--steps N]
 
-``hashes``: ``{"tableau": sha of drill_env.dynamics' Rosenbrock tableau as imported,
+``hashes``: ``{"tableau": sha of drill_env.sim.dynamics' Rosenbrock tableau as imported,
 "runs": {run: sha}, "seconds": float}``, one SHA-256 per run
 over every step's observation (float32 bytes), reward, ``terminated``/``truncated``
 and every numeric entry of ``info`` (``signals`` included, float64 bytes, sorted
 keys), and with ``--ir`` also ``"ir": {kernel: {"ir_chars", "calls"}}`` (:func:`libm_calls`,
 after the runs).  Runs: ``env:<id>`` (a seeded small random action sequence; the variant ids
 from their developed stick-slip start), ``ctrl:<name>`` (each classical controller of
-:mod:`agents.registry`, ``quick`` tuning, on its benchmark env at the critical
+:mod:`agents.controllers.registry`, ``quick`` tuning, on its benchmark env at the critical
 scenario, whose start is the developed stick-slip), ``variant:<id>:<controller>``
-(:mod:`agents.variants`).
+(:mod:`agents.controllers.variants`).
 
-The tableau: ``drill_env.dynamics`` computes its ROS34PW2 coefficients at import in a
-fixed order of operations (:func:`drill_env.fixedla.rosenbrock_tableau`; ``np.linalg.inv``
+The tableau: ``drill_env.sim.dynamics`` computes its ROS34PW2 coefficients at import in a
+fixed order of operations (:func:`drill_env._support.fixedla.rosenbrock_tableau`; ``np.linalg.inv``
 and ``@`` gave other last bits under other OpenBLAS kernels); ``tableau`` reports them
 for the tableau test.
 
@@ -52,7 +52,7 @@ def _tableau_arrays(dyn):
 
 
 def tableau_hash() -> str:
-    from drill_env import dynamics as dyn
+    from drill_env.sim import dynamics as dyn
 
     h = hashlib.sha256()
     for a in _tableau_arrays(dyn):
@@ -110,7 +110,7 @@ def _kick(env):
     """Move the bit speed of the current state by one ulp (upwards)."""
     u = env.unwrapped
     if hasattr(u.core, "batch"):  # the main rig's core
-        from drill_env import dynamics as dyn
+        from drill_env.sim import dynamics as dyn
 
         Y = u.core.batch.Y
         Y[0, dyn.W] = np.nextafter(Y[0, dyn.W], np.inf)
@@ -167,21 +167,21 @@ def gym_make_field():
 
 
 def classical_names() -> list:
-    from agents import registry
+    from agents.controllers import registry
 
     return [n for n in registry.names(kind="classical")]
 
 
 def field_names() -> list:
     """The controllers of the benchmark's field track (``--track field``)."""
-    from agents import registry
+    from agents.controllers import registry
 
     return [n for n, e in registry.REGISTRY.items() if e.kind == "classical" and not e.oracle
             and "field" in getattr(registry.load_class(e), "obs_modes", ())]
 
 
 def run_controller(name, obs=None):
-    from agents import registry
+    from agents.controllers import registry
 
     env = registry.make_env(name, episode_s=EPISODE_S, obs=obs)
     ctrl = registry.make(name, env, quick=True)
@@ -195,7 +195,7 @@ def run_controller(name, obs=None):
 def run_variant_controller(env_id, cname):
     import gymnasium as gym
 
-    from agents.variants import CONTROLLERS
+    from agents.controllers.variants import CONTROLLERS
 
     env = gym.make(env_id, start="developed")
     ctrl = CONTROLLERS[cname].from_env(env)
@@ -208,7 +208,7 @@ def run_variant_controller(env_id, cname):
 def hashes() -> dict:
     t0 = time.perf_counter()
     tab = tableau_hash()
-    from agents.variants import CONTROLLERS, VARIANT_IDS
+    from agents.controllers.variants import CONTROLLERS, VARIANT_IDS
 
     runs = {}
     for env_id in env_ids():
@@ -231,7 +231,7 @@ def hashes() -> dict:
 
 def libm_calls(prefix: str = "drill_env") -> dict:
     """Every numba function of the modules named ``prefix...`` that this process compiled
-    (those of :mod:`drill_env.fixedmath` aside): the size of its LLVM IR and the
+    (those of :mod:`drill_env._support.fixedmath` aside): the size of its LLVM IR and the
     :data:`LIBM` calls in it.  Kernels loaded from numba's cache have no IR (``ir_chars``
     0): run it in a process with a fresh ``NUMBA_CACHE_DIR``, after the runs have
     compiled them."""
@@ -239,7 +239,7 @@ def libm_calls(prefix: str = "drill_env") -> dict:
 
     out = {}
     for mname, mod in list(sys.modules.items()):
-        if not mname.startswith(prefix) or mname == "drill_env.fixedmath":
+        if not mname.startswith(prefix) or mname == "drill_env._support.fixedmath":
             continue
         for k, v in vars(mod).items():
             if isinstance(v, numba.core.registry.CPUDispatcher) and v.signatures:

@@ -101,14 +101,11 @@ def test_bad_arguments_exit_2(args, tmp_path):
 
 
 def _load_script():
-    spec = importlib.util.spec_from_file_location("absorber_grid", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module("agents.cli.absorber_grid")
 
 
 def test_diverged_point_is_a_row_not_a_crash(monkeypatch, tmp_path):
-    from drill_env import simulator
+    from drill_env.sim import simulator
 
     grid = _load_script()
 

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drill_env import dynamics as dyn
-from drill_env.simulator import Scenario
+from drill_env.sim import dynamics as dyn
+from drill_env.sim.simulator import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS, STEPS = 24, 10
@@ -35,11 +35,7 @@ pytestmark = pytest.mark.chaos
 
 
 def _script():
-    sys.path.insert(0, str(ROOT / "scripts"))
-    spec = importlib.util.spec_from_file_location("action_convergence",
-                                                  ROOT / "scripts" / "action_convergence.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module('agents.cli.action_convergence')
     return mod
 
 

@@ -8,13 +8,13 @@ import pytest
 
 import drill_env  # noqa: F401  (registers the ids)
 from agents import SURFACE_SIGNALS, run_episode
-from agents import fixed
-from agents.fixed import FixedAbsorber, OpenLoop, tune_absorber
-from agents.pid import PIDController, pi_for_margin, table_admittance, table_loop_roots
-from agents.softtorque import (SoftTorque, ZTorque, pipe_impedance, sampled_loop_roots,
-                               torsional_frequency)
-from drill_env.linear import linearize
-from drill_env.simulator import Scenario
+from agents.controllers import fixed
+from agents.controllers.fixed import FixedAbsorber, OpenLoop, tune_absorber
+from agents.controllers.pid import PIDController, pi_for_margin, table_admittance, table_loop_roots
+from agents.controllers.softtorque import (SoftTorque, ZTorque, pipe_impedance,
+                                           sampled_loop_roots, torsional_frequency)
+from drill_env.analysis.linear import linearize
+from drill_env.sim.simulator import Scenario
 
 from chaos_util import clearly_below, kicked_metrics, mean_se
 
@@ -259,8 +259,8 @@ def test_composite_takes_each_part_s_channels_and_beats_both():
     actions are SoftTorque's, the absorber actions the absorber part's, and over
     25 s from developed stick-slip the combination is smoother (SI bha) than either
     part alone (measured 0.35 vs 0.77 SoftTorque, 0.70 the same absorber alone)."""
-    from agents import registry
-    from agents.composite import Composite
+    from agents.controllers import registry
+    from agents.controllers.composite import Composite
 
     env = make(episode_s=25.0)
     env.reset(seed=0)
@@ -287,6 +287,6 @@ def test_composite_takes_each_part_s_channels_and_beats_both():
                                                                  c_pct=25.0)))}
     assert clearly_below(si["composite"], si["soft"], 0.6), si
     assert clearly_below(si["composite"], si["absorber"], 0.6), si
-    assert registry.get("soft_torque_absorber").target == "agents.composite:Composite"
+    assert registry.get("soft_torque_absorber").target == "agents.controllers.composite:Composite"
     with pytest.raises(ValueError, match="action_set"):
         Composite.from_env(gym.make("DrillString-v0", action_set="absorber"))

@@ -1,4 +1,4 @@
-"""Tests of the LQR / LQG baselines (agents.lqr): torsional design, torque command."""
+"""Tests of the LQR / LQG baselines (agents.controllers.lqr): torsional design, torque command."""
 
 import warnings
 
@@ -8,9 +8,9 @@ import pytest
 import gymnasium as gym
 
 import drill_env  # noqa: F401  (registers the ids)
-from agents.base import Controller
-from agents.lqr import LQGController, LQRController, closed_loop_eigenvalues
-from agents.runner import run_episode
+from agents.controllers.base import Controller
+from agents.controllers.lqr import LQGController, LQRController, closed_loop_eigenvalues
+from agents.controllers.runner import run_episode
 from chaos_util import clearly_below, kicked_metrics, mean_se
 
 T_EP = 10.0

@@ -1,7 +1,7 @@
 """The benchmark script (``scripts/benchmark.py``) and the controller registry.
 
 The end-to-end runs use ``--quick`` (10 s episodes, two scenarios) with the real
-``open_loop`` and ``fixed_absorber`` controllers in a subprocess; if ``agents.fixed``
+``open_loop`` and ``fixed_absorber`` controllers in a subprocess; if ``agents.controllers.fixed``
 cannot be imported they fall back to an in-process run of ``main()`` with a test-local
 open-loop stand-in registered through the registry API.
 """
@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import bench as agents_bench
-from agents import registry
-from agents.base import Controller
+from agents.bench import suite as agents_bench
+from agents.controllers import registry
+from agents.controllers.base import Controller
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = ROOT / "scripts" / "benchmark.py"
@@ -35,10 +35,7 @@ METRIC_COLS = ("si_bha", "si_bit", "ssi", "stick_fraction", "off_bottom_fraction
 
 
 def _load_bench():
-    spec = importlib.util.spec_from_file_location("benchmark_script", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module("agents.cli.benchmark")
 
 
 bench = _load_bench()
@@ -154,7 +151,7 @@ def test_quick_outputs(quick_runs):
         assert k in prov["packages"]
     assert prov["starts"] == 2 and prov["physics_hash"] and "avx2" in prov["cpu"]
     assert prov["command"].startswith("python scripts/benchmark.py --")
-    assert "drill_env/dynamics.py" in prov["input_files"]
+    assert "drill_env/sim/dynamics.py" in prov["input_files"]
     # the block depends on the files of the policies it ran: none here
     assert not any(f.startswith("agents/policies/") for f in prov["input_files"])
     registry.discover_policies()
@@ -372,11 +369,11 @@ def test_registry_names_and_modes():
     assert registry.names("classical")[7] == "soft_torque_absorber"
     assert all(registry.get(n).obs == "full" for n in registry.names("classical")
                if n != "lqg")
-    assert registry.get("lqr").target == "agents.lqr:LQRController"
+    assert registry.get("lqr").target == "agents.controllers.lqr:LQRController"
     with pytest.raises(KeyError, match="unknown controller"):
         registry.get("nope")
     with pytest.raises(ValueError, match="already registered"):
-        registry.register("pid", "agents.pid:PIDController")
+        registry.register("pid", "agents.controllers.pid:PIDController")
     with pytest.raises(ValueError):
         registry.register("bad", "no_colon")
     with pytest.raises(ValueError):
@@ -384,7 +381,7 @@ def test_registry_names_and_modes():
 
 
 def test_registry_missing_class_is_named():
-    registry.register("ghost2", "agents.base:NoSuchClass")
+    registry.register("ghost2", "agents.controllers.base:NoSuchClass")
     try:
         with pytest.raises(registry.ControllerImportError, match="ghost2.*NoSuchClass"):
             registry.load_class("ghost2")
@@ -393,7 +390,7 @@ def test_registry_missing_class_is_named():
 
 
 def test_registry_make_runs_an_episode():
-    from agents.runner import run_episode
+    from agents.controllers.runner import run_episode
 
     registry.register("stand_in2", f"{__name__}:StandInOpenLoop")
     try:
@@ -466,8 +463,8 @@ def test_gap_start_is_an_independent_steady_start():
     benchmark's scenarios, see the README's protocol paragraph)."""
     import dataclasses
 
-    from agents.runner import run_episode
-    from drill_env.simulator import steady_start
+    from agents.controllers.runner import run_episode
+    from drill_env.sim.simulator import steady_start
 
     registry.register("stand_in4", f"{__name__}:StandInOpenLoop", overwrite=True)
     try:
@@ -498,7 +495,7 @@ def test_perturbed_start_is_the_steady_start_advanced():
     """The perturbed start is the cached steady start advanced under the nominal inputs;
     the env's episode starts exactly there (clock at 0), and with no extra it is the
     plain steady start."""
-    from agents.runner import run_episode
+    from agents.controllers.runner import run_episode
 
     registry.register("stand_in3", f"{__name__}:StandInOpenLoop", overwrite=True)
     try:
@@ -516,7 +513,7 @@ def test_perturbed_start_is_the_steady_start_advanced():
     np.testing.assert_array_equal(plain.traces["w"], same.traces["w"])
     assert moved.traces["t"][0] == 0.0 and moved.steps == plain.steps
     assert moved.traces["w"][0] != plain.traces["w"][0]
-    from drill_env.simulator import steady_start
+    from drill_env.sim.simulator import steady_start
 
     plain_st = steady_start(env.unwrapped.scenario, n_cells=env.unwrapped.core.batch.n_cells)
     st = agents_bench.perturbed_start(1.234)(env.unwrapped.scenario, plain_st)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from drill_env.bitrock import NF, OFF_BOTTOM, PHASE_I, PHASE_II, bit_forces, bit_forces_py
-from drill_env.params import RigParams
+from drill_env.sim.bitrock import NF, OFF_BOTTOM, PHASE_I, PHASE_II, bit_forces, bit_forces_py
+from drill_env.sim.params import RigParams
 
 P = RigParams().to_array()
 P_PRINTED = RigParams().replace(gate_cutting=0.0).to_array()

@@ -6,9 +6,9 @@ import hashlib
 import numpy as np
 import pytest
 
-from drill_env import dynamics as dyn
-from drill_env.core import RigBatch
-from drill_env.simulator import Scenario, equilibrium_state
+from drill_env.sim import dynamics as dyn
+from drill_env.task.rig import RigBatch
+from drill_env.sim.simulator import Scenario, equilibrium_state
 
 
 def _digest(*arrays) -> str:

@@ -1,4 +1,4 @@
-"""The steady-start disk cache (drill_env/cache.py): damaged or stale entries are
+"""The steady-start disk cache (drill_env/sim/cache.py): damaged or stale entries are
 detected, logged, deleted and recomputed to the same state; the folder is bounded
 (least recently used evicted); the command line."""
 
@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drill_env import cache, simulator
-from drill_env import dynamics as dyn
-from drill_env.simulator import Scenario, steady_start
+from drill_env.sim import cache, simulator
+from drill_env.sim import dynamics as dyn
+from drill_env.sim.simulator import Scenario, steady_start
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTLE = 0.4  #: a short start keeps the recomputations cheap (the checks do not care)
@@ -145,16 +145,16 @@ def test_damaged_entry_is_recomputed_to_the_same_state(cdir, fresh, caplog, dama
     path = _entry(cdir)
     DAMAGE[damage](path)
     simulator._MEMO.clear()
-    with caplog.at_level(logging.WARNING, logger="drill_env.cache"):
+    with caplog.at_level(logging.WARNING, logger="drill_env.sim.cache"):
         again = steady_start(SC, settle=SETTLE)
     _same(again, fresh)
-    lines = [r.getMessage() for r in caplog.records if r.name == "drill_env.cache"]
+    lines = [r.getMessage() for r in caplog.records if r.name == "drill_env.sim.cache"]
     assert len(lines) == 1 and path.name in lines[0] and "recomputing" in lines[0], lines
     assert "\n" not in lines[0]
     # the damaged file was replaced by a good entry, served without a word
     caplog.clear()
     simulator._MEMO.clear()
-    with caplog.at_level(logging.WARNING, logger="drill_env.cache"):
+    with caplog.at_level(logging.WARNING, logger="drill_env.sim.cache"):
         third = steady_start(SC, settle=SETTLE)
     _same(third, fresh)
     assert not caplog.records
@@ -200,17 +200,20 @@ def test_env_reset_recovers_from_a_damaged_entry(cdir):
 
 
 def test_code_hash_covers_every_module_the_simulator_imports(tmp_path, monkeypatch):
-    names = {p.name for p in cache.code_files()}
-    assert {"simulator.py", "dynamics.py", "bitrock.py", "params.py", "profile.py",
-            "metrics.py", "cache.py"} <= names
-    assert "env.py" not in names and "plots.py" not in names
+    names = {p.relative_to(cache._PKG).as_posix() for p in cache.code_files()}
+    assert {"sim/simulator.py", "sim/dynamics.py", "sim/bitrock.py", "sim/params.py",
+            "sim/bottomhole.py", "sim/metrics.py", "sim/cache.py",
+            "_support/fixedmath.py", "sim/__init__.py"} <= names
+    assert "envs/drill_string.py" not in names and "analysis/plots.py" not in names
     pkg = tmp_path / "pkg"
     shutil.copytree(ROOT / "drill_env", pkg, ignore=shutil.ignore_patterns("__pycache__"))
     base = cache.code_hash(pkg)
     assert base == cache.code_hash(pkg)
-    (pkg / "plots.py").write_text((pkg / "plots.py").read_text() + "\n# not physics\n")
+    plots = pkg / "analysis" / "plots.py"
+    plots.write_text(plots.read_text() + "\n# not physics\n")
     assert cache.code_hash(pkg) == base  # a module the simulation does not import
-    for name in ("metrics.py", "simulator.py", "cache.py", "bitrock.py"):
+    for name in ("sim/metrics.py", "sim/simulator.py", "sim/cache.py", "sim/bitrock.py",
+                 "_support/fixedmath.py"):
         f = pkg / name
         old = f.read_text()
         f.write_text(old + "\n# changed\n")
@@ -234,7 +237,7 @@ def test_entry_of_other_code_is_never_served(cdir, fresh, caplog):
     m["y"] = m["y"] * 0.5
     _rewrite(path, y=m["y"], checksum=_resum(m), code=np.str_("f" * 64))
     simulator._MEMO.clear()
-    with caplog.at_level(logging.WARNING, logger="drill_env.cache"):
+    with caplog.at_level(logging.WARNING, logger="drill_env.sim.cache"):
         _same(steady_start(SC, settle=SETTLE), fresh)
     assert "other code" in caplog.text
 
@@ -278,7 +281,7 @@ def test_bound_default_and_bad_values(monkeypatch, caplog):
     assert cache.max_bytes() == 500_000
     for bad in ("lots", "-1", "nan"):
         monkeypatch.setenv(cache.ENV_MAX_MB, bad)
-        with caplog.at_level(logging.WARNING, logger="drill_env.cache"):
+        with caplog.at_level(logging.WARNING, logger="drill_env.sim.cache"):
             assert cache.max_bytes() == 200_000_000
     assert "not a number" in caplog.text
 
@@ -305,7 +308,7 @@ def test_concurrent_writers_and_readers_see_whole_entries(cdir, caplog):
             if z is not None and z["y"][0] != 5.0:
                 errors.append(z)
 
-    with caplog.at_level(logging.WARNING, logger="drill_env.cache"):
+    with caplog.at_level(logging.WARNING, logger="drill_env.sim.cache"):
         threads = [threading.Thread(target=f) for f in (writer, writer, reader, reader)]
         for t in threads:
             t.start()
@@ -338,17 +341,17 @@ def test_cli_info_clear_and_bad_usage(cdir, capsys):
         assert cache.main(argv) == 2
         cap = capsys.readouterr()
         assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
-        assert cap.err.startswith("usage: python -m drill_env.cache info|clear")
+        assert cap.err.startswith("usage: python -m drill_env.sim.cache info|clear")
 
 
 def test_cli_as_module(cdir):
     cache.store("steady-a", _arrays(1.0))
     env = dict(os.environ, **{cache.ENV_DIR: str(cdir), cache.ENV_MAX_MB: "1"})
-    out = subprocess.run([sys.executable, "-m", "drill_env.cache", "info"], cwd=ROOT,
+    out = subprocess.run([sys.executable, "-m", "drill_env.sim.cache", "info"], cwd=ROOT,
                          env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and "entries: 1" in out.stdout and "bound: 1 MB" in out.stdout
     assert out.stderr == "", out.stderr  # no runpy warning, no noise
-    bad = subprocess.run([sys.executable, "-m", "drill_env.cache", "purge"], cwd=ROOT,
+    bad = subprocess.run([sys.executable, "-m", "drill_env.sim.cache", "purge"], cwd=ROOT,
                          env=env, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
 

@@ -1,4 +1,4 @@
-"""agents/decentralised.py: the same episode as two PettingZoo agents and as one
+"""agents/controllers/decentralised.py: the same episode as two PettingZoo agents and as one
 single-agent controller; each part sees only its side's signals."""
 
 import numpy as np
@@ -6,9 +6,9 @@ import pytest
 
 pytest.importorskip("pettingzoo", reason="pettingzoo not installed (pip install -e '.[marl]')")
 
-from agents.decentralised import Decentralised  # noqa: E402
-from drill_env.env import DrillStringEnv  # noqa: E402
-from drill_env.multiagent import DrillStringParallelEnv  # noqa: E402
+from agents.controllers.decentralised import Decentralised  # noqa: E402
+from drill_env.envs.drill_string import DrillStringEnv  # noqa: E402
+from drill_env.envs.multiagent import DrillStringParallelEnv  # noqa: E402
 
 
 @pytest.mark.parametrize("law", ["fixed", "skyhook"])
@@ -58,7 +58,7 @@ def test_the_registry_composite_is_the_decentralised_controller(sensing, law):
     mode) and Decentralised (each part on its side's info only) act the same, step for
     step: under ``field`` both read only the field sensors (the surface part the noisy
     surface signals, the downhole law the tool's noisy signals)."""
-    from agents.semiactive import SoftTorqueSemiActive
+    from agents.controllers.semiactive import SoftTorqueSemiActive
 
     a, b = (DrillStringEnv(sensing=sensing, episode_s=3.0) for _ in range(2))
     a.reset(seed=2)
@@ -83,7 +83,7 @@ def test_the_registry_composite_is_the_decentralised_controller(sensing, law):
 def test_field_laws_do_not_read_the_truth():
     """Under ``field`` a semi-active law reads the tool's noisy signals: its commands
     differ from the same law on the exact signals of the same states."""
-    from agents.semiactive import Skyhook
+    from agents.controllers.semiactive import Skyhook
 
     env = DrillStringEnv(sensing="field", episode_s=2.0)
     obs, info = env.reset(seed=3)

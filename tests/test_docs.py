@@ -6,13 +6,13 @@ from pathlib import Path
 
 import pytest
 
-import drill_env.params
-import drill_env.simulator
+import drill_env.sim.params
+import drill_env.sim.simulator
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.mark.parametrize("module", [drill_env.params, drill_env.simulator])
+@pytest.mark.parametrize("module", [drill_env.sim.params, drill_env.sim.simulator])
 def test_module_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0

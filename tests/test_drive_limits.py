@@ -1,17 +1,17 @@
 """The drives' armature current limits (``RotaryTable.I_max_rt``, ``Drawworks.I_max_dw``,
-:func:`drill_env.dynamics.current_limit`) and the ``field`` preset that sets them."""
+:func:`drill_env.sim.dynamics.current_limit`) and the ``field`` preset that sets them."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import drill_env  # noqa: F401  (registers the ids)
-from drill_env import dynamics as dyn
-from drill_env.bitrock import NF
-from drill_env.dynamics import current_limit
-from drill_env.params import OptionError, RigParams
-from drill_env.sensing import FieldSensing
-from drill_env.simulator import Scenario, Simulator, equilibrium_state, steady_start
+from drill_env.sim import dynamics as dyn
+from drill_env.sim.bitrock import NF
+from drill_env.sim.dynamics import current_limit
+from drill_env.sim.params import OptionError, RigParams
+from drill_env.task.sensing import FieldSensing
+from drill_env.sim.simulator import Scenario, Simulator, equilibrium_state, steady_start
 
 
 def rhs(y, u, p, want_jac=False):

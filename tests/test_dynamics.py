@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from drill_env import dynamics as dyn
-from drill_env.bitrock import NF
-from drill_env.simulator import (Inputs, Scenario, Simulator, equilibrium_state, hanging_state,
-                                 operating_point)
+from drill_env.sim import dynamics as dyn
+from drill_env.sim.bitrock import NF
+from drill_env.sim.simulator import (Inputs, Scenario, Simulator, equilibrium_state,
+                                     hanging_state, operating_point)
 
 
 def rhs(y, u, S, Sp, p, want_jac=False):
@@ -37,7 +37,7 @@ def test_steady_drilling_is_a_relative_equilibrium(soft):
     st = equilibrium_state(soft)
     op = operating_point(soft)
     p = soft.params.to_array()
-    from drill_env.profile import read_surface
+    from drill_env.sim.bottomhole import read_surface
     S, Sp = read_surface(st.profile, st.y[dyn.TH], soft.params.blade_angle)
     f, _, frc = rhs(st.y, st.drive[:dyn.NUH], S, Sp, p)
     assert frc[0] == pytest.approx(op.wob, rel=1e-9)

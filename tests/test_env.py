@@ -1,4 +1,4 @@
-"""Tests of the scalar Gymnasium environment DrillString-v0 (drill_env.env / core)."""
+"""Tests of the scalar Gymnasium environment DrillString-v0 (drill_env.envs.drill_string / core)."""
 
 import math
 import pickle
@@ -11,12 +11,12 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 import gymnasium as gym
 
 import drill_env  # noqa: F401  (registers the ids)
-from drill_env import dynamics as dyn
-from drill_env.core import (ActionMap, RigBatch, SmoothnessReward, Termination, TWIST_OFF_TORQUE,
-                            INFO_KEYS, INPUT_INFO_KEYS)
-from drill_env.env import DrillStringEnv
-from drill_env.registration import ENV_IDS, MAX_EPISODE_STEPS
-from drill_env.simulator import RPM, Scenario, steady_start
+from drill_env.sim import dynamics as dyn
+from drill_env.task.rig import (ActionMap, RigBatch, SmoothnessReward, Termination,
+                                TWIST_OFF_TORQUE, INFO_KEYS, INPUT_INFO_KEYS)
+from drill_env.envs.drill_string import DrillStringEnv
+from drill_env.envs.registration import ENV_IDS, MAX_EPISODE_STEPS
+from drill_env.sim.simulator import RPM, Scenario, steady_start
 
 # every registered configuration, plus the surface-observation variant of each action set
 CONFIGS = [(env_id, {}) for env_id in ENV_IDS] + [
@@ -56,7 +56,7 @@ def test_registration_and_spaces():
     for env_id, kwargs in ENV_IDS.items():
         spec = gym.spec(env_id)
         assert spec.max_episode_steps == MAX_EPISODE_STEPS == 1200
-        assert spec.vector_entry_point == "drill_env.vector_env:DrillStringVectorEnv"
+        assert spec.vector_entry_point == "drill_env.envs.vector:DrillStringVectorEnv"
     env = gym.make("DrillString-v0")
     assert env.action_space == gym.spaces.Box(-1, 1, (4,), np.float32)
     assert env.observation_space.shape == (18,) and env.observation_space.dtype == np.float32

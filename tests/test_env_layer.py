@@ -13,9 +13,9 @@ from gymnasium.vector import AutoresetMode
 
 import drill_env  # noqa: F401  (registers the ids)
 import env_hashes
-from drill_env.env import DrillStringEnv
+from drill_env.envs.drill_string import DrillStringEnv
 from drill_env.models import ENV_IDS as MODEL_IDS
-from drill_env.registration import ENV_IDS
+from drill_env.envs.registration import ENV_IDS
 
 ALL_IDS = list(ENV_IDS) + list(MODEL_IDS)
 SHORT = {"DrillString-v0": {"episode_s": 1.0}}
@@ -31,7 +31,7 @@ def test_episodes_unchanged_by_the_redesign():
     equilibrium starts, variants' developed start), recorded at 7682950 before the
     redesign (tests/env_hashes.py) and unchanged through it; re-recorded once, when the
     per-step paths moved from the C library's elementary functions to
-    :mod:`drill_env.fixedmath` (every trajectory changed in the last bits, on purpose:
+    :mod:`drill_env._support.fixedmath` (every trajectory changed in the last bits, on purpose:
     the same bits on every machine since)."""
     want = json.loads(env_hashes.HASH_FILE.read_text())
     got = env_hashes.compute()

@@ -1,4 +1,4 @@
-"""The fixed-arithmetic elementary functions (:mod:`drill_env.fixedmath`): accurate, and
+"""The fixed-arithmetic elementary functions (:mod:`drill_env._support.fixedmath`): accurate, and
 the only ones the kernels call (``tests/test_reproducible.py`` reads the kernels' IR)."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import drill_env  # noqa: F401
-from drill_env import fixedmath as fm
+from drill_env._support import fixedmath as fm
 
 RNG = np.random.default_rng(20261217)
 
@@ -80,14 +80,14 @@ def test_the_ir_scan_sees_a_libm_call(monkeypatch):
     """The scan behind ``test_reproducible.test_no_kernel_calls_the_c_librarys_elementary_
     functions`` (which reads the IR of every kernel a fresh process compiled) can fail: a
     numba function of a ``drill_env`` module that calls ``math.exp`` and ``math.tanh`` is
-    reported, and one that calls :mod:`drill_env.fixedmath` is not."""
+    reported, and one that calls :mod:`drill_env._support.fixedmath` is not."""
     import sys
     import types
 
     import repro_worker
 
     mod = types.ModuleType("drill_env._libm_probe")
-    exec("import math, numba\nfrom drill_env import fixedmath as fm\n"
+    exec("import math, numba\nfrom drill_env._support import fixedmath as fm\n"
          "@numba.njit\ndef bad(x):\n    return math.exp(x) + math.tanh(x)\n"
          "@numba.njit\ndef good(x):\n    return fm.exp(x) + fm.tanh(x)\n", mod.__dict__)
     monkeypatch.setitem(sys.modules, mod.__name__, mod)

@@ -3,7 +3,7 @@
 models) and the command-line scripts.
 
 The contract checked: an input is accepted, or refused with a documented exception --
-a ``ValueError``/``TypeError`` (``drill_env.params.OptionError`` for bad values) whose
+a ``ValueError``/``TypeError`` (``drill_env.sim.params.OptionError`` for bad values) whose
 one-line message names the offending field -- and a script exits with status 2 and one
 error line, never a traceback; nothing hangs (each test has a ``timeout``; values that
 would be valid but expensive, such as a steady start or a long settle, are kept out of
@@ -28,10 +28,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from drill_env.core import SCENARIO_OPTIONS
-from drill_env.env import DrillStringEnv
-from drill_env.params import RigParams
-from drill_env.simulator import Scenario
+from drill_env.task.rig import SCENARIO_OPTIONS
+from drill_env.envs.drill_string import DrillStringEnv
+from drill_env.sim.params import RigParams
+from drill_env.sim.simulator import Scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = ROOT / "scripts"
@@ -184,7 +184,7 @@ def test_actions(env, a):
 @settings(FAST, max_examples=30 * SCALE)
 @given(opts=reset_options(), a=actions)
 def test_vector_env(opts, a):
-    from drill_env.vector_env import DrillStringVectorEnv
+    from drill_env.envs.vector import DrillStringVectorEnv
 
     vec = _vec()
     _accept_or_named(lambda: vec.reset(seed=2, options=opts),
@@ -200,7 +200,7 @@ _VEC = []
 
 def _vec():
     if not _VEC:
-        from drill_env.vector_env import DrillStringVectorEnv
+        from drill_env.envs.vector import DrillStringVectorEnv
 
         _VEC.append(DrillStringVectorEnv(2, start="equilibrium", settle_s=0.0, n_cells=64))
     return _VEC[0]
@@ -217,7 +217,7 @@ MODEL_ARGS = {"control_dt": value, "episode_steps": value, "alpha": value, "star
 @settings(FAST, max_examples=60 * SCALE)
 @given(model=st.sampled_from(["rgd", "besselink", "liu8dof"]), data=st.data())
 def test_model_env(model, data):
-    from drill_env.env import DrillStringEnv
+    from drill_env.envs.drill_string import DrillStringEnv
 
     key = data.draw(st.sampled_from(sorted(MODEL_ARGS)))
     v = data.draw(MODEL_ARGS[key])
@@ -235,11 +235,7 @@ def test_model_env(model, data):
 
 # -- command line --------------------------------------------------------------------------
 def _load(name):
-    if str(SCRIPTS) not in sys.path:
-        sys.path.insert(0, str(SCRIPTS))
-    spec = importlib.util.spec_from_file_location(f"fuzz_{name}", SCRIPTS / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module(f"agents.cli.{name}")
     return mod
 
 
@@ -277,7 +273,7 @@ CLI = {
               ["--algo", "ppo", "--config", str(ROOT / "agents/hyperparams/ppo.yml"),
                "--out", BAD_OUT]),
 }
-SPEC = str(ROOT / "agents/sweeps/absorber_quick.yml")
+SPEC = str(ROOT / "agents/sweep/specs/absorber_quick.yml")
 arg_text = st.one_of(
     st.sampled_from(["nan", "inf", "-inf", "0", "-1", "1e9", "1e-9", "abc", "", "1,2",
                      "0.4,100", "1e300", "10**9", "/tmp", "/proc/x", "/dev/null", "x.foo",
@@ -287,7 +283,7 @@ arg_text = st.one_of(
 
 def _run_cli(name, argv):
     mod = _load(name)
-    import _cli
+    from agents.cli import common as _cli
 
     err, out = io.StringIO(), io.StringIO()
     FUZZ_COUNTS["inputs"] += 1

@@ -2,11 +2,11 @@
 
 * The hyperparameter files of ``agents/hyperparams/`` are RL Zoo files: ``scripts/train.py``
   reads each one as it read the former layout (``tests/data/hyperparams_parsed.json``:
-  :func:`agents.training.load_config` of every file before the move), the zoo's
+  :func:`agents.rl.training.load_config` of every file before the move), the zoo's
   ``ExperimentManager`` builds from each one the model and env ``train.py`` would build,
   and ``python -m rl_zoo3.train`` trains 2,048 steps of ``ppo.yml`` unchanged.
-* :class:`agents.zoo.ResidualWrapper` (the zoo's form of a ``residual`` block) acts
-  exactly as :class:`agents.residual.ResidualVectorEnv` (train.py's) on one row.
+* :class:`agents.rl.zoo.ResidualWrapper` (the zoo's form of a ``residual`` block) acts
+  exactly as :class:`agents.rl.residual.ResidualVectorEnv` (train.py's) on one row.
 * TorchRL: ``check_env_specs`` on ``GymEnv(id)``, ``GymEnv(id, num_envs=2)`` and
   ``GymWrapper(<native vector env>)`` (made with ``autoreset_mode=DISABLED``, the mode
   TorchRL wants: see :data:`DISABLED`) for every registered id, and a TorchRL rollout
@@ -35,9 +35,9 @@ import yaml
 import gymnasium as gym
 
 import drill_env  # noqa: F401  (registers the ids)
-from agents import train_config, training
+from agents.rl import train_config, training
 from drill_env.models import ENV_IDS as MODEL_IDS
-from drill_env.registration import ENV_IDS as RIG_IDS
+from drill_env.envs.registration import ENV_IDS as RIG_IDS
 
 ROOT = Path(__file__).resolve().parents[1]
 HYPER = ROOT / "agents" / "hyperparams"
@@ -111,9 +111,9 @@ def test_layout_errors_name_the_key():
         ({training.ENV_ID: ok, training.PROJECT_SECTION: [1]}, "project must be a mapping"),
         ({training.ENV_ID: dict(ok, env_wrapper="gymnasium.wrappers.ClipAction")},
          "applies only"),
-        ({training.ENV_ID: dict(ok, env_wrapper=[{"agents.zoo.RewardFloorWrapper": {}}])},
+        ({training.ENV_ID: dict(ok, env_wrapper=[{"agents.rl.zoo.RewardFloorWrapper": {}}])},
          "takes floor"),
-        ({training.ENV_ID: dict(ok, env_wrapper=[{"agents.zoo.ResidualWrapper": 3}])},
+        ({training.ENV_ID: dict(ok, env_wrapper=[{"agents.rl.zoo.ResidualWrapper": 3}])},
          "must be a mapping"),
         ({training.ENV_ID: dict(ok, policy_kwargs="__import__('os').getcwd()")},
          "policy_kwargs"),
@@ -246,12 +246,12 @@ def test_zoo_trains_ppo_yml_and_the_model_loads(tmp_path):
 
 
 def test_residual_wrapper_equals_the_residual_vector_env():
-    """One rig: agents.zoo.ResidualWrapper on the scalar env (the zoo's form) gives the
-    observations, rewards and base actions of agents.residual.ResidualVectorEnv (train.py's)
+    """One rig: agents.rl.zoo.ResidualWrapper on the scalar env (the zoo's form) gives the
+    observations, rewards and base actions of agents.rl.residual.ResidualVectorEnv (train.py's)
     bit for bit, across an autoreset."""
-    from agents.residual import ResidualVectorEnv
-    from agents.zoo import ResidualWrapper
-    from drill_env.vector_env import DrillStringVectorEnv
+    from agents.rl.residual import ResidualVectorEnv
+    from agents.rl.zoo import ResidualWrapper
+    from drill_env.envs.vector import DrillStringVectorEnv
 
     cfg = training.load_config(HYPER / "ppo_residual.yml")
     res = cfg["residual"]
@@ -281,7 +281,7 @@ def test_residual_wrapper_equals_the_residual_vector_env():
 
 
 def test_reward_floor_wrapper_raises_only_the_low_rewards():
-    from agents.zoo import RewardFloorWrapper
+    from agents.rl.zoo import RewardFloorWrapper
 
     env = RewardFloorWrapper(gym.make(training.ENV_ID, episode_s=0.5, wd_rpm=60.0,
                                       vd_mm_s=9.0), floor=-0.05)

@@ -1,4 +1,4 @@
-"""numba's kernel cache is keyed by the package's code (:mod:`drill_env.kernel_cache`)."""
+"""numba's kernel cache is keyed by the package's code (:mod:`drill_env._support.kernel_cache`)."""
 
 import os
 import subprocess
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numba
 
-from drill_env import kernel_cache as kc
+from drill_env._support import kernel_cache as kc
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -83,7 +83,7 @@ def test_a_changed_constant_is_compiled_afresh(tmp_path):
     shutil.copytree(ROOT / "drill_env", src / "drill_env",
                     ignore=shutil.ignore_patterns("__pycache__"))
     probe = ("import numba\n"
-             "from drill_env.params import NP\n"
+             "from drill_env.sim.params import NP\n"
              "@numba.njit(cache=True)\n"
              "def n_slots():\n"
              "    return NP\n"
@@ -96,7 +96,7 @@ def test_a_changed_constant_is_compiled_afresh(tmp_path):
         assert r.returncode == 0, r.stderr
         return r.stdout
     n0 = int(run())
-    params = src / "drill_env" / "params.py"
+    params = src / "drill_env" / "sim" / "params.py"
     text = params.read_text()
     assert "NP = 45" in text
     params.write_text(text.replace(" P_IMDW, P_TIDW, P_IMRT, P_TIRT) = range(45)\nNP = 45",

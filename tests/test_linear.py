@@ -1,5 +1,5 @@
 """The linearised delay model, its delay-free representations and the stability
-analysis (drill_env.linear), checked against the nonlinear right-hand side and the
+analysis (drill_env.analysis.linear), checked against the nonlinear right-hand side and the
 nonlinear simulator."""
 
 import math
@@ -13,19 +13,18 @@ import pytest
 
 control = pytest.importorskip("control")
 
-from drill_env import dynamics as dyn  # noqa: E402
-from drill_env.bitrock import NF  # noqa: E402
-from drill_env.linear import (OUTPUT_NAMES, _generator, _newton, absorber_map,  # noqa: E402
-                              count_roots, is_stable, linearize, rightmost_roots,
-                              stability_map, stability_margin)
-from drill_env.profile import read_surface  # noqa: E402
-from drill_env.simulator import (Inputs, Scenario, Simulator, equilibrium_state,  # noqa: E402
-                                 operating_point)
+from drill_env.sim import dynamics as dyn  # noqa: E402
+from drill_env.sim.bitrock import NF  # noqa: E402
+from drill_env.analysis.linear import (OUTPUT_NAMES, _generator, _newton, absorber_map,
+                                       count_roots, is_stable, linearize, rightmost_roots,
+                                       stability_map, stability_margin)
+from drill_env.sim.bottomhole import read_surface  # noqa: E402
+from drill_env.sim.simulator import Inputs, Scenario, Simulator, equilibrium_state, operating_point
 
 ROOT = Path(__file__).resolve().parents[1]
 
 # the full (reduced=False) models below are used on purpose (physical states)
-pytestmark = pytest.mark.filterwarnings("ignore::drill_env.linear.StructuralModesWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::drill_env.analysis.linear.StructuralModesWarning")
 
 
 @pytest.fixture(scope="module")
@@ -421,7 +420,7 @@ def test_dcgain_of_the_default_models_is_the_static_gain(which, rigid_model, sof
     """control.dcgain of pade()/lifted() (reduced by default) = the delay system's
     static gain, computed (a) from A0, A1 directly (bordered steady-drift solve) and
     (b) from the analytic operating point by finite differences of V_CD and V_c."""
-    from drill_env.params import RigParams
+    from drill_env.sim.params import RigParams
 
     m = {"rigid": rigid_model, "soft": soft_model}.get(which)
     if m is None:
@@ -442,7 +441,7 @@ def test_dcgain_of_the_default_models_is_the_static_gain(which, rigid_model, sof
 
 
 def test_full_models_warn_about_their_structural_modes(soft_model):
-    from drill_env.linear import StructuralModesWarning
+    from drill_env.analysis.linear import StructuralModesWarning
 
     with pytest.warns(StructuralModesWarning, match="dcgain"):
         full = soft_model.pade(6, reduced=False)
@@ -492,7 +491,7 @@ def _check_minreal(sys, mr, G):
 
 
 def test_minreal_without_slycot(soft_model):
-    from drill_env.linear import minreal
+    from drill_env.analysis.linear import minreal
 
     m = soft_model
     G = m.static_gain()
@@ -512,8 +511,8 @@ def test_minreal_without_slycot(soft_model):
 
 def test_control_minreal_with_slycot(soft_model):
     pytest.importorskip("slycot", reason="control.minreal needs slycot (optional: "
-                        "pip install -e '.[control]'); drill_env.linear.minreal falls back")
-    from drill_env.linear import minreal
+                        "pip install -e '.[control]'); drill_env.analysis.linear.minreal falls back")
+    from drill_env.analysis.linear import minreal
 
     m = soft_model
     G = m.static_gain()

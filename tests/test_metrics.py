@@ -1,4 +1,4 @@
-"""Tests for drill_env.metrics (analytic cases, validation, properties)."""
+"""Tests for drill_env.sim.metrics (analytic cases, validation, properties)."""
 
 import doctest
 import json
@@ -8,24 +8,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import drill_env.metrics as metrics_module
-from drill_env.metrics import (
-    energy_per_metre,
-    mean_rop,
-    mechanical_specific_energy,
-    off_bottom_fraction,
-    oscillation_period,
-    rms_deviation,
-    smoothness_index,
-    stick_fraction,
-    stick_mask,
-    stick_onsets,
-    stick_slip_period,
-    stick_slip_severity,
-    summary,
-    to_jsonable,
-    window_mask,
-)
+import drill_env.sim.metrics as metrics_module
+from drill_env.sim.metrics import (energy_per_metre, mean_rop, mechanical_specific_energy,
+                                   off_bottom_fraction, oscillation_period, rms_deviation,
+                                   smoothness_index, stick_fraction, stick_mask, stick_onsets,
+                                   stick_slip_period, stick_slip_severity, summary, to_jsonable,
+                                   window_mask)
 
 WD = 10.0  # rad/s
 VD = 0.01  # m/s

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from scipy.integrate import Radau
 
-from drill_env.bitrock import F_PHASE, NF, bit_forces_py
+from drill_env.sim.bitrock import F_PHASE, NF, bit_forces_py
 from drill_env.models import liu8dof as L
 from drill_env.models.base import ModelSimulator
-from drill_env.profile import read_surface
+from drill_env.sim.bottomhole import read_surface
 
 RPM = math.pi / 30.0
 

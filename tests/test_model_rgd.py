@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from drill_env.linear import rightmost_roots
+from drill_env.analysis.linear import rightmost_roots
 from drill_env.models.base import ModelSimulator, growth_rate, mean_period
 from drill_env.models.rgd import RGDModel, RGDParams, seed_coefficients, seed_P
 

@@ -7,7 +7,7 @@ import pytest
 import gymnasium as gym
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.models import ENV_IDS
-from drill_env.env import DrillStringEnv
+from drill_env.envs.drill_string import DrillStringEnv
 from drill_env.models.task import DEFAULT_EPISODE_STEPS
 
 IDS = ["DrillString-RGD-v0", "DrillString-Besselink-v0"]
@@ -131,14 +131,9 @@ def test_developed_start_and_options():
 
 
 def _load_script(name):
-    import importlib.util
-    import pathlib
+    import importlib
 
-    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module(f"agents.cli.{name}")
 
 
 @pytest.mark.parametrize("name, argv, bad", [

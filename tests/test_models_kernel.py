@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from scipy.integrate import Radau, solve_ivp
 
-from drill_env import dynamics as dyn
-from drill_env.bitrock import NF
+from drill_env.sim import dynamics as dyn
+from drill_env.sim.bitrock import NF
 from drill_env.models import kernel
 from drill_env.models.base import ModelSimulator, SimulationDiverged
 from drill_env.models.rgd import RGDModel, family_rhs
-from drill_env.reference import _History
+from drill_env.sim.reference import _History
 
 
 # -- linear algebra -------------------------------------------------------------------
@@ -163,7 +163,7 @@ def test_simulator_raises_simulation_diverged_with_the_status_text():
 def _radau_delay_reference(model, state, duration, rtol=1e-9):
     """scipy's Radau on the same right-hand side with an independent delay: the surface
     as the history H(psi) of the blade path, S(theta) = H(theta - period) (the history
-    class of drill_env.reference), sampled from Radau's dense output."""
+    class of drill_env.sim.reference), sampled from Radau's dense output."""
     period = model.period
     nc = state.profile.shape[0]
     dphi = period / nc

@@ -1,4 +1,4 @@
-"""The PettingZoo two-agent env (drill_env.multiagent): PettingZoo's API and seed tests,
+"""The PettingZoo two-agent env (drill_env.envs.multiagent): PettingZoo's API and seed tests,
 and equality with the single-agent env."""
 
 import numpy as np
@@ -8,10 +8,10 @@ pytest.importorskip("pettingzoo", reason="pettingzoo not installed (pip install 
 
 from pettingzoo.test import parallel_api_test  # noqa: E402
 
-from drill_env.env import DrillStringEnv  # noqa: E402
-from drill_env.multiagent import (AGENTS, DOWNHOLE_FIELD_INFO, DOWNHOLE_INFO,  # noqa: E402
-                                  SURFACE_FIELD_INFO, SURFACE_INFO, DrillStringParallelEnv)
-from drill_env.sensing import LOCAL_NAMES  # noqa: E402
+from drill_env.envs.drill_string import DrillStringEnv  # noqa: E402
+from drill_env.envs.multiagent import (AGENTS, DOWNHOLE_FIELD_INFO, DOWNHOLE_INFO,
+                                       SURFACE_FIELD_INFO, SURFACE_INFO, DrillStringParallelEnv)
+from drill_env.task.sensing import LOCAL_NAMES  # noqa: E402
 
 
 @pytest.mark.filterwarnings("ignore:.*ignores options")

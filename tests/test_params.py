@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from drill_env.params import NP, Absorber, Bit, Drawworks, DrillString, RigParams, Rock
+from drill_env.sim.params import NP, Absorber, Bit, Drawworks, DrillString, RigParams, Rock
 
 
 def test_table_values_and_derived():
@@ -69,7 +69,7 @@ def test_validation_through_replace():
 
 def test_packed_vector_is_finite_and_complete():
     """Every slot is finite but the drive current limits, +inf (no limit) by default."""
-    from drill_env.params import P_IMDW, P_IMRT
+    from drill_env.sim.params import P_IMDW, P_IMRT
 
     a = RigParams().to_array()
     assert a.shape == (NP,)

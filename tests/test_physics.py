@@ -9,9 +9,10 @@ import functools
 import numpy as np
 import pytest
 
-from drill_env import metrics
-from drill_env.simulator import (DEFAULT_DT, DEFAULT_TOL, Inputs, Scenario, SimulationDiverged,
-                                 Simulator, operating_point, steady_start, summarize)
+from drill_env.sim import metrics
+from drill_env.sim.simulator import (DEFAULT_DT, DEFAULT_TOL, Inputs, Scenario,
+                                     SimulationDiverged, Simulator, operating_point, steady_start,
+                                     summarize)
 
 
 @functools.lru_cache(maxsize=None)

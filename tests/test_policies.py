@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from agents import registry
-from agents.runner import run_episode
+from agents.controllers import registry
+from agents.controllers.runner import run_episode
 
 POLICIES = sorted(registry.POLICY_DIR.glob("*.zip"))
 
@@ -40,13 +40,13 @@ def test_shipped_policy_runs_an_episode_deterministically(path):
 @pytest.mark.slow
 def test_best_shipped_policy_beats_the_best_classical_on_the_held_out_set():
     """The RL issue's claim under the benchmark's protocol (60 s episodes, the seeded
-    independent starts 0-2 of :func:`agents.bench.run_cell`, paired): on the
-    pre-registered held-out scenarios (agents.bench.HELD_OUT) ``ppo_residual_rock`` has a
+    independent starts 0-2 of :func:`agents.bench.suite.run_cell`, paired): on the
+    pre-registered held-out scenarios (agents.bench.suite.HELD_OUT) ``ppo_residual_rock`` has a
     held-out mean SI (BHA) below 0.8 x that of SoftTorque + the closed-loop-tuned absorber
     (the oracle classical controller).  A mean over 12 episodes, not one chaotic
     trajectory: the README's K = 5 block gives 0.268 [0.218, 0.358] against 0.548
     [0.416, 0.772]."""
-    from agents import bench
+    from agents.bench import suite as bench
 
     registry.discover_policies()
     starts = [0, 1, 2]

@@ -1,6 +1,6 @@
 """Policies are code: the benchmark and ``scripts/evaluate.py`` load only the policy
 files listed with their SHA-256 in the policy directory's ``MANIFEST``
-(:mod:`agents.registry`), sidecars are validated before anything is imported, and
+(:mod:`agents.controllers.registry`), sidecars are validated before anything is imported, and
 ``--allow-untrusted PATH`` is the one way to run another file.
 
 The malicious policy is a zip whose ``data`` entry is what SB3's loader unpickles
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-from agents import registry
+from agents.controllers import registry
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCHMARK = ROOT / "scripts" / "benchmark.py"
@@ -51,7 +51,7 @@ class _Payload:
 def evil_zip(path: Path, marker: Path) -> Path:
     """An SB3-looking model zip whose ``data`` makes SB3's loader unpickle the payload
     (``policy_class`` names a PPO policy module, so the algorithm is told without
-    unpickling, as :func:`agents.sb3.algo_of` does)."""
+    unpickling, as :func:`agents.rl.sb3.algo_of` does)."""
     ser = {":type:": "<class 'stable_baselines3.ppo.policies.MlpPolicy'>",
            ":serialized:": base64.b64encode(pickle.dumps(_Payload(marker))).decode(),
            "__module__": "stable_baselines3.ppo.policies"}
@@ -122,9 +122,7 @@ def test_dropped_zip_is_left_out_of_a_default_benchmark(pol, capsys):
     evil_zip(d / "evil.zip", marker)
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("benchmark_trust", BENCHMARK)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = importlib.import_module("agents.cli.benchmark")
     a = bench.parse_args(["--quick", "--no-progress"])
     assert "evil" not in a.controllers and "open_loop" in a.controllers
     err = capsys.readouterr().err
@@ -202,7 +200,7 @@ def test_a_file_swapped_after_discovery_is_not_unpickled(pol):
 
 # -- sidecars ----------------------------------------------------------------------------
 @pytest.mark.parametrize("loader", ["os:system", "trust_probe_module:Loader",
-                                    "agents.sb3:DrillVecEnv", "agents.sb3"])
+                                    "agents.rl.sb3:DrillVecEnv", "agents.rl.sb3"])
 def test_sidecar_loader_outside_the_whitelist_is_refused_without_importing(
         pol, tmp_path, monkeypatch, loader):
     d, marker = pol
@@ -386,10 +384,7 @@ def test_ship_policy_rehash_writes_the_manifest(tmp_path, capsys):
     the same manifest lines as the committed ones."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("ship_policy_trust",
-                                                  ROOT / "scripts" / "ship_policy.py")
-    ship = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ship)
+    ship = importlib.import_module('agents.cli.ship_policy')
     dest = tmp_path / "policies"
     dest.mkdir()
     for n in SHIPPED:

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from drill_env.profile import flush, new_profile, read_surface, sweep
+from drill_env.sim.bottomhole import flush, new_profile, read_surface, sweep
 
 P = 2 * math.pi / 3
 NC = 256

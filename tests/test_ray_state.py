@@ -1,6 +1,6 @@
 """Envs and simulators survive Ray's object store: unpickled with read-only arrays
 (Ray's zero-copy numpy views), they step and continue bit for bit as the original
-(drill_env/pickling.py)."""
+(drill_env/_support/pickling.py)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.models.base import ModelSimulator
 from drill_env.models import make_model
-from drill_env.pickling import own_arrays
+from drill_env._support.pickling import own_arrays
 from agents.sweep import init_ray
 
 N_STEPS = 4

@@ -13,16 +13,14 @@ from pathlib import Path
 
 import pytest
 
-from drill_env import docblocks
+from agents.cli import docblocks
 
 ROOT = Path(__file__).resolve().parents[1]
 NUM = r"[-+]?[0-9.]+(?:e[-+]?[0-9]+)?"
 
 
 def _convergence():
-    spec = importlib.util.spec_from_file_location("convergence", ROOT / "scripts" / "convergence.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module('agents.cli.convergence')
     return mod
 
 

@@ -50,10 +50,7 @@ REGEN_QUICK = ("python scripts/benchmark.py --quick --controllers open_loop,ppo_
 
 
 def _load_bench():
-    spec = importlib.util.spec_from_file_location("benchmark_script_gen", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module("agents.cli.benchmark")
 
 
 bench = _load_bench()
@@ -174,9 +171,9 @@ def test_stale_inputs_and_hand_edits_are_caught(tmp_path):
 
     line = next(x for x in text.splitlines() if x.startswith(bench.META_PREFIX))
     m = json.loads(line[len(bench.META_PREFIX):].removesuffix("-->").strip())
-    m["input_files"]["drill_env/dynamics.py"] = "0" * 16
+    m["input_files"]["drill_env/sim/dynamics.py"] = "0" * 16
     stale = tmp_path / "stale.md"
     stale.write_text(text.replace(line, bench.META_PREFIX + json.dumps(m, sort_keys=True)
                                   + " -->"))
-    with pytest.raises(AssertionError, match="stale.*drill_env/dynamics.py"):
+    with pytest.raises(AssertionError, match="stale.*drill_env/sim/dynamics.py"):
         check_block(stale, "regen")

@@ -6,16 +6,14 @@ import importlib.util
 import re
 from pathlib import Path
 
-from drill_env import docblocks
+from agents.cli import docblocks
 
 ROOT = Path(__file__).resolve().parents[1]
 NUM = re.compile(r"[-+−]?\d+(?:\.\d+)?")
 
 
 def test_readme_results_block_is_current():
-    spec = importlib.util.spec_from_file_location("results", ROOT / "scripts" / "results.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module('agents.cli.results')
     readme = docblocks.read_block((ROOT / "README.md").read_text(), mod.BLOCK)
     fresh = mod.block(mod.rows())
     hint = "README results block is stale: python scripts/results.py --update-readme README.md"

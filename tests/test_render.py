@@ -1,4 +1,4 @@
-"""The strip-chart renderer (drill_env.render): constant frames, commanded inputs in
+"""The strip-chart renderer (drill_env.envs.render): constant frames, commanded inputs in
 the title, WOB and TOB on their own axes, headless human mode."""
 
 import warnings
@@ -8,8 +8,8 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from drill_env.env import DrillStringEnv  # noqa: E402
-from drill_env.render import HumanViewer, StripChart  # noqa: E402
+from drill_env.envs.drill_string import DrillStringEnv  # noqa: E402
+from drill_env.envs.render import HumanViewer, StripChart  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ A stick-slip episode is chaotic: a difference in the last bit of any number that
 it grows to a different trajectory within seconds (``test_one_ulp_changes_the_hash``:
 one ulp of the start state's bit speed moves the final observation by tens of percent
 in 6 s).  OpenBLAS picks its kernel for the CPU at run time, and its kernels differ in
-the last bits, so every per-step path computes without BLAS (:mod:`drill_env.fixedla`)
+the last bits, so every per-step path computes without BLAS (:mod:`drill_env._support.fixedla`)
 and every design-time LAPACK result is rounded before it drives an episode.
 
 ``test_trajectories_identical_across_machines`` runs ``tests/repro_worker.py`` (short
@@ -24,11 +24,11 @@ cores).
 The C library's ``exp``/``tanh``/``sin``/``pow``... have FMA variants (glibc selects
 them on FMA machines; ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA`` changed ~0.1 % of
 their results in the last bit, and then every trajectory but RGD's): the per-step
-paths use :mod:`drill_env.fixedmath` instead, the variant ``sse3_no_fma`` hides glibc's
+paths use :mod:`drill_env._support.fixedmath` instead, the variant ``sse3_no_fma`` hides glibc's
 FMA variants (numba, numpy and OpenBLAS read the CPU themselves and are unaffected),
 and ``test_no_kernel_calls_the_c_librarys_elementary_functions`` reads the LLVM IR of
 every kernel the host's run compiled afresh.  The Rosenbrock tableau
-is computed in a fixed order (:func:`drill_env.fixedla.rosenbrock_tableau`):
+is computed in a fixed order (:func:`drill_env._support.fixedla.rosenbrock_tableau`):
 ``test_tableau_independent_of_blas`` checks its bits under every kernel.
 """
 
@@ -103,8 +103,8 @@ def test_runs_cover_every_env_and_classical_controller(variant_runs):
     import gymnasium as gym
 
     import drill_env  # noqa: F401
-    from agents import registry
-    from agents.variants import CONTROLLERS, VARIANT_IDS
+    from agents.controllers import registry
+    from agents.controllers.variants import CONTROLLERS, VARIANT_IDS
 
     runs = set(variant_runs["host"]["runs"])
     want = {f"env:{k}" for k in gym.registry if k.startswith("DrillString")}
@@ -136,10 +136,10 @@ def test_no_kernel_calls_the_c_librarys_elementary_functions(variant_runs):
     """The host's run compiled every per-step kernel afresh (an empty ``NUMBA_CACHE_DIR``:
     kernels loaded from the cache have no IR to inspect), after the episodes of every env
     id, controller and variant: no kernel's LLVM IR calls a libm function or an intrinsic
-    that lowers to one (``repro_worker.LIBM``; :mod:`drill_env.fixedmath` excepted).
+    that lowers to one (``repro_worker.LIBM``; :mod:`drill_env._support.fixedmath` excepted).
     Before that module, glibc's FMA variants hidden gave other hashes."""
     kernels = variant_runs["host"]["ir"]
-    assert len(kernels) > 20 and "drill_env.dynamics.rhs_core" in kernels, sorted(kernels)
+    assert len(kernels) > 20 and "drill_env.sim.dynamics.rhs_core" in kernels, sorted(kernels)
     assert all(k["ir_chars"] > 0 for k in kernels.values())
     bad = {name: k["calls"] for name, k in kernels.items() if k["calls"]}
     assert not bad, bad
@@ -173,24 +173,24 @@ def _src(obj) -> str:
 def _per_step_functions():
     import numba
 
-    import agents.composite
-    import agents.fixed
-    import agents.lqr
-    import agents.pid
-    import agents.residual
-    import agents.softtorque
-    import agents.variants
-    import drill_env.core
-    import drill_env.env
-    import drill_env.fixedla
+    import agents.controllers.composite
+    import agents.controllers.fixed
+    import agents.controllers.lqr
+    import agents.controllers.pid
+    import agents.rl.residual
+    import agents.controllers.softtorque
+    import agents.controllers.variants
+    import drill_env.task.rig
+    import drill_env.envs.drill_string
+    import drill_env._support.fixedla
     import drill_env.models.task
     import drill_env.models.kernel
-    import drill_env.vector_env
-    import drill_env.wrappers
+    import drill_env.envs.vector
+    import drill_env.envs.wrappers
     from drill_env.models import MODELS, model_class
 
     out = []
-    kernels = [drill_env.models.kernel, drill_env.fixedla, drill_env.core]
+    kernels = [drill_env.models.kernel, drill_env._support.fixedla, drill_env.task.rig]
     kernels += [sys.modules[model_class(k).__module__] for k in MODELS]
     for mod in kernels:  # every numba function of the variant kernels
         for name, f in vars(mod).items():
@@ -200,9 +200,9 @@ def _per_step_functions():
     per_step = ("act", "command", "state", "_command", "voltage", "step", "_observe",
                 "_info", "observe", "__call__", "combine", "info_row", "info_arrays",
                 "to_physical", "reset_rows", "_observe_row", "_record")
-    for mod in (agents.lqr, agents.pid, agents.softtorque, agents.fixed, agents.composite,
-                agents.variants, agents.residual, drill_env.env, drill_env.models.task,
-                drill_env.vector_env, drill_env.wrappers, drill_env.core):
+    for mod in (agents.controllers.lqr, agents.controllers.pid, agents.controllers.softtorque, agents.controllers.fixed, agents.controllers.composite,
+                agents.controllers.variants, agents.rl.residual, drill_env.envs.drill_string, drill_env.models.task,
+                drill_env.envs.vector, drill_env.envs.wrappers, drill_env.task.rig):
         for cname, cls in vars(mod).items():
             if inspect.isclass(cls) and cls.__module__ == mod.__name__:
                 for meth in per_step:
@@ -225,7 +225,7 @@ def test_no_blas_on_per_step_paths():
 
 
 def test_fixedla_agrees_with_numpy_and_rounds():
-    from drill_env import fixedla, fixedmath
+    from drill_env._support import fixedla, fixedmath
 
     rng = np.random.default_rng(0)
     A, b = rng.standard_normal((6, 6)), rng.standard_normal(6)

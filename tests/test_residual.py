@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import drill_env  # noqa: F401  (registers the ids)
-from agents import registry
-from agents.residual import ResidualPolicy, ResidualVectorEnv, RowView, check_scale, combine
-from agents.runner import run_episode
-from drill_env.vector_env import DrillStringVectorEnv
+from agents.controllers import registry
+from agents.rl.residual import ResidualPolicy, ResidualVectorEnv, RowView, check_scale, combine
+from agents.controllers.runner import run_episode
+from drill_env.envs.vector import DrillStringVectorEnv
 
 BASE = "soft_torque_absorber"
 BASE_KW = {"absorber_kw": {"k_pct": 0.3, "c_pct": 25.0}}  # no per-episode grid search
@@ -90,7 +90,7 @@ def test_residual_policy_runs_a_saved_model(tmp_path):
     deterministic policy output."""
     from stable_baselines3 import PPO
 
-    from agents.sb3 import DrillVecEnv, ObsNormalizer
+    from agents.rl.sb3 import DrillVecEnv, ObsNormalizer
 
     vec = DrillVecEnv(venv=ResidualVectorEnv(DrillStringVectorEnv(num_envs=2, episode_s=1.0),
                                              BASE, BASE_KW, scale=0.25))

@@ -16,11 +16,11 @@ import pytest
 import gymnasium as gym
 
 import drill_env  # noqa: F401  (registers the ids)
-from drill_env import dynamics as dyn
-from drill_env.linear import linearize, rightmost_roots
-from drill_env.params import P_RIGID, Absorber, RigParams
-from drill_env.simulator import (Inputs, Scenario, Simulator, equilibrium_state, hanging_state,
-                                 operating_point, summarize)
+from drill_env.sim import dynamics as dyn
+from drill_env.analysis.linear import linearize, rightmost_roots
+from drill_env.sim.params import P_RIGID, Absorber, RigParams
+from drill_env.sim.simulator import (Inputs, Scenario, Simulator, equilibrium_state,
+                                     hanging_state, operating_point, summarize)
 
 RIGID = RigParams.rig4dof()
 #: the stiff absorbers of the validation: K_mr, C_mr maxima scaled by these factors

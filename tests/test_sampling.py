@@ -1,6 +1,6 @@
 """Samples do not touch the trajectory, and the window metrics come from the steps.
 
-The simulator samples from the steps' interpolants (``drill_env.dynamics.advance``),
+The simulator samples from the steps' interpolants (``drill_env.sim.dynamics.advance``),
 so the steps taken, the final state and the step integrals are the same for any
 ``sample_dt`` and with or without the progress pauses; :func:`summarize` takes its
 integral metrics from the step integrals, so they agree to rounding whenever the
@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from drill_env.simulator import Scenario, Simulator, summarize
+from drill_env.sim.simulator import Scenario, Simulator, summarize
 
 INTEGRAL = ("si_bha", "si_bit", "rms_w", "rms_v_bha", "rms_v_bit", "stick_fraction",
             "off_bottom_fraction", "max_bit_speed_ratio", "min_bit_speed_ratio",

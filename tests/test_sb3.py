@@ -21,9 +21,8 @@ pytest.importorskip("stable_baselines3")
 yaml = pytest.importorskip("yaml")
 import torch  # noqa: E402
 
-from agents.sb3 import (DrillVecEnv, ObsNormalizer, SB3Policy, algo_of,  # noqa: E402
-                        vecnormalize_path)
-from drill_env.vector_env import DrillStringVectorEnv  # noqa: E402
+from agents.rl.sb3 import DrillVecEnv, ObsNormalizer, SB3Policy, algo_of, vecnormalize_path
+from drill_env.envs.vector import DrillStringVectorEnv  # noqa: E402
 
 torch.set_num_threads(1)
 
@@ -38,10 +37,8 @@ VKW = dict(episode_s=1.0, start="equilibrium", settle_s=1.0,
 
 
 def _load_script(path: Path, name: str):
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    """The command-line module behind ``scripts/<stem>.py`` (``name`` is unused)."""
+    return importlib.import_module(f"agents.cli.{path.stem}")
 
 
 def _subprocess(script: Path, *args, timeout=300):
@@ -158,7 +155,7 @@ OBS = {"ppo": "full", "sac": "full", "td3": "full", "recurrent_ppo": "surface"}
 def _small_config(algo: str, tmp: Path) -> Path:
     doc = yaml.safe_load((HYPER / f"{algo}.yml").read_text())
     doc["DrillString-v0"].update(SMALL[algo])
-    project = doc["project"]  # the keys only train.py reads (agents.training.load_config)
+    project = doc["project"]  # the keys only train.py reads (agents.rl.training.load_config)
     project["checkpoint_freq"] = 400
     project["eval"] = dict(project["eval"], scenarios=["critical", "wd_rpm=100,ln_mm=1.5"])
     p = tmp / f"{algo}.yml"
@@ -219,7 +216,7 @@ def test_evaluate_script_loads_and_runs(trained, algo):
 
 
 def test_evaluate_held_out_runs_the_preregistered_set(trained):
-    from agents import bench
+    from agents.bench import suite as bench
 
     proc = _subprocess(EVALUATE, "--allow-untrusted", trained["ppo"] / "ppo.zip",
                        "--scenario", "critical", "--held-out", "--episode-s", "0.5")
@@ -249,7 +246,7 @@ def _policy_env(episode_s=1.0, obs="full"):
 
 @pytest.mark.parametrize("algo", ALGOS)
 def test_loaded_policy_is_deterministic(trained, algo):
-    from agents.runner import run_episode
+    from agents.controllers.runner import run_episode
 
     zp = trained[algo] / f"{algo}.zip"
     env = _policy_env(obs=OBS[algo])
@@ -296,8 +293,8 @@ def test_policy_uses_saved_normalisation(trained):
 def test_registry_hook_runs_a_trained_policy(trained, tmp_path):
     """A trained run copied into a policy folder: discover_policies registers it and
     the benchmark's make_env/make/run_episode path runs it (kind rl)."""
-    from agents import registry
-    from agents.runner import run_episode
+    from agents.controllers import registry
+    from agents.controllers.runner import run_episode
 
     pol_dir = tmp_path / "policies"
     pol_dir.mkdir()
@@ -311,7 +308,7 @@ def test_registry_hook_runs_a_trained_policy(trained, tmp_path):
         entries = registry.discover_policies(pol_dir)
         assert [e.name for e in entries] == ["sac_test_policy"]
         e = registry.get("sac_test_policy")
-        assert e.kind == "rl" and e.target == "agents.sb3:SB3Policy"
+        assert e.kind == "rl" and e.target == "agents.rl.sb3:SB3Policy"
         env = registry.make_env(e, episode_s=1.0)
         env.reset(seed=0)
         ctrl = registry.make(e, env)
@@ -365,8 +362,8 @@ def test_shipped_configs_parse(algo):
 
 @pytest.mark.parametrize("path", sorted(HYPER.glob("*.yml")), ids=lambda p: p.stem)
 def test_every_config_parses_and_its_residual_base_exists(path):
-    from agents.residual import residual_spec
-    from agents.training import META_KEYS, algo_kwargs, env_kwargs, eval_scenarios, load_config
+    from agents.rl.residual import residual_spec
+    from agents.rl.training import META_KEYS, algo_kwargs, env_kwargs, eval_scenarios, load_config
 
     cfg = load_config(path)
     kw = env_kwargs(cfg)
@@ -375,7 +372,7 @@ def test_every_config_parses_and_its_residual_base_exists(path):
     assert not set(algo_kwargs(cfg, "ppo", 4)) & set(META_KEYS)
     res = residual_spec(cfg.get("residual"))
     if "residual" in path.stem:
-        from agents import registry
+        from agents.controllers import registry
 
         e = registry.get(res["base"])  # a registered classical, a rig's (not an oracle's
         assert e.kind == "classical" and 0 < res["scale"] <= 1  # per-scenario search)
@@ -390,8 +387,8 @@ def test_every_config_parses_and_its_residual_base_exists(path):
 def test_benchmark_held_out_lies_in_the_rock_box_and_is_refused_for_selection():
     """bench.HELD_OUT: the rock config's box holds every point (so they test
     interpolation over the trained envelope) and no eval block may select on them."""
-    from agents import bench
-    from agents.training import env_kwargs, eval_scenarios, load_config
+    from agents.bench import suite as bench
+    from agents.rl.training import env_kwargs, eval_scenarios, load_config
 
     box = env_kwargs(load_config(HYPER / "ppo_residual_rock.yml"))["randomize"]
     assert len(bench.HELD_OUT) == 4
@@ -409,8 +406,8 @@ def test_benchmark_held_out_lies_in_the_rock_box_and_is_refused_for_selection():
 def test_reward_floor_clips_training_rewards_but_not_the_monitor():
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from agents.residual import training_vec_env
-    from agents.training import RewardFloor, resolve_config, reward_floor
+    from agents.rl.residual import training_vec_env
+    from agents.rl.training import RewardFloor, resolve_config, reward_floor
 
     assert reward_floor(None) is None and reward_floor("-4") == -4.0
     for bad in (0, 1.0, float("nan"), -math.inf, "x"):
@@ -439,8 +436,8 @@ def test_reward_floor_clips_training_rewards_but_not_the_monitor():
 def test_ship_policy_copies_best_with_its_provenance(trained, tmp_path, capsys):
     """scripts/ship_policy.py: best.* of a run into a policy folder, the sidecar names
     the exact train.py command, config and seed, and the registry runs it."""
-    from agents import registry
-    from agents.runner import run_episode
+    from agents.controllers import registry
+    from agents.controllers.runner import run_episode
 
     ship = _load_script(ROOT / "scripts" / "ship_policy.py", "ship_policy_script")
     run, dest = trained["ppo"], tmp_path / "policies"
@@ -477,7 +474,7 @@ def test_training_seeds_draw_independent_row_streams():
     n - 1 rows' randomised scenarios.  The training rows' seeds
     (``training_row_seeds``) share none, and train() uses them (its sidecar records
     them)."""
-    from agents.training import training_row_seeds
+    from agents.rl.training import training_row_seeds
 
     box = {"randomize": {"wd_rpm": (80.0, 160.0), "vd_mm_s": (4.0, 9.0)}}
 
@@ -505,7 +502,7 @@ def test_training_seeds_draw_independent_row_streams():
 
 
 def test_training_sidecar_records_the_row_seeds(trained):
-    from agents.training import training_row_seeds
+    from agents.rl.training import training_row_seeds
 
     meta = json.loads((trained["ppo"] / "ppo.json").read_text())
     assert meta["seed"] == 1 and meta["row_seeds"] == training_row_seeds(1, 2)

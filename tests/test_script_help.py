@@ -27,10 +27,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
 NAMES = sorted(p.stem for p in SCRIPTS.glob("*.py") if not p.name.startswith("_"))
-if str(SCRIPTS) not in sys.path:  # the scripts import their neighbour _cli, and so do we
-    sys.path.insert(0, str(SCRIPTS))
-
-import _cli  # noqa: E402
+from agents.cli import common as _cli
 
 #: unit carried by an option's name (dest suffix) -> the pattern its help must contain
 UNIT_SUFFIXES = {
@@ -50,9 +47,7 @@ KNOWN: dict = {}  # (script, option) -> why it is allowed to fail the checks (no
 
 
 def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"_help_{name}", SCRIPTS / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module(f"agents.cli.{name}")
     return mod
 
 

@@ -70,10 +70,7 @@ def test_simulate_bad_speed_message_names_the_option():
 def _bench_compare():
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("bench_compare",
-                                                  ROOT / "scripts" / "bench_compare.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module('agents.cli.bench_compare')
     return mod
 
 
@@ -89,15 +86,15 @@ def test_bench_compare_runs_the_exported_tree_not_this_checkout(tmp_path):
     (tmp_path / "cache").mkdir()
     commit = bc.export("HEAD", tmp_path / "ref")
     assert len(commit) == 40
-    exported = tmp_path / "ref" / "drill_env" / "dynamics.py"
-    shown = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:drill_env/dynamics.py"],
+    exported = tmp_path / "ref" / "drill_env" / "sim" / "dynamics.py"
+    shown = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:drill_env/sim/dynamics.py"],
                            capture_output=True, check=True).stdout
     assert exported.read_bytes() == shown
-    probe = "import drill_env.params, sys; print(drill_env.params.__file__)"
+    probe = "import drill_env.sim.params, sys; print(drill_env.sim.params.__file__)"
     out = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path / "cache",
                          env=bc.child_env(tmp_path / "ref", tmp_path / "cache"),
                          capture_output=True, text=True, check=True).stdout.strip()
-    assert Path(out).resolve().parent == (tmp_path / "ref" / "drill_env").resolve()
+    assert Path(out).resolve().parent == (tmp_path / "ref" / "drill_env" / "sim").resolve()
     with pytest.raises(ValueError, match="--ref 'no-such-ref' is not a commit"):
         bc.export("no-such-ref", tmp_path / "ref")
 
@@ -109,12 +106,9 @@ def test_bench_sim_phase_split_adds_up_to_the_simulators_steps():
     (the switch into and out of the stick)."""
     import importlib.util
 
-    from drill_env.simulator import Scenario, Simulator
+    from drill_env.sim.simulator import Scenario, Simulator
 
-    sys.path.insert(0, str(ROOT / "scripts"))
-    spec = importlib.util.spec_from_file_location("bench_sim", ROOT / "scripts" / "bench_sim.py")
-    bench_sim = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench_sim)
+    bench_sim = importlib.import_module('agents.cli.bench_sim')
     sc = Scenario.paper(kmr_pct=100.0, cmr_pct=100.0)
     sim = Simulator(sc)
     sim.reset_hanging()
@@ -148,10 +142,7 @@ def test_bench_env_contact_split_replays_the_env_and_adds_up():
     import gymnasium as gym
     import numpy as np
 
-    sys.path.insert(0, str(ROOT / "scripts"))
-    spec = importlib.util.spec_from_file_location("bench_env", ROOT / "scripts" / "bench_env.py")
-    bench_env = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench_env)
+    bench_env = importlib.import_module('agents.cli.bench_env')
     n = 160  # inside one episode (1,200 steps): the env's counters are never reset
     actions = np.random.default_rng(1).uniform(-1, 1, (n, 4)).astype(np.float32)
     split = bench_env.steps_by_contact(lambda: gym.make(bench_env.ENV_ID), actions, n)
@@ -203,8 +194,7 @@ def test_a_closed_output_pipe_ends_a_script_quietly(capsys):
         os.close(w)
     assert proc.returncode == 141, proc.stderr
     assert proc.stderr == b""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import _cli
+    from agents.cli import common as _cli
 
     def broken_socket(argv):
         raise BrokenPipeError(32, "Broken pipe")

@@ -1,4 +1,4 @@
-"""The semi-active absorber classics (agents/semiactive.py): downhole-local signals only,
+"""The semi-active absorber classics (agents/controllers/semiactive.py): downhole-local signals only,
 the switching laws' sign conditions, passivity, the clipped-optimal design, bit-exact
 reproducibility, and closed-loop episodes on DrillString-v0."""
 
@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from agents import registry
-from agents import semiactive as sa
-from agents.runner import run_episode
+from agents.controllers import registry
+from agents.controllers import semiactive as sa
+from agents.controllers.runner import run_episode
 
 LAWS = tuple(sa.LAWS)
 COMPOSITES = ("soft_torque_skyhook", "soft_torque_groundhook", "soft_torque_onoff",
@@ -41,7 +41,7 @@ def _info(signals: dict) -> dict:
     """An ``info`` holding only ``signals``, in the layout the controllers'
     ``self.measure(info)`` reads (flat signals by name; the former layout nested them
     under ``info["signals"]``)."""
-    from agents.base import Measurements
+    from agents.controllers.base import Measurements
 
     flat = dict(signals)
     try:
@@ -58,8 +58,8 @@ def _law(env, name, **kw):
 
 
 def test_downhole_signal_set_is_physical_and_local():
-    from drill_env.dynamics import OBS_NAMES
-    from agents.base import SURFACE_SIGNALS
+    from drill_env.sim.dynamics import OBS_NAMES
+    from agents.controllers.base import SURFACE_SIGNALS
 
     assert set(sa.DOWNHOLE_SIGNALS) <= set(OBS_NAMES)
     # nothing measured at the surface, no actuator or rock quantity
@@ -178,7 +178,7 @@ def test_clipped_optimal_design():
     pairs, the BHA mode ~2.5 Hz, the bit on absorber + rock ~100 Hz), the damper removed
     (the bit mode undamped but for no rock damping); the LQR and the Kalman filter
     stable on the discrete model."""
-    from drill_env.params import RigParams
+    from drill_env.sim.params import RigParams
 
     p = RigParams()
     d = sa.design_clipped_optimal(120.0, 7.0, sa.ClippedOptimalTuning(), 0.05)
@@ -193,7 +193,7 @@ def test_clipped_optimal_design():
 
 
 def test_tuning_scenarios_are_in_the_box_and_not_held_out():
-    from agents.bench import HELD_OUT
+    from agents.bench.suite import HELD_OUT
 
     assert len(sa.TUNING_SCENARIOS) >= 3
     for sc in sa.TUNING_SCENARIOS:
@@ -247,16 +247,16 @@ def test_composite_matches_fixed_absorber_when_smooth(name):
 @pytest.mark.parametrize("name", COMPOSITES)
 def test_composite_beats_fixed_absorber_critical(name):
     """The critical point from developed stick-slip (chaotic), 20 s, the benchmark's
-    first 5 seeded starts (agents.bench.perturbed_start, paired: the same start state
+    first 5 seeded starts (agents.bench.suite.perturbed_start, paired: the same start state
     for both): each composite is below the nominal-voltage fixed absorber
     (``fixed_absorber`` at its documented 60 s tuning K 0.3 % / C 25 %) on every start,
     and on average by more than 0.05.  Measured with the former phase-only starts (the
-    independent starts of agents.bench.start_gap_m pass too): fixed 0.73-0.82 (mean 0.764);
+    independent starts of agents.bench.suite.start_gap_m pass too): fixed 0.73-0.82 (mean 0.764);
     skyhook 0.54-0.74 (0.616), groundhook 0.640, on-off 0.636, clipped-optimal 0.620
     (``soft_torque_fixed``, the same SoftTorque with the absorber held at K 0.2 % /
     C 100 %: 0.611)."""
-    from agents.bench import perturbed_start, start_extra_s, start_gap_m
-    from agents.fixed import FixedAbsorber
+    from agents.bench.suite import perturbed_start, start_extra_s, start_gap_m
+    from agents.controllers.fixed import FixedAbsorber
 
     def si(make):
         out = []

@@ -1,4 +1,4 @@
-"""Information-structure presets (drill_env.sensing): full/surface unchanged, the field
+"""Information-structure presets (drill_env.task.sensing): full/surface unchanged, the field
 preset's telemetry, quantisation, dropouts, noise, actuators, determinism, vector ==
 scalar."""
 
@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from drill_env.env import DrillStringEnv
-from drill_env.params import OptionError
-from drill_env.sensing import LOCAL_NAMES, FieldSensing
-from drill_env.vector_env import DrillStringVectorEnv
+from drill_env.envs.drill_string import DrillStringEnv
+from drill_env.sim.params import OptionError
+from drill_env.task.sensing import LOCAL_NAMES, FieldSensing
+from drill_env.envs.vector import DrillStringVectorEnv
 
 QUIET = FieldSensing(noise_surface=0.0, noise_downhole=0.0, dropout=0.0, update_s=0.5,
                      delay_s=0.75)
@@ -198,8 +198,8 @@ def test_local_signals_layout():
 
 
 def test_surface_signals_match_agents_base():
-    from agents.base import SURFACE_SIGNALS as agents_surface
-    from drill_env.sensing import SURFACE_SIGNALS
+    from agents.controllers.base import SURFACE_SIGNALS as agents_surface
+    from drill_env.task.sensing import SURFACE_SIGNALS
 
     assert SURFACE_SIGNALS == agents_surface
 
@@ -219,7 +219,7 @@ def _field_infos(env, acts, seed=0):
 def test_field_info_is_the_observation_in_SI():
     """meas_* are the noisy observation entries in SI, mwd_* the telemetered ones,
     tool_* the downhole-local observation's noisy entries: one set of draws."""
-    from drill_env.sensing import FIELD_INFO_KEYS, MWD_SIGNALS
+    from drill_env.task.sensing import FIELD_INFO_KEYS, MWD_SIGNALS
 
     env = DrillStringEnv(sensing="field", episode_s=10.0)
     steps = _field_infos(env, _actions(150), seed=3)
@@ -278,7 +278,7 @@ def test_field_measurements_noise_and_delay():
 
 
 def test_full_preset_info_has_no_field_keys_and_vector_equals_scalar():
-    from drill_env.sensing import FIELD_INFO_KEYS
+    from drill_env.task.sensing import FIELD_INFO_KEYS
 
     env = DrillStringEnv(episode_s=1.0)
     _, info = env.reset(seed=0)
@@ -298,8 +298,8 @@ def test_full_preset_info_has_no_field_keys_and_vector_equals_scalar():
 
 
 def test_measurements_field_mode_reads_only_the_field_sensors():
-    from agents.base import SURFACE_SIGNALS, Measurements
-    from drill_env.sensing import LOCAL_SIGNALS, MWD_SIGNALS
+    from agents.controllers.base import SURFACE_SIGNALS, Measurements
+    from drill_env.task.sensing import LOCAL_SIGNALS, MWD_SIGNALS
 
     env = DrillStringEnv(sensing="field", episode_s=2.0)
     env.reset(seed=1)

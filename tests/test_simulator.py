@@ -6,12 +6,12 @@ import time
 import numpy as np
 import pytest
 
-from drill_env import dynamics as dyn
-from drill_env import metrics
-from drill_env.reference import solve_radau
-from drill_env.simulator import (DEFAULT_TOL, Inputs, Recording, Scenario, SimState,
-                                 SimulationDiverged, Simulator, cache_dir, operating_point,
-                                 steady_start)
+from drill_env.sim import dynamics as dyn
+from drill_env.sim import metrics
+from drill_env.sim.reference import solve_radau
+from drill_env.sim.simulator import (DEFAULT_TOL, Inputs, Recording, Scenario, SimState,
+                                     SimulationDiverged, Simulator, cache_dir, operating_point,
+                                     steady_start)
 
 
 def test_restore_state_reproduces_bit_for_bit(rigid, rigid_steady):

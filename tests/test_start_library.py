@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 import drill_env  # noqa: F401
-from drill_env import simulator
-from drill_env.core import POINTS_SEED
-from drill_env.env import DrillStringEnv, make_core
-from drill_env.params import OptionError
-from drill_env.vector_env import DrillStringVectorEnv
+from drill_env.sim import simulator
+from drill_env.task.rig import POINTS_SEED
+from drill_env.envs.drill_string import DrillStringEnv, make_core
+from drill_env.sim.params import OptionError
+from drill_env.envs.vector import DrillStringVectorEnv
 
 BOX = {"wd_rpm": (80.0, 170.0), "vd_mm_s": (4.0, 10.0), "eps_mpa": (30.0, 90.0, "log")}
 
@@ -101,7 +101,7 @@ def test_env_starts_from_the_points_steady_start():
 def test_prefill_computes_what_is_missing_once(tmp_path, monkeypatch):
     """The prefill computes the library's starts in worker processes, stores them for
     every later reset, and computes nothing the second time."""
-    from agents.training import prefill_start_library
+    from agents.rl.training import prefill_start_library
 
     monkeypatch.setenv("DRILL_ENV_CACHE", str(tmp_path))
     kw = dict(randomize={"wd_rpm": (119.0, 121.0)}, randomize_points=2)
@@ -114,7 +114,7 @@ def test_prefill_computes_what_is_missing_once(tmp_path, monkeypatch):
 
 
 def test_train_option_sets_the_library():
-    from agents.training import resolve_config
+    from agents.rl.training import resolve_config
 
     cfg = resolve_config({"env_kwargs": {"randomize": BOX}}, randomize_points=64)
     assert cfg["env_kwargs"]["randomize_points"] == 64

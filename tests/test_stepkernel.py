@@ -1,4 +1,4 @@
-"""The fused control step (drill_env.stepkernel) is the composition of the core's parts.
+"""The fused control step (drill_env.task.stepkernel) is the composition of the core's parts.
 
 ``DrillCore.step`` makes one compiled call for the action map, the inputs, the
 integrator, the reward and the termination test.  Here the same period is composed
@@ -15,8 +15,8 @@ import copy
 import numpy as np
 import pytest
 
-from drill_env import dynamics as dyn
-from drill_env.core import DrillCore, piecewise_action
+from drill_env.sim import dynamics as dyn
+from drill_env.task.rig import DrillCore, piecewise_action
 
 
 def _composed_step(core, actions, active):
@@ -119,8 +119,8 @@ def _to_action_formula(am, rows, physical):
     """The inverse action map as the documented numpy formula (the map's former code):
     the start inputs with the given ones replaced, ``z`` of them, the action channels,
     and around the start for ``action_zero="start"``."""
-    from drill_env.core import INPUT_NAMES
-    from drill_env.fixedmath import log10_each
+    from drill_env.task.rig import INPUT_NAMES
+    from drill_env._support.fixedmath import log10_each
 
     U = am._from_z(am.z_start)[rows]
     for c, name in enumerate(INPUT_NAMES):

@@ -1,4 +1,4 @@
-"""The sweep engine (agents/sweep.py, scripts/sweep.py): specs, determinism, the
+"""The sweep engine (agents/sweep/__init__.py, scripts/sweep.py): specs, determinism, the
 local and Ray backends giving the same numbers, resuming an interrupted sweep."""
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from agents import sweep, sweep_table
+from agents import sweep
+from agents.sweep import table as sweep_table
 from agents.sweep import Spec, SpecError, SweepError, init_ray, read_table, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,10 +35,7 @@ LINEAR = {"name": "lin", "kind": "linear", "grid": {"kmr_pct": [0.3, 100.0]},
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("sweep_script", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.import_module("agents.cli.sweep")
 
 
 def _metrics(rows: list[dict]) -> list[dict]:

@@ -1,4 +1,4 @@
-"""Ray Tune search of the SB3 hyperparameters (agents/tuning.py, scripts/tune.py): a
+"""Ray Tune search of the SB3 hyperparameters (agents/rl/tuning.py, scripts/tune.py): a
 two-trial ASHA search on a local 2-CPU Ray instance, the best config written back as
 RL-Zoo YAML, and that YAML retrained by scripts/train.py reproducing the trial."""
 
@@ -14,7 +14,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 yaml = pytest.importorskip("yaml")
 
-from agents import training, tuning  # noqa: E402
+from agents.rl import training, tuning  # noqa: E402
 from agents.sweep import init_ray  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,9 +28,7 @@ SPACE = {"learning_rate": {"grid": [3e-4, 3e-3]}}
 
 
 def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = importlib.import_module(f"agents.cli.{name}")
     return mod
 
 

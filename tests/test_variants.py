@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import drill_env  # noqa: F401  (registers the ids)
-from agents.variants import CONTROLLERS, VARIANT_IDS, TopDriveImpedance, run_variant
+from agents.controllers.variants import CONTROLLERS, VARIANT_IDS, TopDriveImpedance, run_variant
 
 
 #: seeded developed starts per controller (each a different phase of the stick-slip
@@ -89,9 +89,7 @@ def test_benchmark_variants_table(tmp_path):
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[1] / "scripts" / "benchmark.py"
-    spec = importlib.util.spec_from_file_location("bench_variants_cli", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = importlib.import_module("agents.cli.benchmark")
     out = tmp_path / "o"
     assert bench.main(["--quick", "--controllers", "open_loop", "--variants", "--out",
                        str(out), "--no-progress"]) == 0

@@ -9,7 +9,7 @@ import gymnasium as gym
 from gymnasium.vector import AutoresetMode
 
 import drill_env  # noqa: F401
-from drill_env.vector_env import DrillStringVectorEnv
+from drill_env.envs.vector import DrillStringVectorEnv
 
 # A configuration that exercises everything an autoreset does: short episodes, per-row
 # randomised scenarios (drawn from each row's RNG), the equilibrium start with a settle,

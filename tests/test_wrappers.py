@@ -9,7 +9,7 @@ import pytest
 import gymnasium as gym
 
 import drill_env  # noqa: F401
-from drill_env.wrappers import MWDTelemetry, SensorNoise
+from drill_env.envs.wrappers import MWDTelemetry, SensorNoise
 
 KW = dict(action_set="absorber", start="equilibrium", settle_s=0.2, kmr_pct=0.4)
 

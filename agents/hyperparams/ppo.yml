@@ -8,9 +8,9 @@
 # its gamma to the algorithm's), policy_kwargs (the zoo's Python expression; train.py
 # reads it without evaluating it), env_kwargs (DrillString-v0 constructor arguments, among
 # them randomize: {name: [lo, hi]} or [lo, hi, log], domain randomisation through the
-# env's reset options) and env_wrapper (agents/zoo.py: the residual base of the
-# ppo_residual*.yml files, agents.zoo.ResidualWrapper, and the training reward floor,
-# agents.zoo.RewardFloorWrapper).  The top-level `project` mapping holds what only
+# env's reset options) and env_wrapper (agents/rl/zoo.py: the residual base of the
+# ppo_residual*.yml files, agents.rl.zoo.ResidualWrapper, and the training reward floor,
+# agents.rl.zoo.RewardFloorWrapper).  The top-level `project` mapping holds what only
 # scripts/train.py reads (the zoo reads only the env id's mapping): eval (held-out
 # scenarios for checkpoint selection: benchmark suite names or "key=val,..." strings as
 # the benchmark's --scenario; started from the cached steady state, fully developed

@@ -1,15 +1,15 @@
 # Residual PPO over the whole operating box, hard rock included (an RL Zoo file; keys
 # as documented in ppo.yml, plus the residual base, env_wrapper
-# agents.zoo.ResidualWrapper).  The policy's action is a correction added to a
+# agents.rl.zoo.ResidualWrapper).  The policy's action is a correction added to a
 # classical controller's, a = clip(a_base + scale * a_rl, -1, 1)
-# (agents/residual.py): SoftTorque on the table + the absorber held at K 0.3 % / C 100 %.
+# (agents/rl/residual.py): SoftTorque on the table + the absorber held at K 0.3 % / C 100 %.
 # Why this base: the composite's closed-loop grids (60 s) pick C 100 % in every scenario
 # measured (critical, 90 rpm / 5 mm/s, eps = sigma = 60 and 85 MPa) and K 0.2-0.4 %;
 # from the earlier base's C 25 % the residual (scale 0.3 = 0.6 decades of C) could not
 # reach C 100 %, which hard rock needs (SoftTorque + K 0.3 %: SI 0.835 at C 25 %, 0.515 at
 # C 100 %, eps = sigma = 85 MPa).  The box now spans the rock up to 90 MPa, where the
 # earlier wide run (ppo_residual_wide.yml, rock <= 75 MPa) bounced the bit at 85 MPa.
-# Held-out: the benchmark's pre-registered scenarios agents.bench.HELD_OUT, four points
+# Held-out: the benchmark's pre-registered scenarios agents.bench.suite.HELD_OUT, four points
 # drawn from this box (seed 20261214) and committed with this file, before training.  The
 # eval block (checkpoint selection) uses other scenarios; eval_scenarios refuses HELD_OUT.
 #   python scripts/train.py --algo ppo --config agents/hyperparams/ppo_residual_rock.yml --out runs/ppo_residual_rock
@@ -19,7 +19,7 @@ DrillString-v0:
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
   env_wrapper:
-    - agents.zoo.ResidualWrapper:
+    - agents.rl.zoo.ResidualWrapper:
         base: soft_torque_absorber
         base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 100.0}}
         scale: 0.3

@@ -4,9 +4,9 @@
 # (0.90 -> 0.52 at 75 k and 0.40 at 275 k env steps) and then drifted back to 0.65-0.78
 # by 575 k; the value function never fitted (explained variance mostly < 0) because a
 # few bouncing rigs of the wide box (SI 15-50 at low feed set-points) returned 10^2-10^3
-# times a typical episode.  The floor (env_wrapper agents.zoo.RewardFloorWrapper; in
-# train.py agents.training.RewardFloor) caps such steps at an SI integrand of 4;
-# evaluation and the benchmark use the true SI.  Same base, box, eval block and held-out set (agents.bench.HELD_OUT, not seen) as ppo_residual_rock.yml.
+# times a typical episode.  The floor (env_wrapper agents.rl.zoo.RewardFloorWrapper; in
+# train.py agents.rl.training.RewardFloor) caps such steps at an SI integrand of 4;
+# evaluation and the benchmark use the true SI.  Same base, box, eval block and held-out set (agents.bench.suite.HELD_OUT, not seen) as ppo_residual_rock.yml.
 #   python scripts/train.py --algo ppo --config agents/hyperparams/ppo_residual_rock_floor.yml --out runs/ppo_residual_rock_floor
 # Selection rule, fixed before any result on HELD_OUT: the shipped full-observation policy
 # is the best.* (lowest eval-block mean SI) of the runs of this file -- seeds 0 and 1 at
@@ -18,11 +18,11 @@ DrillString-v0:
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
   env_wrapper:
-    - agents.zoo.ResidualWrapper:
+    - agents.rl.zoo.ResidualWrapper:
         base: soft_torque_absorber
         base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 100.0}}
         scale: 0.3
-    - agents.zoo.RewardFloorWrapper: {floor: -4.0}
+    - agents.rl.zoo.RewardFloorWrapper: {floor: -4.0}
   learning_rate: lin_3e-4
   n_steps: 512
   batch_size: 512

@@ -1,6 +1,6 @@
 # Residual PPO, surface-only observations, on DrillString-v0 (an RL Zoo file; keys as documented in ppo.yml, plus
-# the residual base, env_wrapper agents.zoo.ResidualWrapper): the policy's action is a correction added to a classical controller's,
-# a = clip(a_base + scale * a_rl, -1, 1) (agents/residual.py), here SoftTorque on the
+# the residual base, env_wrapper agents.rl.zoo.ResidualWrapper): the policy's action is a correction added to a classical controller's,
+# a = clip(a_base + scale * a_rl, -1, 1) (agents/rl/residual.py), here SoftTorque on the
 # table + the absorber held at K 0.3 % / C 25 % (the composite's closed-loop choice at
 # the critical point; no per-episode grid search).  Training starts from the cached
 # steady state of each randomised scenario (fully developed stick-slip, as the
@@ -16,7 +16,7 @@ DrillString-v0:
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
   env_wrapper:
-    - agents.zoo.ResidualWrapper:
+    - agents.rl.zoo.ResidualWrapper:
         base: soft_torque_absorber
         base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 25.0}}
         scale: 0.3

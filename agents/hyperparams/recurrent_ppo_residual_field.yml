@@ -1,9 +1,9 @@
 # Recurrent PPO (sb3-contrib, an LSTM policy) on the field track: the rock task of
 # recurrent_ppo_residual_rock.yml (same box, reward floor, eval block; the held-out set
-# agents.bench.HELD_OUT not seen) under the env's sensing="field" preset -- noisy surface
+# agents.bench.suite.HELD_OUT not seen) under the env's sensing="field" preset -- noisy surface
 # signals at the control rate, the downhole signals only through mud-pulse telemetry
 # (a frame every 6 s, 7 s late, 8 bit, 5 % lost; the observation's mwd_age says how
-# old), MR actuator lag, drive rate limits and drive current limits (drill_env/sensing.py).  The LSTM's memory
+# old), MR actuator lag, drive rate limits and drive current limits (drill_env/task/sensing.py).  The LSTM's memory
 # stands in for the downhole state the telemetry shows late.  The residual's base is the
 # field classical soft_torque_fixed (SoftTorque on the table from the noisy surface
 # signals, the absorber held at K 0.2 % / C 100 %, tuned once on the training box: no
@@ -23,10 +23,10 @@ DrillString-v0:
   policy: MlpLstmPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
   env_wrapper:
-    - agents.zoo.ResidualWrapper:
+    - agents.rl.zoo.ResidualWrapper:
         base: soft_torque_fixed
         scale: 0.3
-    - agents.zoo.RewardFloorWrapper: {floor: -4.0}
+    - agents.rl.zoo.RewardFloorWrapper: {floor: -4.0}
   learning_rate: lin_3e-4
   n_steps: 512
   batch_size: 512

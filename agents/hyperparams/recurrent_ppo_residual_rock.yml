@@ -1,6 +1,6 @@
 # Recurrent PPO (sb3-contrib, an LSTM policy) on the surface-only rock task: as
 # ppo_residual_rock_surface.yml (same base, box, reward floor, eval block; held-out set
-# agents.bench.HELD_OUT not seen), with the policy's memory standing in for the
+# agents.bench.suite.HELD_OUT not seen), with the policy's memory standing in for the
 # downhole state the surface signals do not show.
 #   python scripts/train.py --algo recurrent_ppo --config agents/hyperparams/recurrent_ppo_residual_rock.yml --out runs/recurrent_ppo_residual_rock
 DrillString-v0:
@@ -9,11 +9,11 @@ DrillString-v0:
   policy: MlpLstmPolicy
   normalize: {norm_obs: true, norm_reward: true, gamma: 0.99}
   env_wrapper:
-    - agents.zoo.ResidualWrapper:
+    - agents.rl.zoo.ResidualWrapper:
         base: soft_torque_absorber
         base_kw: {absorber_kw: {k_pct: 0.3, c_pct: 100.0}}
         scale: 0.3
-    - agents.zoo.RewardFloorWrapper: {floor: -4.0}
+    - agents.rl.zoo.RewardFloorWrapper: {floor: -4.0}
   learning_rate: lin_3e-4
   n_steps: 512
   batch_size: 512

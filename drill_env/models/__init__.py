@@ -1,13 +1,13 @@
 """The literature's other drilling models as variants of the main rig (issue 6).
 
 Each variant reuses the main model's machinery -- the bit-rock law
-(:func:`drill_env.bitrock.bit_forces`), the angle-domain regenerative delay
-(:mod:`drill_env.profile`), the ROS34PW2 integrator (:mod:`drill_env.models.kernel`,
-built from the pieces of :func:`drill_env.dynamics.advance`) and one Gymnasium
-environment layer (:class:`drill_env.env.DrillStringEnv` with ``model=key``, over the
+(:func:`drill_env.sim.bitrock.bit_forces`), the angle-domain regenerative delay
+(:mod:`drill_env.sim.bottomhole`), the ROS34PW2 integrator (:mod:`drill_env.models.kernel`,
+built from the pieces of :func:`drill_env.sim.dynamics.advance`) and one Gymnasium
+environment layer (:class:`drill_env.envs.drill_string.DrillStringEnv` with ``model=key``, over the
 task :class:`drill_env.models.task.ModelCore`) -- and adds only its equations and
 parameters (the contract: :mod:`drill_env.models.base`).  The ids are registered by
-:func:`drill_env.registration.register_envs`.
+:func:`drill_env.envs.registration.register_envs`.
 
 ==============  ==========================================  ===============================
 key             model                                       Gymnasium id

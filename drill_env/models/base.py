@@ -1,11 +1,11 @@
 """The variant-model contract: a :class:`Model`, its :class:`ModelSimulator`, recordings.
 
 A *variant model* is another drilling model of the literature (the seeds of issue 6)
-run on the main rig's machinery: the bit-rock law :func:`drill_env.bitrock.bit_forces`,
-the angle-domain bottom-hole profile :mod:`drill_env.profile` (the regenerative,
+run on the main rig's machinery: the bit-rock law :func:`drill_env.sim.bitrock.bit_forces`,
+the angle-domain bottom-hole profile :mod:`drill_env.sim.bottomhole` (the regenerative,
 state-dependent delay), the ROS34PW2 integrator (:func:`drill_env.models.kernel.advance`,
-built from the same step pieces as :func:`drill_env.dynamics.advance`) and one generic
-Gymnasium environment (:class:`drill_env.env.DrillStringEnv` over :class:`drill_env.models.task.ModelCore`).  A model contributes only its
+built from the same step pieces as :func:`drill_env.sim.dynamics.advance`) and one generic
+Gymnasium environment (:class:`drill_env.envs.drill_string.DrillStringEnv` over :class:`drill_env.models.task.ModelCore`).  A model contributes only its
 equations and its parameters.
 
 The contract (what a model module provides)
@@ -17,7 +17,7 @@ The contract (what a model module provides)
 
    ``y`` the state ``(n,)``, ``t`` the time, ``u`` the held inputs (float64 array),
    ``S``/``Sp`` the profile height and slope ``dS/dtheta`` under the bit (from
-   :func:`drill_env.profile.read_surface` at ``y[i_theta]``), ``p`` the model's packed
+   :func:`drill_env.sim.bottomhole.read_surface` at ``y[i_theta]``), ``p`` the model's packed
    parameters.  Writes ``dy/dt`` into ``f``; if ``want_jac``, the **dense** ``n x n``
    Jacobian ``df/dy`` into ``jac`` (every entry: the kernel does not clear it); the bit
    forces into ``frc`` (length ``bitrock.NF``, the slots of ``bit_forces``: ``frc[F_WOB]``,
@@ -49,9 +49,9 @@ The contract (what a model module provides)
    for a Gymnasium id, an entry of :data:`drill_env.models.ENV_IDS`.
 
 Everything else -- simulation with exact sample times, recordings, accumulators,
-divergence (:class:`drill_env.simulator.SimulationDiverged` with the kernel status
+divergence (:class:`drill_env.sim.simulator.SimulationDiverged` with the kernel status
 text), the linearisation about the stationary motion (:meth:`Model.linear_model`, a
-:class:`drill_env.linear.LinearModel` for its root machinery) and the environment -- is
+:class:`drill_env.analysis.linear.LinearModel` for its root machinery) and the environment -- is
 shared.  Units: each model states its own (SI, or a documented dimensionless scaling;
 ``time_unit`` names the time unit).
 """
@@ -64,13 +64,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import dynamics as dyn
-from ..bitrock import NF
-from ..pickling import OwnsArrays
-from ..profile import DEFAULT_CELLS, read_surface
-from ..params import OptionError, check_array
-from ..simulator import (SimulationDiverged, check_cells, check_real, check_sampling,
-                         check_tol)
+from ..sim import dynamics as dyn
+from ..sim.bitrock import NF
+from .._support.pickling import OwnsArrays
+from ..sim.bottomhole import DEFAULT_CELLS, read_surface
+from ..sim.params import OptionError, check_array
+from ..sim.simulator import SimulationDiverged, check_cells, check_real, check_sampling, check_tol
 from . import kernel
 
 PAUSE = 1.0  #: model time units between the kernel's returns to Python in advance()
@@ -308,7 +307,7 @@ class Model:
 
     def linear_model(self, n_cells: int = DEFAULT_CELLS, eps: float = 1e-6):
         """The linearisation about the stationary motion as a
-        :class:`drill_env.linear.LinearModel` (for ``rightmost_roots``/``count_roots``).
+        :class:`drill_env.analysis.linear.LinearModel` (for ``rightmost_roots``/``count_roots``).
 
         ``A0`` is the model's Jacobian at :meth:`stationary` with the surface slope of
         the helix (``Sp = v/w``: the surface under the bit frozen), the delayed part is
@@ -318,7 +317,7 @@ class Model:
         ``tau = period / w``; ``B = df/du`` (central differences), outputs the states.
         The structural roots are :meth:`sym_vectors`.
         """
-        from ..linear import LinearModel
+        from ..analysis.linear import LinearModel
 
         st = self.stationary(n_cells)
         n = self.n
@@ -384,7 +383,7 @@ class ModelSimulator(OwnsArrays):
     n_cells : int
         Cells of the bottom-hole profile over one blade spacing.
 
-    Bounds (checked up front; :class:`drill_env.params.OptionError` names the argument):
+    Bounds (checked up front; :class:`drill_env.sim.params.OptionError` names the argument):
 
     =============  ====================================  =====================
     argument       range                                 unit

@@ -149,10 +149,10 @@ def axial_P(s, xi_bar: float, kappa2_bar: float, tau_bar: float):
 
 def axial_roots(xi_bar: float, kappa2_bar: float, tau_bar: float, k: int = 3) -> np.ndarray:
     """The ``k`` rightmost roots (stretched time, ``Im >= 0``) of :func:`axial_P`, by
-    :func:`drill_env.linear.rightmost_roots` on the equivalent delay system ``x'' +
+    :func:`drill_env.analysis.linear.rightmost_roots` on the equivalent delay system ``x'' +
     xi_bar x' + (kappa_bar^2 + 1) x = x(t - tau_bar)`` (collocation, Newton refinement,
     argument-principle check)."""
-    from ..linear import LinearModel, rightmost_roots
+    from ..analysis.linear import LinearModel, rightmost_roots
 
     A0 = np.array([[0.0, 1.0], [-(kappa2_bar + 1.0), -xi_bar]])
     b1 = np.array([0.0, 1.0])

@@ -7,21 +7,21 @@ a hand-written kernel would).  Everything else is the main rig's machinery:
 
 * the Rosenbrock-W method: its tableau (``dynamics.TAB_*``, ``GAMMA``), and the error
   norm, step verdict and step-size controller (``ERR_EXP``, ``FAC_MAX``, ``H_FLOOR``)
-  are the functions :func:`drill_env.dynamics.advance` itself calls
+  are the functions :func:`drill_env.sim.dynamics.advance` itself calls
   (``dynamics.rw_solution, rw_valid, rw_judge, rw_fail_status, rw_next_step``), so both
   integrators take the same decisions the same way; the stage combinations and the
   step bookkeeping (exact landing on sample times and ``t_end``, the profile sweep),
   written out in ``dynamics.advance`` for its speed, are here for ``n`` states;
 * the regenerative delay is the angle-domain bottom-hole profile of
-  :mod:`drill_env.profile` (``read_surface`` under the bit before every evaluation,
+  :mod:`drill_env.sim.bottomhole` (``read_surface`` under the bit before every evaluation,
   ``sweep`` of the bit path after every accepted step);
 * the episode accumulators have the layout of ``dynamics.ACC_NAMES`` (exact trapezoid
-  integrals over every step), so :class:`drill_env.core.SmoothnessReward` reads them;
+  integrals over every step), so :class:`drill_env.task.rig.SmoothnessReward` reads them;
 * status codes are ``dynamics.OK, NONFINITE, SWEEP, BOUNDS, PIVOT``.
 
 What differs is only the linear algebra: the stage matrix ``I - gamma h J`` is a dense
 ``n x n`` matrix, factored once per step by LU with **partial pivoting**
-(:func:`lu_factor`, :func:`lu_solve`, from :mod:`drill_env.fixedla`: explicit loops in
+(:func:`lu_factor`, :func:`lu_solve`, from :mod:`drill_env._support.fixedla`: explicit loops in
 a fixed order, no BLAS/LAPACK, so the same bits on every machine); a pivot below
 ``1e-300`` is reported as ``PIVOT``.  The right-hand side is treated as autonomous
 within a step (no ``df/dt`` term: inputs are held over a step; a model with an explicit
@@ -43,13 +43,13 @@ import math
 import numba as nb
 import numpy as np
 
-from .. import dynamics as dyn
-from ..bitrock import F_PHASE, F_TOB, F_WOB, NF
-from ..dynamics import (A_TIME, BOUNDS, GAMMA, NONFINITE, NSTAGE, OK, PIVOT, RW_FAIL,
-                        RW_REJECT, SWEEP, TAB_A, TAB_C, TAB_CT, acc_extrema, acc_trapezoid,
-                        rw_fail_status, rw_judge, rw_next_step, rw_solution, rw_valid)
-from ..fixedla import lu_factor, lu_solve  # noqa: F401  (re-exported: the stage solves)
-from ..profile import read_surface, sweep
+from ..sim import dynamics as dyn
+from ..sim.bitrock import F_PHASE, F_TOB, F_WOB, NF
+from ..sim.dynamics import (A_TIME, BOUNDS, GAMMA, NONFINITE, NSTAGE, OK, PIVOT, RW_FAIL,
+                            RW_REJECT, SWEEP, TAB_A, TAB_C, TAB_CT, acc_extrema, acc_trapezoid,
+                            rw_fail_status, rw_judge, rw_next_step, rw_solution, rw_valid)
+from .._support.fixedla import lu_factor, lu_solve  # noqa: F401  (re-exported: the stage solves)
+from ..sim.bottomhole import read_surface, sweep
 
 __all__ = ["advance", "lu_factor", "lu_solve", "check_state", "observe_row", "rec_width",
            "NG", "G_SPEED", "REC_T", "REC_Y0", "OK", "NONFINITE", "SWEEP", "BOUNDS", "PIVOT",
@@ -180,7 +180,7 @@ def advance(rhs, integrand, y, prof, meta, t, t_end, h_max, tol, hstate, u, p, i
     y : (n,) float64
         State, updated in place (on failure: the last good state).
     prof, meta : arrays
-        The bottom-hole profile (:mod:`drill_env.profile`), updated in place.
+        The bottom-hole profile (:mod:`drill_env.sim.bottomhole`), updated in place.
     t, t_end : float
         Start and end time (model time units).
     h_max, tol : float

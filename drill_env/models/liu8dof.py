@@ -113,8 +113,8 @@ springs are conservative, the wall damping and friction only dissipate.
 
 *Axial cutting and the regenerative delay*: the shared law and profile (no copied
 physics).  ``d = n (z2 - S(phi2))`` with ``S`` the surface the previous blade left at the
-same angle (:mod:`drill_env.profile`, read by the kernel under ``phi2``, written with the
-path of ``z2``); ``W, T_b`` from :func:`drill_env.bitrock.bit_forces` (its phase I/II
+same angle (:mod:`drill_env.sim.bottomhole`, read by the kernel under ``phi2``, written with the
+path of ``z2``); ``W, T_b`` from :func:`drill_env.sim.bitrock.bit_forces` (its phase I/II
 law, bit bounce, the gate on backward cutting) with the main rig's bit, rock and
 smoothing parameters.
 
@@ -211,7 +211,7 @@ quantity               value           source / justification
 ``h_g``                0.05 m          effective gauge height: k_lc = eps h_g = 2.25 MN/m
 ``n, R_b, eps, sigma,  3, 0.22 m,      the main rig's bit and rock (Kamel et al. 2025,
 zeta, gamma, mu, l_n,  45, 45 MPa,     Tables 1-2) and smoothing constants, read by
-k_c, kv, kw``          0.8, 1.3, 0.3,  :func:`drill_env.bitrock.bit_forces`
+k_c, kv, kw``          0.8, 1.3, 0.3,  :func:`drill_env.sim.bitrock.bit_forces`
                        1.2 mm, 37.5
                        MN/m
 ``omega_0, wob_0``     60 rpm, 60 kN   operating point (stick-slip); the main rig's
@@ -225,7 +225,7 @@ Use
 ---
 ``Liu8DOFModel(**changes)`` takes any field of any group (:meth:`Liu8DOFParams.replace`);
 ``ModelSimulator(model)`` integrates it on the shared kernel; ``DrillString-Liu8DOF-v0``
-(:class:`drill_env.env.DrillStringEnv` with ``model="liu8dof"``, actions: ``Omega_0`` 0..4 ``omega_0`` and the
+(:class:`drill_env.envs.drill_string.DrillStringEnv` with ``model="liu8dof"``, actions: ``Omega_0`` 0..4 ``omega_0`` and the
 hook load ``H_0`` from twice the WOB set-point to the whole weight) observes, beside the
 default entries, the pipe speed, the whirl radii over the clearances (> 1: contact) and
 the whirl rates; :meth:`Liu8DOFModel.whirl_state` (contact flag, whirl radius, rate,
@@ -247,13 +247,13 @@ from dataclasses import dataclass, field, fields
 import numba as nb
 import numpy as np
 
-from ..bitrock import (F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB,
-                       F_WOB, NF, bit_forces)
-from .. import fixedmath as fm
-from ..dynamics import STICK_THRESHOLD
-from ..fixedla import solve as _fixed_solve
-from ..params import NP, P_N, Bit, Friction, RigParams, Rock, check_fields
-from ..profile import DEFAULT_CELLS
+from ..sim.bitrock import (F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB,
+                           F_WOB, NF, bit_forces)
+from .._support import fixedmath as fm
+from ..sim.dynamics import STICK_THRESHOLD
+from .._support.fixedla import solve as _fixed_solve
+from ..sim.params import NP, P_N, Bit, Friction, RigParams, Rock, check_fields
+from ..sim.bottomhole import DEFAULT_CELLS
 from .base import Model, ModelState, helix_profile
 
 __all__ = ["Liu8DOFModel", "Liu8DOFParams", "Pipe", "BHA", "Damping", "Borehole",
@@ -276,7 +276,7 @@ U_OMEGA, U_HOOK = 0, 1  #: top-drive speed [rad/s], hook load H_0 [N]
 NU = 2
 
 # model slots of the parameter array (after the NP slots of a RigParams array, whose
-# bit/rock/friction entries are what drill_env.bitrock.bit_forces reads)
+# bit/rock/friction entries are what drill_env.sim.bitrock.bit_forces reads)
 (Q_M1, Q_M2, Q_J1, Q_J2, Q_E1, Q_E2, Q_KA, Q_KT, Q_KB, Q_L, Q_CA, Q_CT, Q_CB, Q_C1, Q_C2,
  Q_R1, Q_R2, Q_KW, Q_CW, Q_MUK1, Q_MUS1, Q_MUK2, Q_MUS2, Q_VST, Q_VF, Q_KLC, Q_G, Q_GEO,
  Q_INCL1, Q_INCL2, Q_WD, Q_VD) = range(NP, NP + 32)
@@ -351,10 +351,10 @@ def rhs(y, t, u, S, Sp, p, f, jac, frc, want_jac):
     y : (19,) state (SI, see :data:`STATE_NAMES`); ``t`` time [s] (unused: autonomous).
     u : (2,) inputs: top-drive speed ``Omega_0`` [rad/s], hook load ``H_0`` [N].
     S, Sp : rock surface height [m] (positive down) and slope ``dS/dphi`` [m/rad] under
-        the bit (the regenerative delay, :mod:`drill_env.profile`).
+        the bit (the regenerative delay, :mod:`drill_env.sim.bottomhole`).
     p : packed parameters (:meth:`Liu8DOFParams.to_array`).
     f : (19,) output ``dy/dt``; ``jac`` (19, 19) output ``df/dy`` if ``want_jac``.
-    frc : (NF,) output, the bit forces of :func:`drill_env.bitrock.bit_forces`.
+    frc : (NF,) output, the bit forces of :func:`drill_env.sim.bitrock.bit_forces`.
 
     Returns
     -------
@@ -840,7 +840,7 @@ class Liu8DOFParams:
     def depth_for_wob(self, wob: float, omega: float) -> float:
         """Depth of cut per revolution ``d`` [m] at which the shared bit-rock law gives
         ``wob`` [N] while drilling steadily at ``omega`` [rad/s] (the feed ``d omega /
-        2 pi``); Newton on :func:`drill_env.bitrock.bit_forces` (phase I or II)."""
+        2 pi``); Newton on :func:`drill_env.sim.bitrock.bit_forces` (phase I or II)."""
         pa = self._bit_array()
         out = np.empty(NF)
         c_w = self.bit.zeta * self.rock.eps * self.bit.R_b
@@ -866,7 +866,7 @@ class Liu8DOFParams:
 
     def to_array(self) -> np.ndarray:
         """The flat float64 vector :func:`rhs` reads: the bit/rock/friction slots of
-        :meth:`drill_env.params.RigParams.to_array` (read by the shared bit-rock law),
+        :meth:`drill_env.sim.params.RigParams.to_array` (read by the shared bit-rock law),
         then the model slots ``Q_*``."""
         a = np.zeros(NPAR)
         a[:NP] = self._bit_array()
@@ -1038,7 +1038,7 @@ class Liu8DOFModel(Model):
         """The stationary motion of the balanced string (eccentricities 0): Newton on the
         accelerations over the lateral positions, the pipe stretch and twists and the
         hook load, for the WOB set-point (the Newton steps solved by
-        :func:`drill_env.fixedla.solve`: the same bits on every machine).  Returns
+        :func:`drill_env._support.fixedla.solve`: the same bits on every machine).  Returns
         ``(y, u, d)`` (``phi2 = 0``)."""
         if self._stationary_cache is not None:
             return self._stationary_cache

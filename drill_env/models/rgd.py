@@ -30,7 +30,7 @@ RGD is ``kappa^2 = xi = 0`` (the weight on bit is the hook's ``W_hook = W_0``; `
 is then decoupled: it integrates the feed set-point ``v_top`` as a reference) and
 ``eta = 0``; the top turns at ``w_top = omega_0``.
 
-Bit-rock law: :func:`drill_env.bitrock.bit_forces`, parameter mapping
+Bit-rock law: :func:`drill_env.sim.bitrock.bit_forces`, parameter mapping
 ----------------------------------------------------------------------
 The seed's law is ``W = n (delta_n + W^f_n)``, ``T = n (delta_n + beta W^f_n)``,
 ``W^f_n = lambda sat((alpha + Theta + alpha*) / (2 alpha*)) sat(n delta_n / delta*)``.
@@ -101,12 +101,12 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..bitrock import (F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB,
-                       F_WOB, bit_forces, bit_forces_py)
-from ..dynamics import STICK_THRESHOLD
-from ..params import (NP, P_BV, P_BW, P_EPS, P_GAMMA, P_GATE, P_KC, P_KV, P_KW, P_MU, P_N,
-                      P_RB, P_SIGMA, P_WL, P_ZETA, check_fields)
-from ..profile import DEFAULT_CELLS
+from ..sim.bitrock import (F_DTOB_DD, F_DTOB_DV, F_DTOB_DW, F_DWOB_DD, F_DWOB_DV, F_PHASE, F_TOB,
+                           F_WOB, bit_forces, bit_forces_py)
+from ..sim.dynamics import STICK_THRESHOLD
+from ..sim.params import (NP, P_BV, P_BW, P_EPS, P_GAMMA, P_GATE, P_KC, P_KV, P_KW, P_MU, P_N,
+                          P_RB, P_SIGMA, P_WL, P_ZETA, check_fields)
+from ..sim.bottomhole import DEFAULT_CELLS
 from .base import Model, ModelState, helix_profile
 
 __all__ = ["RGDParams", "RGDModel", "family_rhs", "family_integrand", "pack_family",
@@ -117,7 +117,7 @@ X_BIT, V_BIT, TH, W, X_TOP, TH_TOP = range(6)
 INPUT_NAMES = ("w_top", "v_top", "w_hook")
 U_WTOP, U_VTOP, U_HOOK = range(3)
 
-# packed parameters: the bit_forces slots of drill_env.params (P_*), then these
+# packed parameters: the bit_forces slots of drill_env.sim.params (P_*), then these
 (Q_PSI, Q_K2, Q_XI, Q_ETA, Q_INCL, Q_WEPS, Q_WD, Q_VD, Q_TORS) = range(NP, NP + 9)
 NQ = NP + 9
 

@@ -1,9 +1,9 @@
 """The control task over ``N`` rows of a variant :class:`~drill_env.models.base.Model`.
 
 :class:`ModelCore` is the variants' side of the environment contract that
-:class:`drill_env.env.DrillStringEnv` and :class:`drill_env.vector_env.DrillStringVectorEnv`
-compose (the main rig's side is :class:`drill_env.core.DrillCore`; the contract is
-documented in :mod:`drill_env.env`).  It knows nothing of Gymnasium.
+:class:`drill_env.envs.drill_string.DrillStringEnv` and :class:`drill_env.envs.vector.DrillStringVectorEnv`
+compose (the main rig's side is :class:`drill_env.task.rig.DrillCore`; the contract is
+documented in :mod:`drill_env.envs.drill_string`).  It knows nothing of Gymnasium.
 
 Each row is one :class:`~drill_env.models.base.ModelSimulator` on the shared kernel;
 a step advances the active rows one after the other (the same operations as a single
@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import dynamics as dyn
-from ..core import (MAX_ENVS, MAX_HORIZON, ActionMap, SmoothnessReward, check_reset_options,
-                    piecewise_action)
-from ..params import OptionError, check_int, check_real
-from ..profile import DEFAULT_CELLS
-from ..simulator import SimulationDiverged
+from ..sim import dynamics as dyn
+from ..task.rig import (MAX_ENVS, MAX_HORIZON, ActionMap, SmoothnessReward, check_reset_options,
+                        piecewise_action)
+from ..sim.params import OptionError, check_int, check_real
+from ..sim.bottomhole import DEFAULT_CELLS
+from ..sim.simulator import SimulationDiverged
 from . import kernel
 from .base import Model, ModelSimulator, ModelState, _fresh_acc
 
@@ -103,7 +103,7 @@ class _ModelActions:
 
     def to_physical(self, a: np.ndarray) -> np.ndarray:
         """The full input vector an action ``a`` (``(dim,)``, clipped) commands: the
-        piecewise-linear map of :func:`drill_env.core.piecewise_action` around the
+        piecewise-linear map of :func:`drill_env.task.rig.piecewise_action` around the
         nominal inputs (``a = 0``: nominal, ``-1``/``+1``: the model's bounds)."""
         c = self.channels
         u = self.u_nom.copy()
@@ -116,7 +116,7 @@ class ModelCore:
     """``n`` rows of a variant model as a control task (see the module docstring).
 
     Parameters are the environment's keyword arguments for a variant model (documented
-    in :class:`drill_env.env.DrillStringEnv`'s *Variant models* section): ``model`` (a
+    in :class:`drill_env.envs.drill_string.DrillStringEnv`'s *Variant models* section): ``model`` (a
     key of :data:`drill_env.models.MODELS` or a :class:`Model`), ``params``,
     ``control_dt``, ``episode_steps``, ``action_inputs``, ``alpha``, ``reward_velocity``,
     ``start``, ``perturb``, ``settle``, ``charge_remaining``, ``obs_clip``, ``h_max``,
@@ -267,7 +267,7 @@ class ModelCore:
 
     def step(self, actions: np.ndarray, active=None):
         """One control period for every row (or the rows of bool mask ``active``):
-        ``(obs, reward, terminated, reasons)`` as :meth:`drill_env.core.DrillCore.step`.
+        ``(obs, reward, terminated, reasons)`` as :meth:`drill_env.task.rig.DrillCore.step`.
         On divergence the row terminates and its failing step and the steps left to
         ``episode_steps`` are charged ``-charge_remaining`` each."""
         n = self.n

@@ -1,0 +1,1 @@
+"""The benchmark's protocol: scenario suites, episode runs, statistics and result tables."""

@@ -1,0 +1,1 @@
+"""The command-line programs (installed as ``drill-env-*``; ``scripts/*.py`` run them too)."""

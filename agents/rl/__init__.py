@@ -1,0 +1,2 @@
+"""Reinforcement learning: the Stable-Baselines3 glue, residual policies, training,
+its configs, RL Zoo wrappers and hyperparameter tuning."""

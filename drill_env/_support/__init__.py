@@ -1,0 +1,2 @@
+"""Internal support: machine-independent arithmetic, the numba kernel cache and
+pickling.  Not part of the public API."""
