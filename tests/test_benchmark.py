@@ -20,7 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.bench import suite as agents_bench
+from agents.bench import blocks, protocol, provenance, report, stats
+from agents.bench import board as bench_board
+from agents.bench import runs as bench_runs
 from agents.controllers import registry
 from agents.controllers.base import Controller
 
@@ -34,11 +36,7 @@ METRIC_COLS = ("si_bha", "si_bit", "ssi", "stick_fraction", "off_bottom_fraction
                "energy_per_m_mj", "mse_mpa", "return", "terminated")
 
 
-def _load_bench():
-    return importlib.import_module("agents.cli.benchmark")
-
-
-bench = _load_bench()
+bench = importlib.import_module("agents.cli.benchmark")
 
 
 class StandInOpenLoop(Controller):
@@ -116,6 +114,7 @@ old typed table
 
 tail
 """
+TOP = "# top\n<!-- leaderboard-top:start -->\n<!-- leaderboard-top:end -->\nend\n"
 
 
 @pytest.fixture(scope="module")
@@ -125,29 +124,32 @@ def quick_runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("bench")
     readme = base / "README.md"
     readme.write_text(README)
+    (base / "docs").mkdir()
+    top = base / "TOP.md"
+    top.write_text(TOP)
     a, b = base / "a", base / "b"
     rc = _run_bench(["--quick", "--out", a, "--scenario", "wd_rpm=90,vd_mm_s=5",
-                     "--update-readme", readme])
+                     "--update-readme", readme, "--readme-top", top])
     assert rc == 0
     rc = _run_bench(["--quick", "--out", b, "--scenario", "wd_rpm=90,vd_mm_s=5",
                      "--workers", "2"])
     assert rc == 0
-    return a, b, readme
+    return a, b, readme, top
 
 
 # -- end to end --------------------------------------------------------------------------
 def test_quick_outputs(quick_runs):
-    a, _, _ = quick_runs
+    a = quick_runs[0]
     for f in ("leaderboard.csv", "leaderboard.md", "critical_traces.png", "runs.csv",
               "controllers.csv", "leaderboard.json", "provenance.json"):
         assert (a / f).is_file() and (a / f).stat().st_size > 0, f
     rows = _read_csv(a / "leaderboard.csv")
     assert set(REQUIRED) <= set(rows[0])
-    assert set(agents_bench.CI_COLUMNS) <= set(rows[0])
+    assert set(bench_runs.CI_COLUMNS) <= set(rows[0])
     runs = _read_csv(a / "runs.csv")
     assert len(runs) == 2 * len(rows)  # one per start
     prov = json.loads((a / "provenance.json").read_text())
-    for k in bench.PACKAGES:
+    for k in provenance.PACKAGES:
         assert k in prov["packages"]
     assert prov["starts"] == 2 and prov["physics_hash"] and "avx2" in prov["cpu"]
     assert prov["command"].startswith("python scripts/benchmark.py --")
@@ -155,12 +157,12 @@ def test_quick_outputs(quick_runs):
     # the block depends on the files of the policies it ran: none here
     assert not any(f.startswith("agents/policies/") for f in prov["input_files"])
     registry.discover_policies()
-    files = bench.input_files(controllers=["open_loop", "ppo_residual_rock"])
+    files = provenance.input_files(controllers=["open_loop", "ppo_residual_rock"])
     assert {f"agents/policies/ppo_residual_rock{x}" for x in (".zip", ".json",
                                                               ".vecnormalize.pkl")} <= set(files)
     assert not any("_s1" in f or "recurrent" in f for f in files)
-    assert "agents/policies/MANIFEST" in bench.input_files()  # no controller list: all
-    scen = [*bench.QUICK_SCENARIOS, "wd90_vd5"]
+    assert "agents/policies/MANIFEST" in provenance.input_files()  # no controller list: all
+    scen = [*protocol.QUICK_SCENARIOS, "wd90_vd5"]
     assert [(r["controller"], r["scenario"]) for r in rows] == \
         [(c, s) for c in CONTROLLERS for s in scen]
     for r in rows:
@@ -168,8 +170,8 @@ def test_quick_outputs(quick_runs):
         assert r["held_out"] == ("True" if r["scenario"] == "wd90_vd5" else "False")
         # --quick: K = 2 seeded starts per cell, their extra settles listed
         assert r["seed"] == "0;1" and r["n_seeds"] == "2"
-        assert r["start_extra_s"] == ";".join(f"{bench.start_extra_s(k):g}" for k in (0, 1))
-        assert r["start_gap_m"] == ";".join(f"{bench.start_gap_m(k):g}" for k in (0, 1))
+        assert r["start_extra_s"] == ";".join(f"{protocol.start_extra_s(k):g}" for k in (0, 1))
+        assert r["start_gap_m"] == ";".join(f"{protocol.start_gap_m(k):g}" for k in (0, 1))
         assert r["obs"] == "full" and r["status"] == "ok"
         lo, mean, hi = (float(r[k]) for k in ("si_bha_lo", "si_bha", "si_bha_hi"))
         assert lo <= mean <= hi
@@ -188,7 +190,7 @@ def test_quick_outputs(quick_runs):
 
 
 def test_quick_open_loop_is_the_rigid_stick_slip(quick_runs):
-    a, _, _ = quick_runs
+    a = quick_runs[0]
     rows = {(r["controller"], r["scenario"]): r for r in _read_csv(a / "leaderboard.csv")}
     ol = rows[(CONTROLLERS[0], "critical")]
     # the rigid rig at the critical point is in stick-slip: SI ~ 0.8, bit stops
@@ -197,7 +199,7 @@ def test_quick_open_loop_is_the_rigid_stick_slip(quick_runs):
 
 
 def test_deterministic_and_independent_of_workers(quick_runs):
-    a, b, _ = quick_runs
+    a, b = quick_runs[:2]
     ra, rb = _read_csv(a / "leaderboard.csv"), _read_csv(b / "leaderboard.csv")
     assert len(ra) == len(rb)
     for x, y in zip(ra, rb):
@@ -229,19 +231,36 @@ def test_model_based_design_is_worker_independent(tmp_path):
             assert x[k] == y[k], (x["scenario"], k, x[k], y[k])
 
 
-def test_update_readme_replaces_block(quick_runs):
-    a, _, readme = quick_runs
+def test_update_page_writes_the_block_its_metadata_and_figure(quick_runs):
+    """``--update-readme`` (the old name of ``--update-page``) replaces the block between
+    the markers; the metadata (body hash, protocol, provenance) is in the JSON beside the
+    page, the interval figure beside it too, and ``--readme-top`` wrote the top rows with
+    a link to the page and their hash in the same JSON."""
+    a, _, readme, top = quick_runs
     text = readme.read_text()
     assert "old typed table" not in text
     assert text.startswith("# project\n\nintro\n\n<!-- leaderboard:start -->")
     assert text.endswith("<!-- leaderboard:end -->\n\ntail\n")
+    assert "leaderboard-meta" not in text and len(text) < 6000  # no JSON comment in the page
     block = text.split("<!-- leaderboard:start -->")[1].split("<!-- leaderboard:end -->")[0]
     assert "python scripts/benchmark.py" in block and "--quick" in block
     assert (a / "leaderboard.md").read_text().strip() in block
-    meta, body = bench.parse_block(block)
-    assert meta["body_sha256"] == bench.block_body_sha256(body)
+    meta, body = blocks.read_page(readme)
+    assert meta["body_sha256"] == blocks.block_body_sha256(body)
     assert meta["protocol"]["starts"] == 2 and meta["protocol"]["quick"]
+    assert meta["provenance"]["physics_hash"] and "drill_env/sim/dynamics.py" in meta["input_files"]
     assert body.splitlines()[2].startswith("Provenance: commit ")
+    assert "](README.png)" in body
+    assert (readme.parent / "README.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (a / "leaderboard.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    entries = json.loads(blocks.meta_path(readme).read_text())
+    tb = blocks.read_top(top)
+    assert entries["leaderboard-top"]["body_sha256"] == blocks.block_body_sha256(tb)
+    assert entries["leaderboard-top"]["page_body_sha256"] == meta["body_sha256"]
+    assert "[README.md](README.md)" in tb and top.read_text().endswith("end\n")
+    ranked = [d for d in csv.DictReader(open(a / "controllers.csv"))]
+    assert [ln.split(" | ")[1] for ln in tb.splitlines() if ln.startswith("| ")][1:] == \
+        [r["controller"] for r in ranked][:blocks.TOP_ROWS]
 
 
 # -- argument errors (exit 2 before anything runs) ----------------------------------------
@@ -258,23 +277,23 @@ def test_bad_scenario_exits_2(tmp_path, spec, msg):
 
 
 def test_parse_scenario_unit():
-    assert bench.parse_scenario("wd_rpm=90, vd_mm_s=5") == {"wd_rpm": 90.0, "vd_mm_s": 5.0}
-    assert bench.parse_scenario("eps_mpa=60,ln_mm=2") == {"eps_mpa": 60.0, "ln_mm": 2.0}
+    assert protocol.parse_scenario("wd_rpm=90, vd_mm_s=5") == {"wd_rpm": 90.0, "vd_mm_s": 5.0}
+    assert protocol.parse_scenario("eps_mpa=60,ln_mm=2") == {"eps_mpa": 60.0, "ln_mm": 2.0}
     for bad in ("", "wd_rpm=0", "cmr_pct=0", "cmr_pct=0.5", "lp_m=nan", "wd_rpm=1,wd_rpm=2",
                 "sigma_mpa=-1"):
         with pytest.raises(Exception):
-            bench.parse_scenario(bad)
-    assert bench.scenario_name({"wd_rpm": 90.0, "vd_mm_s": 5.0}) == "wd90_vd5"
+            protocol.parse_scenario(bad)
+    assert protocol.scenario_name({"wd_rpm": 90.0, "vd_mm_s": 5.0}) == "wd90_vd5"
 
 
 def test_held_out_flag_adds_the_preregistered_scenarios(tmp_path):
     a = bench.parse_args(["--quick", "--held-out", "--scenario", "wd_rpm=100",
                           "--out", str(tmp_path)])
     held = [(n, o) for n, o, h in a.scenarios if h]
-    assert [n for n, _ in held] == [bench.scenario_name(h) for h in bench.HELD_OUT] + ["wd100"]
-    for (_, opts), h in zip(held, bench.HELD_OUT):
-        assert opts == dict(bench.CRITICAL, **h)
-    names = {bench.scenario_name(h) for h in bench.HELD_OUT}
+    assert [n for n, _ in held] == [protocol.scenario_name(h) for h in protocol.HELD_OUT] + ["wd100"]
+    for (_, opts), h in zip(held, protocol.HELD_OUT):
+        assert opts == dict(protocol.CRITICAL, **h)
+    names = {protocol.scenario_name(h) for h in protocol.HELD_OUT}
     for argv, on in (([], True), (["--no-held-out"], False), (["--quick"], False)):
         a = bench.parse_args([*argv, "--out", str(tmp_path)])
         assert ({n for n, _, h in a.scenarios if h} == names) is on, argv
@@ -289,6 +308,76 @@ def test_update_readme_without_markers_is_an_error(tmp_path):
     assert not (tmp_path / "o").exists()
     p = _cli("--quick", "--out", tmp_path / "o", "--update-readme", tmp_path / "missing.md")
     assert p.returncode == 2 and not (tmp_path / "missing.md").exists()
+
+
+def test_every_output_is_checked_before_any_run(tmp_path):
+    """``--out`` an existing file or an unwritable place, the page's metadata or figure
+    path a directory, a ``--readme-top`` without markers: exit 2 with one line naming the
+    output, before the first run (no folder made, no page changed)."""
+    page = tmp_path / "page.md"
+    page.write_text("<!-- leaderboard:start -->\n<!-- leaderboard:end -->\n")
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    cases = [(["--out", afile], f"--out {afile}: exists and is not a directory"),
+             (["--out", "/proc/x"], "--out /proc/x: cannot be created")]
+    (tmp_path / "o2").mkdir()
+    (tmp_path / "o2" / "runs.csv").mkdir()
+    cases.append((["--out", tmp_path / "o2"], "runs.csv: is a directory"))
+    (tmp_path / "page.meta.json").mkdir()
+    cases.append((["--out", tmp_path / "o", "--update-page", page],
+                  "page.meta.json: is a directory"))
+    for argv, msg in cases:
+        p = _cli("--quick", "--controllers", "open_loop", "--no-progress", *argv, timeout=60)
+        assert p.returncode == 2, (argv, p.stderr)
+        line = p.stderr.strip().splitlines()[-1]
+        assert msg in line and "Traceback" not in p.stderr, (argv, p.stderr)
+        assert "runs of" not in p.stderr  # nothing ran
+    (tmp_path / "page.meta.json").rmdir()
+    (tmp_path / "page.png").mkdir()
+    with pytest.raises(SystemExit) as exc:
+        bench.parse_args(["--quick", "--out", str(tmp_path / "o"), "--update-page", str(page)])
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit):  # the README without its top markers
+        bench.parse_args(["--quick", "--out", str(tmp_path / "o"), "--update-page", str(page),
+                          "--readme-top", str(afile)])
+    assert not (tmp_path / "o").exists() and "leaderboard:end" in page.read_text()
+
+
+class FailsOnHardRock(StandInOpenLoop):
+    """Test-local stand-in that raises on the ``hard_rock`` scenario (eps 60 MPa)."""
+
+    def act(self, obs, info):
+        if self.env.scenario.params.eps > 50e6:
+            raise RuntimeError("boom on hard rock")
+        return super().act(obs, info)
+
+
+def test_a_failed_run_keeps_the_runs_done_before_it(tmp_path, capsys):
+    """``runs.csv`` is written as each cell completes: a run that raises (without
+    ``--keep-going``) ends the benchmark with exit 1, and the runs of the cells completed
+    before it are on disk, exact."""
+    registry.register("fails_hard", f"{__name__}:FailsOnHardRock", overwrite=True)
+    try:
+        rc = bench.main(["--quick", "--out", str(tmp_path / "o"), "--controllers",
+                         "fails_hard", "--no-progress", "--workers", "1"])
+    finally:
+        registry.REGISTRY.pop("fails_hard", None)
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "boom on hard rock" in err and "runs.csv" in err
+    rows = _read_csv(tmp_path / "o" / "runs.csv")
+    assert [(r["scenario"], r["seed"]) for r in rows] == [("critical", "0"), ("critical", "1")]
+    assert all(math.isfinite(float(r["si_bha"])) and r["status"] == "ok" for r in rows)
+    assert not (tmp_path / "o" / "leaderboard.csv").exists()
+
+
+def test_row_log_flushes_each_write(tmp_path):
+    path = tmp_path / "t.csv"
+    with bench_runs.RowLog(path, ("a", "b")) as log:
+        log.write([{"a": 0.1, "b": "x"}])
+        assert _read_csv(path) == [{"a": repr(0.1), "b": "x"}]  # on disk before closing
+        log.write([{"a": math.nan}])
+    assert _read_csv(path)[1] == {"a": "nan", "b": ""}
 
 
 def test_unknown_controller_exits_2(tmp_path):
@@ -315,7 +404,7 @@ def test_rig4dof_benchmark_runs_the_absorber_free_controllers(tmp_path):
     torsional loops cut the sticking."""
     out = tmp_path / "o"
     a = bench.parse_args(["--env", "DrillString-Rig4DOF-v0", "--quick", "--out", str(out)])
-    assert a.controllers == list(bench.ENVS["DrillString-Rig4DOF-v0"])
+    assert a.controllers == list(protocol.ENVS["DrillString-Rig4DOF-v0"])
     assert bench.main(["--env", "DrillString-Rig4DOF-v0", "--quick", "--out", str(out),
                        "--controllers", "open_loop,soft_torque", "--no-progress"]) == 0
     rows = {(r["controller"], r["scenario"]): r
@@ -338,21 +427,25 @@ def test_field_track_runs_the_field_legal_controllers_under_the_preset(tmp_path)
     assert not {"soft_torque_absorber", "fixed_absorber", "lqr"} & set(a.controllers)
     assert all(registry.get(n).obs == "field" for n in a.controllers
                if registry.get(n).kind == "rl")
-    assert not any(registry.get(n).obs == "field" for n in bench.track_controllers("main"))
+    assert not any(registry.get(n).obs == "field" for n in bench_runs.track_controllers("main"))
     out = tmp_path / "o"
     readme = tmp_path / "R.md"
     readme.write_text("a\n<!-- leaderboard:start -->\nmain\n<!-- leaderboard:end -->\n"
                       "<!-- leaderboard-field:start -->\n<!-- leaderboard-field:end -->\n")
+    blocks.meta_path(readme).write_text('{"leaderboard": {"body_sha256": "kept"}}')
     assert bench.main(["--track", "field", "--quick", "--out", str(out), "--no-progress",
                        "--controllers", "open_loop,soft_torque_skyhook", "--workers", "1",
-                       "--update-readme", str(readme)]) == 0
+                       "--update-page", str(readme)]) == 0
     rows = list(csv.DictReader(open(out / "runs.csv")))
     assert {r["obs"] for r in rows} == {"field"} and len(rows) == 8
     text = readme.read_text()
     assert "\nmain\n" in text  # the main block is untouched
-    i, j = bench.check_markers(text, "field")
-    assert "Generated with `python scripts/benchmark.py --track field" in text[i:j]
-    assert "| field (noisy surface" in text[i:j]
+    meta, body = blocks.read_page(readme, "field")
+    assert body.startswith("Generated with `python scripts/benchmark.py --track field")
+    assert "| field (noisy surface" in body and meta["protocol"]["track"] == "field"
+    # the main block's entry beside the page is kept
+    assert json.loads(blocks.meta_path(readme).read_text())["leaderboard"] == \
+        {"body_sha256": "kept"}
     assert json.loads((out / "provenance.json").read_text())["protocol"]["track"] == "field"
     # an oracle (or a controller without a field mode) named on the field track is refused
     assert bench.main(["--track", "field", "--quick", "--out", str(tmp_path / "p"),
@@ -435,22 +528,22 @@ def test_register_policy_hook(tmp_path):
 
 # -- the statistical protocol ----------------------------------------------------------------
 def test_start_extra_is_seeded_and_bounded():
-    ex = [agents_bench.start_extra_s(k) for k in range(50)]
-    assert ex == [agents_bench.start_extra_s(k) for k in range(50)]  # deterministic
-    assert all(0.0 <= x <= agents_bench.START_EXTRA_S for x in ex)
+    ex = [protocol.start_extra_s(k) for k in range(50)]
+    assert ex == [protocol.start_extra_s(k) for k in range(50)]  # deterministic
+    assert all(0.0 <= x <= protocol.START_EXTRA_S for x in ex)
     assert len(set(ex)) > 45 and all(x == round(x, 3) for x in ex)  # ms grid
-    assert agents_bench.start_extra_s(3, 0.0) == 0.0
-    assert agents_bench.start_extra_s(3, 1.0) <= 1.0
+    assert protocol.start_extra_s(3, 0.0) == 0.0
+    assert protocol.start_extra_s(3, 1.0) <= 1.0
 
 
 def test_start_gap_is_seeded_bounded_and_its_own_stream():
-    gaps = [agents_bench.start_gap_m(k) for k in range(50)]
-    assert gaps == [agents_bench.start_gap_m(k) for k in range(50)]  # deterministic
-    assert all(0.0 <= g <= agents_bench.START_GAP_M for g in gaps)
+    gaps = [protocol.start_gap_m(k) for k in range(50)]
+    assert gaps == [protocol.start_gap_m(k) for k in range(50)]  # deterministic
+    assert all(0.0 <= g <= protocol.START_GAP_M for g in gaps)
     assert len(set(gaps)) > 45 and all(abs(g * 1e6 - round(g * 1e6)) < 1e-6 for g in gaps)
-    assert agents_bench.start_gap_m(3, 0.0) == 0.0
+    assert protocol.start_gap_m(3, 0.0) == 0.0
     # not the extra settle's draw rescaled: the two perturbations are independent
-    ex = [agents_bench.start_extra_s(k) for k in range(50)]
+    ex = [protocol.start_extra_s(k) for k in range(50)]
     assert abs(np.corrcoef(gaps, ex)[0, 1]) < 0.5
 
 
@@ -473,17 +566,17 @@ def test_gap_start_is_an_independent_steady_start():
         ctrl = registry.make("stand_in4", env)
         sc, n = env.unwrapped.scenario, env.unwrapped.core.batch.n_cells
         plain_st = steady_start(sc, n_cells=n)
-        gap = agents_bench.start_gap_m(0)
+        gap = protocol.start_gap_m(0)
         assert gap > 0
-        st = agents_bench.perturbed_start(0.0, gap)(sc, plain_st)
+        st = protocol.perturbed_start(0.0, gap)(sc, plain_st)
         ref = steady_start(dataclasses.replace(sc, rock_gap=sc.rock_gap + gap), n_cells=n)
         np.testing.assert_array_equal(st.y, ref.y)
         np.testing.assert_array_equal(st.profile, ref.profile)
         assert st.t == 0.0 and not np.array_equal(st.y, plain_st.y)
-        both = agents_bench.perturbed_start(1.234, gap)(sc, plain_st)
+        both = protocol.perturbed_start(1.234, gap)(sc, plain_st)
         assert both.t == 0.0 and not np.array_equal(both.y, st.y)
         res = run_episode(env, ctrl, seed=0, record=True,
-                          start=agents_bench.perturbed_start(1.234, gap))
+                          start=protocol.perturbed_start(1.234, gap))
         plain = run_episode(env, ctrl, seed=0, record=True)
     finally:
         registry.REGISTRY.pop("stand_in4", None)
@@ -504,9 +597,9 @@ def test_perturbed_start_is_the_steady_start_advanced():
         ctrl = registry.make("stand_in3", env)
         plain = run_episode(env, ctrl, seed=0, record=True)
         same = run_episode(env, ctrl, seed=0, record=True,
-                           start=agents_bench.perturbed_start(0.0))
+                           start=protocol.perturbed_start(0.0))
         moved = run_episode(env, ctrl, seed=0, record=True,
-                            start=agents_bench.perturbed_start(1.234))
+                            start=protocol.perturbed_start(1.234))
     finally:
         registry.REGISTRY.pop("stand_in3", None)
     assert plain.metrics == same.metrics
@@ -516,42 +609,42 @@ def test_perturbed_start_is_the_steady_start_advanced():
     from drill_env.sim.simulator import steady_start
 
     plain_st = steady_start(env.unwrapped.scenario, n_cells=env.unwrapped.core.batch.n_cells)
-    st = agents_bench.perturbed_start(1.234)(env.unwrapped.scenario, plain_st)
+    st = protocol.perturbed_start(1.234)(env.unwrapped.scenario, plain_st)
     assert st.t == 0.0 and not np.array_equal(st.y, plain_st.y)
-    assert agents_bench.perturbed_start(0.0)(env.unwrapped.scenario, plain_st) is plain_st
+    assert protocol.perturbed_start(0.0)(env.unwrapped.scenario, plain_st) is plain_st
 
 
 def test_iqm_and_bootstrap_intervals():
     from scipy.stats import trim_mean
 
     x = np.random.default_rng(1).normal(size=9)
-    assert agents_bench.iqm(x) == pytest.approx(trim_mean(x, 0.25))
-    assert agents_bench.iqm([1.0, 2.0, 3.0, 4.0, 100.0]) == 3.0
+    assert stats.iqm(x) == pytest.approx(trim_mean(x, 0.25))
+    assert stats.iqm([1.0, 2.0, 3.0, 4.0, 100.0]) == 3.0
     # degenerate cases: equal values -> (v, v); one value or NaN -> undefined
-    assert agents_bench.bootstrap_ci([[0.5, 0.5, 0.5]]) == (0.5, 0.5)
-    assert all(math.isnan(v) for v in agents_bench.bootstrap_ci([[0.5]]))
-    assert all(math.isnan(v) for v in agents_bench.bootstrap_ci([[0.5, math.nan]]))
+    assert stats.bootstrap_ci([[0.5, 0.5, 0.5]]) == (0.5, 0.5)
+    assert all(math.isnan(v) for v in stats.bootstrap_ci([[0.5]]))
+    assert all(math.isnan(v) for v in stats.bootstrap_ci([[0.5, math.nan]]))
     strata = [[0.30, 0.32, 0.31, 0.35, 0.29], [1.0, 1.2, 1.1, 0.9, 1.5]]
-    lo, hi = agents_bench.bootstrap_ci(strata)
-    assert lo < agents_bench.point(strata) < hi
-    assert (lo, hi) == agents_bench.bootstrap_ci(strata)  # fixed seed: reproducible
-    qlo, qhi = agents_bench.bootstrap_ci(strata, "iqm")
-    assert qlo <= agents_bench.point(strata, "iqm") <= qhi
+    lo, hi = stats.bootstrap_ci(strata)
+    assert lo < stats.point(strata) < hi
+    assert (lo, hi) == stats.bootstrap_ci(strata)  # fixed seed: reproducible
+    qlo, qhi = stats.bootstrap_ci(strata, "iqm")
+    assert qlo <= stats.point(strata, "iqm") <= qhi
     # the paired relative difference: b is ~half of a
     a = [[0.40, 0.41, 0.39, 0.42, 0.38]] * 3
     b = [[0.20, 0.25, 0.22, 0.21, 0.23]] * 3
-    v, lo, hi = agents_bench.relative_difference_ci(a, b)
+    v, lo, hi = stats.relative_difference_ci(a, b)
     assert v == pytest.approx(0.222 / 0.4 - 1) and lo < v < hi < -0.4
 
 
 def test_overlapping_intervals_share_a_rank():
-    r = agents_bench.overlap_ranks([(0.20, 0.18, 0.22), (0.21, 0.20, 0.25),
+    r = stats.overlap_ranks([(0.20, 0.18, 0.22), (0.21, 0.20, 0.25),
                                     (0.50, 0.45, 0.55), (math.nan,) * 3,
                                     (0.30, 0.24, 0.31), (0.90, math.nan, math.nan)])
     # 0.20, 0.21 and 0.30 overlap in a chain: one group, rank 1 (tied); then 0.50 (4th),
     # the point-only 0.90 (5th), the NaN last
     assert r == [(1, True), (1, True), (4, False), (6, False), (1, True), (5, False)]
-    assert agents_bench.overlap_ranks([(0.1, 0.05, 0.15), (0.3, 0.2, 0.4)]) == \
+    assert stats.overlap_ranks([(0.1, 0.05, 0.15), (0.3, 0.2, 0.4)]) == \
         [(1, False), (2, False)]
 
 
@@ -571,13 +664,13 @@ def test_claims_are_computed_from_the_tables():
                                  stick_fraction=0.0, off_bottom_fraction=0.0, rop_mm_s=7.0,
                                  energy_per_m_mj=9.0, mse_mpa=60.0, wall_s=1.0,
                                  terminated=False, status="ok", error="", start_extra_s=0.1,
-                                 **{k: 1.0 for k in agents_bench.SCENARIO_KEYS},
+                                 **{k: 1.0 for k in protocol.SCENARIO_KEYS},
                                  **{"return": -1.0}))
-    rows = agents_bench.aggregate(runs)
+    rows = bench_runs.aggregate(runs)
     scen = [("critical", {}, False), ("h1", {}, True)]
-    board = bench.leaderboard(rows, scen, runs)
+    board = bench_board.leaderboard(rows, scen, runs)
     assert [d["controller"] for d in board["ranking"]] == ["rl_a", "cl_b"]
-    cl = bench.claims(board)
+    cl = report.claims(board)
     text = "\n".join(cl)
     assert "Held-out set, best RL against best classical: `rl_a`" in text
     assert "is 49 % below" in text and "intervals are separated" in text
@@ -597,25 +690,25 @@ def test_seeds_of_one_config_are_pooled_and_the_claim_uses_the_pool():
                                 stick_fraction=0.0, off_bottom_fraction=0.0, rop_mm_s=7.0,
                                 energy_per_m_mj=9.0, mse_mpa=60.0, wall_s=1.0,
                                 terminated=False, status="ok", error="", start_extra_s=0.1,
-                                **{k_: 1.0 for k_ in agents_bench.SCENARIO_KEYS},
+                                **{k_: 1.0 for k_ in protocol.SCENARIO_KEYS},
                                 **{"return": -1.0}))
         return out
 
     runs = (rows_of("rl_s0", "rl", (0.10, 0.11, 0.12)) + rows_of("rl_s1", "rl", (0.50, 0.52, 0.51))
             + rows_of("rl_s2", "rl", (0.55, 0.56, 0.54))
             + rows_of("cl", "classical", (0.40, 0.42, 0.41)))
-    rows = agents_bench.aggregate(runs)
+    rows = bench_runs.aggregate(runs)
     scen = [("critical", {}, False), ("h1", {}, True)]
     group = {"rl_s0": "rl_cfg", "rl_s1": "rl_cfg", "rl_s2": "rl_cfg"}
-    board = bench.leaderboard(rows, scen, runs, group_of=group.get)
+    board = bench_board.leaderboard(rows, scen, runs, group_of=group.get)
     pooled = next(d for d in board["ranking"] if d["controller"] == "rl_cfg (3 seeds)")
     assert pooled["members"] == ["rl_s0", "rl_s1", "rl_s2"] and pooled["training_seeds"] == 3
     assert pooled["held"]["n"] == 9
     vals = sorted([0.10, 0.11, 0.12, 0.50, 0.52, 0.51, 0.55, 0.56, 0.54])
     assert pooled["held"]["mean"] == pytest.approx(np.mean(vals))
-    assert pooled["held"]["iqm"] == pytest.approx(agents_bench.iqm(vals))
+    assert pooled["held"]["iqm"] == pytest.approx(stats.iqm(vals))
     assert pooled["held"]["lo"] < pooled["held"]["mean"] < pooled["held"]["hi"]
-    text = "\n".join(bench.claims(board))
+    text = "\n".join(report.claims(board))
     # the lucky seed alone would beat the classical; the pool does not
     assert "best RL against best classical: `rl_cfg (3 seeds)`" in text
     assert "`rl_s0`" in text and "pools the runs of the 3 training seeds" in text
@@ -633,7 +726,7 @@ def test_an_oracle_is_labelled_and_not_the_classical_reference():
                      si_bha=v, seed=k, si_bit=v, ssi=0.5, stick_fraction=0.0,
                      off_bottom_fraction=0.0, rop_mm_s=7.0, energy_per_m_mj=9.0,
                      mse_mpa=60.0, wall_s=1.0, terminated=False, status="ok", error="",
-                     start_extra_s=0.1, **{k_: 1.0 for k_ in agents_bench.SCENARIO_KEYS},
+                     start_extra_s=0.1, **{k_: 1.0 for k_ in protocol.SCENARIO_KEYS},
                      **{"return": -1.0})
                 for scen, held in (("critical", False), ("h1", True))
                 for k, v in enumerate(vals)]
@@ -641,9 +734,9 @@ def test_an_oracle_is_labelled_and_not_the_classical_reference():
     runs = (rows_of("soft_torque_absorber", "classical", (0.10, 0.11, 0.12))
             + rows_of("soft_torque_fixed", "classical", (0.40, 0.42, 0.41))
             + rows_of("rl_a", "rl", (0.20, 0.22, 0.21)))
-    rows = agents_bench.aggregate(runs)
-    board = bench.leaderboard(rows, [("critical", {}, False), ("h1", {}, True)], runs)
-    text = "\n".join(bench.claims(board))
+    rows = bench_runs.aggregate(runs)
+    board = bench_board.leaderboard(rows, [("critical", {}, False), ("h1", {}, True)], runs)
+    text = "\n".join(report.claims(board))
     assert "best RL against best classical: `rl_a`" in text and "`soft_torque_fixed`" in text
     assert "Oracles (" in text and "best RL against the oracle" in text
 
@@ -652,7 +745,7 @@ def test_rop_deviation_and_rule():
     """The ROP column: mean over the suite of ROP / V_d - 1, marked outside +-5 %."""
     d = {"rows": {"a": {"rop_mm_s": 7.7, "vd_mm_s": 7.0}, "b": {"rop_mm_s": 5.0,
                                                              "vd_mm_s": 5.0}}}
-    assert bench.rop_deviation(d, ["a", "b"]) == pytest.approx(0.05)
-    assert bench.rop_deviation(d, ["a"]) == pytest.approx(0.10)
-    assert "✗" in bench._rop_cell(0.10) and "✗" not in bench._rop_cell(-0.04)
-    assert math.isnan(bench.rop_deviation(d, ["a", "missing"]))
+    assert bench_board.rop_deviation(d, ["a", "b"]) == pytest.approx(0.05)
+    assert bench_board.rop_deviation(d, ["a"]) == pytest.approx(0.10)
+    assert "✗" in report._rop_cell(0.10) and "✗" not in report._rop_cell(-0.04)
+    assert math.isnan(bench_board.rop_deviation(d, ["a", "missing"]))

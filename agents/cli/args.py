@@ -41,3 +41,25 @@ def check_window(ap: argparse.ArgumentParser, a: argparse.Namespace) -> None:
     if not 0 < a.sample_dt <= (a.t_end - a.window_start) / 2:
         ap.error(f"--sample-dt must be > 0 and leave at least two samples in the window, "
                  f"got {a.sample_dt:g}")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return v

@@ -34,7 +34,7 @@ DEFAULT_CONFIG = Path("agents/hyperparams/ppo_residual_rock_floor.yml")  # under
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from agents.bench.suite import positive_int
+    from agents.cli.args import positive_int
     from agents.rl.training import seed_arg
 
     ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,

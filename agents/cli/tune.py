@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from agents.bench.suite import positive_float, positive_int
+    from agents.cli.args import positive_float, positive_int
 
     ap = argparse.ArgumentParser(prog="tune.py", description=__doc__.split("\n\n")[0],
                                  formatter_class=_cli.RawDescriptionHelpFormatter)

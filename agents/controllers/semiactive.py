@@ -85,7 +85,7 @@ SI (BHA) of the SoftTorque composite over :data:`TUNING_SCENARIOS` -- six scenar
 drawn from the residual-PPO training box (``agents/hyperparams/ppo_residual_rock.yml``
 ``randomize``: 80-170 rpm, 4-10 mm/s, eps and sigma 30-90 MPa, wear flat 0.5-2.6 mm)
 with ``numpy.random.default_rng(TUNING_SEED)``, checked against
-``agents.bench.suite.HELD_OUT`` -- one 20 s episode each (the training episodes' length and
+``agents.bench.protocol.HELD_OUT`` -- one 20 s episode each (the training episodes' length and
 steady start), seed 0, scored by the geometric mean over the six (:func:`score`:
 the box's hard-rock corners sit at SI ~ 70-150 under every law and would decide an
 arithmetic mean alone; a terminated episode counts as SI 1000).  Command (about 10 min
@@ -606,8 +606,8 @@ TRAINING_BOX = {"wd_rpm": (80.0, 170.0), "vd_mm_s": (4.0, 10.0), "eps_mpa": (30.
 
 def _draw_tuning_scenarios(n: int = 6, seed: int = TUNING_SEED) -> tuple[dict, ...]:
     """``n`` scenarios uniform in :data:`TRAINING_BOX` (sorted-key order), rounded like
-    ``agents.bench.suite.HELD_OUT`` (1 rpm, 0.1 mm/s, 1 MPa, 0.1 mm), none of them held out."""
-    from ..bench.suite import HELD_OUT
+    ``agents.bench.protocol.HELD_OUT`` (1 rpm, 0.1 mm/s, 1 MPa, 0.1 mm), none of them held out."""
+    from ..bench.protocol import HELD_OUT
 
     rng = np.random.default_rng(seed)
     digits = {"wd_rpm": 0, "vd_mm_s": 1, "eps_mpa": 0, "sigma_mpa": 0, "ln_mm": 1}

@@ -552,7 +552,7 @@ def add_config_args(ap) -> None:
     """The options of ``train.py`` and ``tune.py`` that pick and override a config:
     ``--algo --config --timesteps --eval-freq --n-envs --episode-s
     --randomize-points --seed --threads``."""
-    from agents.bench.suite import positive_float, positive_int
+    from agents.cli.args import positive_float, positive_int
 
     ap.add_argument("--algo", required=True, choices=ALGO_CHOICES,
                     help="recurrent_ppo (sb3-contrib RecurrentPPO, for obs=surface) needs "

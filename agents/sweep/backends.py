@@ -261,7 +261,7 @@ def add_backend_args(ap, workers: bool = True) -> None:
     ``--backend local|ray``, ``--address ADDR`` and ``--restart``; see
     :func:`backend_from_args`."""
     if workers:
-        from agents.bench.suite import positive_int
+        from agents.cli.args import positive_int
 
         ap.add_argument("--workers", type=positive_int, metavar="N",
                         help="local backend: worker processes (default: the cores; 1 runs "
