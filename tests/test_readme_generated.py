@@ -1,102 +1,132 @@
-"""The README's leaderboard block is what the benchmark generates, from the current code.
+"""The leaderboard pages and the README's top rows are what the benchmark generates, from
+the current code.
 
-``scripts/benchmark.py --update-readme`` writes the block between
-``<!-- leaderboard:start -->`` and ``<!-- leaderboard:end -->`` with a metadata comment:
-the SHA-256 of the rest of the block, and the SHA-256 of every repository file the run
-depended on (the physics, the env, the controllers, the files of the policies it ran, the protocol;
-:func:`input_files` of the script).  A full run takes the better part of an hour, so the
-README is checked without running it:
+``scripts/benchmark.py --update-page PAGE`` writes the track's block between
+``<!-- leaderboard:start -->`` and ``<!-- leaderboard:end -->`` of ``PAGE`` (the field
+track: ``leaderboard-field``) and its metadata into ``<PAGE stem>.meta.json`` beside it: the
+SHA-256 of the block's body, and the SHA-256 of every repository file the run depended on
+(the physics, the env, the controllers, the files of the policies it ran, the protocol;
+:func:`agents.bench.provenance.input_files`).  ``--readme-top README.md`` also writes the
+top rows into the README's ``<!-- leaderboard-top:start -->`` block, its body's hash in the
+same JSON.  A full run takes the better part of an hour, so the pages are checked without
+running it:
 
-* the block must carry the metadata (made by this protocol, not typed), its text must
-  hash to the recorded value (not edited by hand), and every recorded input file must
-  still hash to its recorded value (not stale: a changed physics, controller, policy or
-  protocol file is named in the failure);
-* ``tests/data/leaderboard_quick.md`` is the same kind of block for a ``--quick`` run
-  (two controllers, K = 2 starts, 10 s); besides the same checks, the test runs its
-  recorded command into a fresh folder and compares the generated block with it, number
-  for number (all but the provenance line: machine and date).
+* each block must have its metadata beside the page (made by this protocol, not typed),
+  its text must hash to the recorded value (not edited by hand), and every recorded input
+  file must still hash to its recorded value (not stale: a changed physics, controller,
+  policy or protocol file is named in the failure);
+* the README's top rows hash to their recorded value, recorded by the same run as the
+  page's block;
+* ``tests/data/leaderboard_quick.md`` is the same kind of page for a ``--quick`` run (two
+  controllers, K = 2 starts, 10 s); besides the same checks, the test runs its recorded
+  command into a fresh folder and compares the generated block with it, number for number
+  (all but the provenance line: machine and date).
 
-The README's field-track block (``<!-- leaderboard-field:start -->``) is checked the same way.
+Regenerate (from the repository root):
 
-Regenerate (from the repository root; see README "Benchmark"):
-
-    python scripts/benchmark.py --variants --no-progress --update-readme README.md
-    python scripts/benchmark.py --track field --no-progress --update-readme README.md
+    python scripts/benchmark.py --variants --no-progress \\
+        --update-page docs/benchmark/leaderboard.md --readme-top README.md
+    python scripts/benchmark.py --track field --no-progress --update-page docs/benchmark/field.md
     python scripts/benchmark.py --quick --controllers open_loop,ppo_residual_rock \\
-        --no-progress --out /tmp/bench_quick --update-readme tests/data/leaderboard_quick.md
+        --no-progress --out /tmp/bench_quick --update-page tests/data/leaderboard_quick.md
 """
 
 from __future__ import annotations
 
 import difflib
-import importlib.util
+import json
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from agents.bench import blocks
+from agents.bench.provenance import file_hashes, inputs_sha256
+
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = ROOT / "scripts" / "benchmark.py"
 README = ROOT / "README.md"
+PAGE = ROOT / "docs" / "benchmark" / "leaderboard.md"
+FIELD = ROOT / "docs" / "benchmark" / "field.md"
 QUICK_REF = ROOT / "tests" / "data" / "leaderboard_quick.md"
-REGEN_README = "python scripts/benchmark.py --variants --no-progress --update-readme README.md"
-REGEN_FIELD = "python scripts/benchmark.py --track field --no-progress --update-readme README.md"
+REGEN_PAGE = ("python scripts/benchmark.py --variants --no-progress "
+              "--update-page docs/benchmark/leaderboard.md --readme-top README.md")
+REGEN_FIELD = ("python scripts/benchmark.py --track field --no-progress "
+               "--update-page docs/benchmark/field.md")
 REGEN_QUICK = ("python scripts/benchmark.py --quick --controllers open_loop,ppo_residual_rock "
-               "--no-progress --out /tmp/bench_quick --update-readme "
+               "--no-progress --out /tmp/bench_quick --update-page "
                "tests/data/leaderboard_quick.md")
-
-
-def _load_bench():
-    return importlib.import_module("agents.cli.benchmark")
-
-
-bench = _load_bench()
-
-
-def _block(path: Path, track: str = "main") -> tuple[dict | None, str]:
-    text = path.read_text()
-    i, j = bench.check_markers(text, track)
-    return bench.parse_block(text[i:j])
 
 
 def check_block(path: Path, regen: str, track: str = "main") -> dict:
     """The three checks of the module docstring; returns the metadata."""
-    meta, body = _block(path, track)
+    meta, body = blocks.read_page(path, track)
     assert meta is not None, (
-        f"{path.name}: the leaderboard block has no metadata line: it was not generated by "
-        f"the current benchmark protocol. Regenerate it: {regen}")
-    assert bench.block_body_sha256(body) == meta["body_sha256"], (
+        f"{path.name}: the leaderboard block has no metadata in {blocks.meta_path(path).name}: "
+        f"it was not generated by the current benchmark protocol. Regenerate it: {regen}")
+    assert blocks.block_body_sha256(body) == meta["body_sha256"], (
         f"{path.name}: the leaderboard block was edited by hand (its text no longer hashes "
         f"to the recorded value). Regenerate it: {regen}")
     recorded = meta["input_files"]
-    now = bench.file_hashes(sorted(recorded))
+    now = file_hashes(sorted(recorded))
     changed = sorted(f for f in recorded if now[f] != recorded[f])
     assert not changed, (
         f"{path.name}: the leaderboard block is stale: these inputs changed since it was "
         f"generated: {', '.join(changed)}. Regenerate it: {regen}")
-    assert bench.inputs_sha256(now, meta["protocol"]) == meta["inputs_sha256"]
+    assert inputs_sha256(now, meta["protocol"]) == meta["inputs_sha256"]
+    assert meta["provenance"]["inputs_sha256"] == meta["inputs_sha256"]
     return meta
 
 
-def test_readme_leaderboard_block_is_generated_from_the_current_inputs():
-    meta = check_block(README, REGEN_README)
-    proto = meta["protocol"]
-    # the README shows the full protocol, not a quick or single-start run
+def check_top(readme: Path, page: Path, regen: str) -> None:
+    """The README's top rows: generated (their hash recorded beside the page), not edited,
+    by the run that wrote the page's block."""
+    mp = blocks.meta_path(page)
+    assert mp.is_file(), f"{page.name}: no {mp.name} beside it. Regenerate it: {regen}"
+    entries = json.loads(mp.read_text())
+    top = entries.get(blocks.TOP_BLOCK)
+    assert top is not None, (f"{page.name}: no {blocks.TOP_BLOCK} entry in "
+                             f"{blocks.meta_path(page).name}. Regenerate it: {regen}")
+    try:
+        body = blocks.read_top(readme)
+    except ValueError as exc:
+        pytest.fail(f"{readme.name}: {exc} (the top rows' markers). Regenerate: {regen}")
+    assert blocks.block_body_sha256(body) == top["body_sha256"], (
+        f"{readme.name}: the top rows were edited by hand or come from another run. "
+        f"Regenerate them: {regen}")
+    assert top["page_body_sha256"] == entries["leaderboard"]["body_sha256"], (
+        f"{readme.name}: the top rows and {page.name} come from different runs. "
+        f"Regenerate them: {regen}")
+    link = os.path.relpath(page, readme.parent)
+    assert f"]({Path(link).as_posix()})" in body
+
+
+def _full_protocol(proto: dict) -> None:
+    """A page shows the full protocol, not a quick or single-start run."""
     assert not proto["quick"] and proto["starts"] >= 5 and proto["start_extra_s"] > 0
     assert proto.get("start_gap_mm", 0) > 0  # independent starts (the basin, not only the phase)
     assert any(held for _, _, held in proto["scenarios"])
 
 
-def test_readme_field_track_block_is_generated_from_the_current_inputs():
-    meta = check_block(README, REGEN_FIELD, "field")
-    proto = meta["protocol"]
-    assert proto["track"] == "field"
-    assert not proto["quick"] and proto["starts"] >= 5 and proto["start_extra_s"] > 0
-    assert proto.get("start_gap_mm", 0) > 0  # independent starts (the basin, not only the phase)
-    assert any(held for _, _, held in proto["scenarios"])
+def test_leaderboard_page_is_generated_from_the_current_inputs():
+    meta = check_block(PAGE, REGEN_PAGE)
+    _full_protocol(meta["protocol"])
+    assert meta["protocol"]["track"] == "main"
+    assert blocks.figure_path(PAGE).is_file()
+
+
+def test_readme_top_rows_are_the_leaderboard_pages():
+    check_top(README, PAGE, REGEN_PAGE)
+
+
+def test_field_track_page_is_generated_from_the_current_inputs():
+    meta = check_block(FIELD, REGEN_FIELD, "field")
+    assert meta["protocol"]["track"] == "field"
+    _full_protocol(meta["protocol"])
 
 
 def test_quick_reference_block_is_generated_from_the_current_inputs():
@@ -115,34 +145,36 @@ def _recorded_argv(body: str) -> list[str]:
     return shlex.split(first.split("`")[1])[2:]
 
 
-def _replace(argv: list[str], opt: str, value: str) -> list[str]:
+def _replace(argv: list[str], opts: tuple[str, ...], value: str) -> list[str]:
     argv = list(argv)
-    i = argv.index(opt)
+    i = next(i for i, x in enumerate(argv) if x in opts)
     argv[i + 1] = value
     return argv
 
 
 def test_quick_reference_matches_a_fresh_run(tmp_path):
-    """The reference's own command, into a fresh folder and a fresh copy of the file:
-    the generated block must equal the committed one (the provenance line aside)."""
+    """The reference's own command, into a fresh folder and a fresh copy of the page:
+    the generated block must equal the committed one (the provenance line aside), and its
+    metadata and figure are written beside the copy."""
     check_block(QUICK_REF, REGEN_QUICK)
-    meta, body = _block(QUICK_REF)
+    meta, body = blocks.read_page(QUICK_REF)
     argv = _recorded_argv(body)
-    copy = tmp_path / "leaderboard_quick.md"
-    copy.write_text(QUICK_REF.read_text())
-    argv = _replace(_replace(argv, "--out", str(tmp_path / "out")), "--update-readme",
-                    str(copy))
+    copy = tmp_path / QUICK_REF.name
+    shutil.copyfile(QUICK_REF, copy)
+    argv = _replace(_replace(argv, ("--out",), str(tmp_path / "out")),
+                    ("--update-page", "--update-readme"), str(copy))
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
                                      if env.get("PYTHONPATH") else "")
     p = subprocess.run([sys.executable, str(SCRIPT), *argv], cwd=ROOT, env=env,
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
-    new_meta, new_body = _block(copy)
+    new_meta, new_body = blocks.read_page(copy)
     assert new_meta["input_files"] == meta["input_files"]
     assert new_meta["protocol"]["controllers"] == meta["protocol"]["controllers"]
+    assert blocks.figure_path(copy).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     want, got = _without_provenance(body), _without_provenance(new_body)
-    # the command line differs only in --out / --update-readme
+    # the command line differs only in --out / --update-page
     want, got = want.split("\n", 1)[1], got.split("\n", 1)[1]
     if got != want:
         diff = "".join(difflib.unified_diff(want.splitlines(keepends=True),
@@ -154,26 +186,38 @@ def test_quick_reference_matches_a_fresh_run(tmp_path):
 
 
 def test_stale_inputs_and_hand_edits_are_caught(tmp_path):
-    """The checks themselves: a hand edit, a changed input file and a block without
-    metadata each fail, naming the cause."""
-    meta, body = _block(QUICK_REF)
+    """The checks themselves: a hand edit, a changed input file, a block without
+    metadata and hand-edited top rows each fail, naming the cause."""
     text = QUICK_REF.read_text()
-    edited = tmp_path / "edited.md"
-    edited.write_text(text.replace("| open_loop |", "| open_loop (edited) |", 1))
-    with pytest.raises(AssertionError, match="edited by hand"):
-        check_block(edited, "regen")
-    untyped = tmp_path / "untyped.md"
-    untyped.write_text("x\n<!-- leaderboard:start -->\n| a | b |\n<!-- leaderboard:end -->\n")
-    with pytest.raises(AssertionError, match="no metadata line"):
-        check_block(untyped, "regen")
-    # a recorded input whose hash no longer matches: the stale check names it
-    import json
+    meta_text = blocks.meta_path(QUICK_REF).read_text()
 
-    line = next(x for x in text.splitlines() if x.startswith(bench.META_PREFIX))
-    m = json.loads(line[len(bench.META_PREFIX):].removesuffix("-->").strip())
-    m["input_files"]["drill_env/sim/dynamics.py"] = "0" * 16
-    stale = tmp_path / "stale.md"
-    stale.write_text(text.replace(line, bench.META_PREFIX + json.dumps(m, sort_keys=True)
-                                  + " -->"))
+    def page(name, page_text, meta=meta_text):
+        p = tmp_path / f"{name}.md"
+        p.write_text(page_text)
+        if meta is not None:
+            blocks.meta_path(p).write_text(meta)
+        return p
+
+    with pytest.raises(AssertionError, match="edited by hand"):
+        check_block(page("edited", text.replace("| open_loop |", "| open_loop (edited) |", 1)),
+                    "regen")
+    untyped = "x\n<!-- leaderboard:start -->\n| a | b |\n<!-- leaderboard:end -->\n"
+    with pytest.raises(AssertionError, match="no metadata"):
+        check_block(page("untyped", untyped, None), "regen")
+    # a recorded input whose hash no longer matches: the stale check names it
+    m = json.loads(meta_text)
+    m["leaderboard"]["input_files"]["drill_env/sim/dynamics.py"] = "0" * 16
     with pytest.raises(AssertionError, match="stale.*drill_env/sim/dynamics.py"):
-        check_block(stale, "regen")
+        check_block(page("stale", text, json.dumps(m)), "regen")
+    # the README's top rows: recorded beside the page by the same run, not edited
+    top_body = blocks.top_body(["| rank | controller |", "|---:|---|", "| 1 | x |"],
+                               tmp_path / "lb.md", tmp_path / "R.md", 1)
+    lb = page("lb", text)
+    readme = tmp_path / "R.md"
+    readme.write_text("# R\n<!-- leaderboard-top:start -->\n<!-- leaderboard-top:end -->\n")
+    body = blocks.read_page(lb)[1]
+    blocks.write_page(lb, "main", body, blocks.read_page(lb)[0], (readme, top_body))
+    check_top(readme, lb, "regen")
+    readme.write_text(readme.read_text().replace("| 1 | x |", "| 1 | y |"))
+    with pytest.raises(AssertionError, match="edited by hand"):
+        check_top(readme, lb, "regen")
