@@ -64,8 +64,8 @@ def plot_traces(results: list[dict], order: list[str], path: Path) -> None:
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle("Critical scenario (120 rpm, 7 mm/s, absorber start 100 %/100 %), start 0: "
-                 "bit speed and axial velocity per controller; the SI in each title is this "
-                 "one start's, not the mean over the starts of the tables")
+                 "bit speed and axial velocity per controller\n(the SI in each title is this "
+                 "one start's, not the mean over the starts that the tables show)")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
 
