@@ -111,7 +111,8 @@ def test_runs_cover_every_env_and_classical_controller(variant_runs):
     want |= {f"ctrl:{n}" for n in registry.names(kind="classical")}
     want |= {f"variant:{e}:{c}" for e in VARIANT_IDS for c in CONTROLLERS}
     want |= {"env:DrillString-v0:field"} | {f"field:{n}" for n in registry.names(kind="classical")
-                                            if not registry.get(n).oracle and n != "lqr"}
+                                            if not registry.get(n).oracle
+                                            and n not in ("lqr", "mpc")}
     assert want <= runs, sorted(want - runs)
 
 
@@ -176,6 +177,7 @@ def _per_step_functions():
     import agents.controllers.composite
     import agents.controllers.fixed
     import agents.controllers.lqr
+    import agents.controllers.mpc
     import agents.controllers.pid
     import agents.rl.residual
     import agents.controllers.softtorque
@@ -197,10 +199,10 @@ def _per_step_functions():
             if isinstance(f, numba.core.registry.CPUDispatcher) and \
                     getattr(f.py_func, "__module__", None) == mod.__name__:
                 out.append((f"{mod.__name__}.{name}", f))
-    per_step = ("act", "command", "state", "_command", "voltage", "step", "_observe",
-                "_info", "observe", "__call__", "combine", "info_row", "info_arrays",
+    per_step = ("act", "command", "state", "torque", "_ramp", "_command", "voltage", "step",
+                "_observe", "_info", "observe", "__call__", "combine", "info_row", "info_arrays",
                 "to_physical", "reset_rows", "_observe_row", "_record")
-    for mod in (agents.controllers.lqr, agents.controllers.pid, agents.controllers.softtorque, agents.controllers.fixed, agents.controllers.composite,
+    for mod in (agents.controllers.lqr, agents.controllers.mpc, agents.controllers.pid, agents.controllers.softtorque, agents.controllers.fixed, agents.controllers.composite,
                 agents.controllers.variants, agents.rl.residual, drill_env.envs.drill_string, drill_env.models.task,
                 drill_env.envs.vector, drill_env.envs.wrappers, drill_env.task.rig):
         for cname, cls in vars(mod).items():

@@ -248,7 +248,7 @@ class LQRController(Controller):
         torque ``T_op - K x`` through the torque drive, ``V_CD`` clipped to the box
         (conditional integration of ``xi``), ``V_c`` nominal, absorber held."""
         d = self.design
-        self.last_T = d.T_op - dot(d.K[0], np.asarray(x, dtype=np.float64))
+        self.last_T = self.torque(np.asarray(x, dtype=np.float64), m)
         v = self.drive.voltage(self.last_T, m)
         v_cd = float(np.clip(v, self._lo["v_cd"], self._hi["v_cd"]))
         v_c = float(np.clip(d.model.u_eq[1], self._lo["v_c"], self._hi["v_c"]))
@@ -261,6 +261,11 @@ class LQRController(Controller):
             kw["k_mr"] = float(np.clip(self.scenario.k_mr, self._lo["k_mr"], self._hi["k_mr"]))
             kw["c_mr"] = float(np.clip(self.scenario.c_mr, self._lo["c_mr"], self._hi["c_mr"]))
         return self.action(**kw)
+
+    def torque(self, x: np.ndarray, m: dict) -> float:
+        """The motor-torque command [N m] for the state deviation ``x``: ``T_op - K x``."""
+        d = self.design
+        return d.T_op - dot(d.K[0], x)
 
     def state(self, m: dict) -> np.ndarray:
         """``(phi, w_rt, w, xi)`` from the full measurements."""
