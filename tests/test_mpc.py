@@ -1,34 +1,14 @@
 """Tests of the linear MPC baselines (agents.controllers.mpc): constraints, regulation of
 the linear model, SI against open loop over seeded starts, the registry."""
 
-import warnings
-
 import numpy as np
 import pytest
 
-import gymnasium as gym
-
 import drill_env  # noqa: F401  (registers the ids)
 from agents.controllers import registry
-from agents.controllers.base import Controller
 from agents.controllers.mpc import DEFAULT_RATE, MPCController, MPCLQGController
 from chaos_util import clearly_below, kicked_metrics, mean_se
-
-pytest.importorskip("osqp")
-
-
-def make(obs="full", episode_s=10.0, **kw):
-    return gym.make("DrillString-v0", episode_s=episode_s,
-                    max_episode_steps=int(round(episode_s / 0.05)), obs=obs, **kw)
-
-
-class OpenLoop(Controller):
-    """Nominal voltages, absorber held at the start setting."""
-
-    name = "open"
-
-    def act(self, obs, info):
-        return self.action()
+from test_agents_lqr import OpenLoop, make  # the same env and open-loop reference
 
 
 def _actions(env, ctrl, seed=0):
@@ -124,26 +104,21 @@ def test_regulates_the_linear_model_and_matches_lqr_unconstrained():
 
 
 @pytest.mark.chaos
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_reduces_si_against_open_loop_over_seeded_starts():
     """20 s from the critical steady start (developed stick-slip): the MPC (full state
     and on the Kalman estimate) gives a clearly lower SI_bha than open loop over
     :data:`chaos_util.K_STARTS` perturbed starts, and no stick."""
-    T = 20.0
-    res = {}
-    for name, cls, obs in (("open", None, "full"), ("mpc", MPCController, "full"),
-                           ("mpc_lqg", MPCLQGController, "surface")):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            res[name] = kicked_metrics(
-                lambda obs=obs: make(obs, episode_s=T),
-                lambda env, cls=cls, obs=obs: (OpenLoop(env) if cls is None
-                                               else cls.from_env(env, obs_mode=obs)))
-    assert all(m["stick_fraction"] > 0.0 for m in res["open"])
-    ol = mean_se(res["open"], "si_bha")
-    for name in ("mpc", "mpc_lqg"):
-        si = mean_se(res[name], "si_bha")
-        assert clearly_below(si, ol, 0.9), (name, si, ol)
-        assert all(m["stick_fraction"] == 0.0 for m in res[name]), name
+    def stats(obs, build):
+        rows = kicked_metrics(lambda: make(obs, episode_s=20.0), build)
+        return mean_se(rows, "si_bha"), [m["stick_fraction"] for m in rows]
+
+    ol, ol_stick = stats("full", OpenLoop)
+    assert min(ol_stick) > 0.0  # open loop sticks
+    for cls, obs in ((MPCController, "full"), (MPCLQGController, "surface")):
+        si, stick = stats(obs, lambda env, cls=cls, obs=obs: cls.from_env(env, obs_mode=obs))
+        assert clearly_below(si, ol, 0.9), (cls.name, si, ol)
+        assert max(stick) == 0.0, cls.name
 
 
 @pytest.mark.parametrize("name,cls,obs", [("mpc", MPCController, "full"),

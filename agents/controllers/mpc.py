@@ -62,6 +62,14 @@ reproducible -- and no time limit):
 the same inputs give the same iterates, so the same seed gives the same episode on
 every CPU.  :attr:`MPCController.solve_times` records the wall time of every solve.
 
+Solve time (OSQP 1.1.3, horizon 40, one 60 s benchmark episode of 1,200 steps at the
+critical scenario, seed 0, on a 2-core machine under a load average of ~15): OSQP
+stops at its first termination check in 1,199 of 1,200 steps (25 iterations; max
+50), median 62 us per solve, mean 0.30-0.42 ms and p95 0.14-0.21 ms over repeated
+runs (the mean above the p95: a few solves of 15-20 ms when the process is
+descheduled); the whole ``act`` median 0.15 ms.  ``mpc_lqg`` the same within the
+noise (mean 0.38 ms, p95 0.18 ms).
+
 Variants: ``MPCController`` (``mpc``, full state as ``lqr``) and
 ``MPCLQGController`` (``mpc_lqg``, the state from the LQG's Kalman filter on the table
 speed and surface torque: the observer of :class:`agents.controllers.lqr.LQGController`,
