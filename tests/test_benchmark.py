@@ -368,7 +368,7 @@ def test_registry_names_and_modes():
     assert registry.get("lqg").obs == "surface"
     assert registry.names("classical")[7] == "soft_torque_absorber"
     assert all(registry.get(n).obs == "full" for n in registry.names("classical")
-               if n != "lqg")
+               if n not in ("lqg", "mpc_lqg"))
     assert registry.get("lqr").target == "agents.controllers.lqr:LQRController"
     with pytest.raises(KeyError, match="unknown controller"):
         registry.get("nope")

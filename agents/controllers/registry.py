@@ -672,12 +672,6 @@ register("lqr", "agents.controllers.lqr:LQRController", obs="full",
          description="LQR on the linearised torsional subsystem (dlqr, integral action)")
 register("lqg", "agents.controllers.lqr:LQGController", obs="surface",
          description="the LQR gain + Kalman filter from table speed and surface torque")
-register("mpc", "agents.controllers.mpc:MPCController", obs="full",
-         description="linear MPC (OSQP) on the torsional model: the table-drive range and "
-                     "ramp as constraints, absorber held at K 0.2 % / C 100 %")
-register("mpc_lqg", "agents.controllers.mpc:MPCLQGController", obs="surface",
-         description="the linear MPC on the LQG's Kalman estimate from table speed and "
-                     "surface torque")
 register("soft_torque_absorber", "agents.controllers.composite:Composite",
          kwargs={"surface": "soft_torque", "absorber": "fixed_absorber",
                  "closed_loop_grid": ((0.1, 0.2, 0.3, 0.4, 0.6, 1.0, 100.0),
@@ -707,3 +701,10 @@ register("soft_torque_clipped_optimal", "agents.controllers.semiactive:SoftTorqu
          kwargs={"law": "clipped_optimal"},
          description="SoftTorque + clipped-optimal absorber (LQG active force clipped to "
                      "passivity, Dyke et al. 1996; downhole signals)")
+# the linear MPC baselines (agents/controllers/mpc.py; needs the mpc extra: osqp)
+register("mpc", "agents.controllers.mpc:MPCController", obs="full",
+         description="linear MPC (OSQP) on the torsional model: the table-drive range and "
+                     "ramp as constraints, absorber held at K 0.2 % / C 100 %")
+register("mpc_lqg", "agents.controllers.mpc:MPCLQGController", obs="surface",
+         description="the linear MPC on the LQG's Kalman estimate from table speed and "
+                     "surface torque")
