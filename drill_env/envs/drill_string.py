@@ -36,6 +36,7 @@ Other public attributes of a core are readable on the environment
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 
 import numpy as np
@@ -71,7 +72,8 @@ def rig_core(n: int, render_mode: str | None = None, action_set: str = "full",
              obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
              n_cells: int = DEFAULT_CELLS, history_s: float = 10.0,
              action_zero: str = "absolute", sensing=None,
-             randomize_points: int | None = None) -> DrillCore:
+             randomize_points: int | None = None, start_gap_mm_max: float = 0.0,
+             start_extra_s_max: float = 0.0) -> DrillCore:
     """The main rig's :class:`DrillCore` of ``n`` rows from the environment's keyword
     arguments (documented in :class:`DrillStringEnv`)."""
     episode_s = check_real("episode_s", episode_s, 0.0, EPISODE_MAX_S, "s", lo_open=True)
@@ -88,7 +90,8 @@ def rig_core(n: int, render_mode: str | None = None, action_set: str = "full",
                      n_cells=n_cells, history=history,
                      horizon=max(1, int(round(episode_s / control_dt))),
                      action_zero=action_zero, sensing=sensing,
-                     randomize_points=randomize_points)
+                     randomize_points=randomize_points, start_gap_mm_max=start_gap_mm_max,
+                     start_extra_s_max=start_extra_s_max)
     core.episode_s = float(episode_s)
     core.action_set, core.obs_set = action_set, core.sensing_preset
     return core
@@ -151,6 +154,26 @@ class CoreViews:
     def action_names(self) -> tuple:
         """Names of the action entries (physical inputs), in order."""
         return self.core.actions.names
+
+    def _episode_steps(self) -> int:
+        """The control steps after which this env truncates an episode."""
+        return int(self.core.horizon)
+
+    @property
+    def spec(self):
+        """The :class:`gymnasium.envs.registration.EnvSpec` that made this env (set by
+        ``gymnasium.make``/``make_vec``; None otherwise), its ``max_episode_steps`` the
+        episode this env runs: ``episode_s / control_dt`` (``episode_steps`` of a
+        variant), whatever the registered value, so ``TimeFeatureWrapper`` and the
+        like see the real horizon."""
+        spec = self.__dict__.get("_spec")
+        if spec is None:
+            return None
+        return dataclasses.replace(spec, max_episode_steps=self._episode_steps())
+
+    @spec.setter
+    def spec(self, value) -> None:
+        self.__dict__["_spec"] = value
 
     def __getattr__(self, name: str):
         # public attributes of the core (scenario, batch, params; model, sim, ...)

@@ -107,6 +107,9 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
         self.np_random
         return tuple(self._seeds)
 
+    def _episode_steps(self) -> int:
+        return int(min(self.max_episode_steps, self.core.horizon))
+
     # -- API --------------------------------------------------------------------------
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
         self._own_arrays()  # unpickled from Ray's store: read-only arrays copied once

@@ -35,6 +35,7 @@ stepped with it.
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
 
 import numba as nb
@@ -49,13 +50,15 @@ from ..sim.params import (PARAM_RANGES, OptionError, RigParams, _short, check_ar
 from ..sim.bottomhole import DEFAULT_CELLS
 from .sensing import ClippedBox, SensingLayer, resolve_sensing
 from ..sim.simulator import (DEFAULT_DT, DEFAULT_TOL, PAUSE_S, RPM, Scenario, SimState,
-                             check_cells, check_dt, check_scenario_option, check_settle,
-                             check_tol, equilibrium_state, operating_point, steady_start)
+                             Simulator, check_cells, check_dt, check_scenario_option,
+                             check_settle, check_tol, equilibrium_state, operating_point,
+                             steady_start)
 
 __all__ = ["RigBatch", "ActionMap", "Observer", "SmoothnessReward", "Termination", "DrillCore",
            "TWIST_OFF_TORQUE", "ACTION_SETS", "OBS_SETS", "OBS_SPEC", "INPUT_NAMES",
            "SCENARIO_OPTIONS", "RESET_OPTIONS", "INFO_KEYS", "INPUT_INFO_KEYS", "PAPER_WD",
-           "PAPER_VD", "piecewise_action", "piecewise_inverse", "ACTION_ZERO"]
+           "PAPER_VD", "piecewise_action", "piecewise_inverse", "ACTION_ZERO", "START_OPTIONS",
+           "seeded_start"]
 
 PAPER_WD = 120.0 * RPM  #: the paper's table-speed set-point [rad/s] (observation reference)
 PAPER_VD = 7e-3  #: the paper's feed set-point [m/s] (observation reference)
@@ -116,7 +119,11 @@ SCENARIO_OPTIONS = {
     "ln_mm": ("l_n", 1e-3, "bit wear-flat length per blade [mm]"),
     "lp_m": ("L_p", 1.0, "drill-pipe length [m]"),
 }
-RESET_OPTIONS = tuple(SCENARIO_OPTIONS) + ("randomize", "start", "settle_s")
+#: the seeded start's options (:func:`seeded_start`): name -> (largest value, unit,
+#: resolution); reset options pin a value, the constructor's ``<name>_max`` arguments
+#: set the range ``[0, max]`` a reset draws it from (whole resolution steps, uniformly)
+START_OPTIONS = {"start_gap_mm": (100.0, "mm", 1e-3), "start_extra_s": (60.0, "s", 1e-3)}
+RESET_OPTIONS = tuple(SCENARIO_OPTIONS) + ("randomize", "start", "settle_s") + tuple(START_OPTIONS)
 START_MODES = ("steady", "equilibrium")
 #: seed of the start library (``randomize_points``): point ``j`` of a box draws its
 #: values from ``default_rng([POINTS_SEED, j])``, the same in every process and for
@@ -695,6 +702,32 @@ class Termination:
 
 
 # =====================================================================================
+def seeded_start(scenario: Scenario, gap_m: float = 0.0, extra_s: float = 0.0,
+                 n_cells: int = DEFAULT_CELLS) -> SimState:
+    """The steady start of ``scenario`` perturbed as the benchmark protocol's start:
+    the paper's 60 s start (:func:`~drill_env.sim.simulator.steady_start`, cached) with
+    the rock ``gap_m`` [m] further below the hanging bit, then advanced ``extra_s`` [s]
+    under the nominal inputs at the simulator's default step settings, the clock
+    reset to 0 (``gap_m = extra_s = 0``: the steady start itself)."""
+    if gap_m > 0.0:
+        state = steady_start(dataclasses.replace(scenario, rock_gap=scenario.rock_gap + gap_m),
+                             n_cells=n_cells)
+    else:
+        state = steady_start(scenario, n_cells=n_cells)
+    if extra_s > 0.0:
+        sim = Simulator(scenario, n_cells=n_cells)
+        sim.reset(state)
+        sim.advance(extra_s, scenario.nominal_inputs)
+        state = sim.state
+        state.t = 0.0
+    return state
+
+
+def _draw_steps(rng: np.random.Generator, steps: int) -> int:
+    """A whole number of resolution steps drawn uniformly from ``[0, steps]``."""
+    return int(rng.integers(0, steps + 1)) if steps > 0 else 0
+
+
 def _draw_box(rnd: dict, rng: np.random.Generator) -> dict:
     """One draw of the checked box ``rnd`` from ``rng``: sorted-name order, uniform or
     log-uniform (``kind == "log"``)."""
@@ -718,6 +751,8 @@ class Episode:
     values: dict
     sensing_seed: int | None = None  #: seed of the field preset's noise (drill_env.task.sensing)
     point: int | None = None  #: the start-library point drawn (``randomize_points``)
+    start_gap_m: float = 0.0  #: extra rock gap of the hanging start [m] (:func:`seeded_start`)
+    start_extra_s: float = 0.0  #: extra time under the nominal inputs [s]
 
 
 class DrillCore:
@@ -738,7 +773,8 @@ class DrillCore:
                  twist_off_torque: float | None = TWIST_OFF_TORQUE, charge_remaining: float = 1.0,
                  obs_clip: float = 10.0, dt: float = DEFAULT_DT, tol: float = DEFAULT_TOL,
                  n_cells: int = DEFAULT_CELLS, history: int = 0, horizon: int = 1200,
-                 action_zero: str = "absolute", sensing=None, randomize_points=None):
+                 action_zero: str = "absolute", sensing=None, randomize_points=None,
+                 start_gap_mm_max: float = 0.0, start_extra_s_max: float = 0.0):
         self.n = check_int("num_envs", n, 1, MAX_ENVS)
         self.control_dt = check_real("control_dt", control_dt, *CONTROL_DT_RANGE, "s")
         if params is not None and not isinstance(params, RigParams):
@@ -771,6 +807,10 @@ class DrillCore:
         self.randomize_points = (None if randomize_points is None else
                                  check_int("randomize_points", randomize_points, 1, MAX_POINTS))
         self.default_start = self._check_start(start)
+        #: the seeded start's draws: whole resolution steps in [0, steps] per option
+        self.start_steps = {k: self._start_steps(k + "_max", v) for k, v in
+                            (("start_gap_mm", start_gap_mm_max),
+                             ("start_extra_s", start_extra_s_max))}
         self.default_settle = self._check_settle(settle_s)
         # per-row episode bookkeeping
         self.episodes: list[Episode | None] = [None] * self.n
@@ -861,6 +901,30 @@ class DrillCore:
     def _check_settle(settle_s) -> float:
         return check_settle("settle_s", settle_s)
 
+    @staticmethod
+    def _start_steps(name: str, value) -> int:
+        """A seeded-start option value (``name``, or its ``_max`` argument) checked
+        against :data:`START_OPTIONS`, in whole resolution steps."""
+        hi, unit, res = START_OPTIONS[name.removesuffix("_max")]
+        return int(round(check_real(name, value, 0.0, hi, unit) / res))
+
+    def _draw_start(self, options: dict, start: str, point, rng) -> tuple[float, float]:
+        """The seeded start's ``(gap [m], extra [s])`` of a reset: drawn from ``rng``
+        (the gap from start-library point ``point``'s own stream when there is one),
+        then pinned by explicit options; the gap applies to the steady start only."""
+        gap_steps, extra_steps = self.start_steps["start_gap_mm"], self.start_steps["start_extra_s"]
+        gap_rng = rng if point is None else np.random.default_rng([POINTS_SEED, point, 1])
+        gap_um = _draw_steps(gap_rng, gap_steps)
+        extra_ms = _draw_steps(rng, extra_steps)
+        if "start_gap_mm" in options:
+            gap_um = self._start_steps("start_gap_mm", options["start_gap_mm"])
+            if gap_um > 0 and start != "steady":
+                raise OptionError("start_gap_mm needs start='steady' (the equilibrium start "
+                                  "does not hang the bit)")
+        if "start_extra_s" in options:
+            extra_ms = self._start_steps("start_extra_s", options["start_extra_s"])
+        return (gap_um * 1e-6 if start == "steady" else 0.0), extra_ms / 1000.0
+
     def resolve(self, options: dict | None, rng: np.random.Generator) -> Episode:
         """Validate ``options`` and draw the randomised values from ``rng``.
 
@@ -879,15 +943,23 @@ class DrillCore:
         start = self._check_start(options.get("start", self.default_start))
         settle = self._check_settle(options.get("settle_s", self.default_settle))
         point = None
-        if rnd and self.randomize_points is not None:
+        if self._library(rnd):
             point = int(rng.integers(self.randomize_points))
             drawn = self.point_values(point, rnd)
         else:
             drawn = _draw_box(rnd, rng)
         values = dict(self.defaults, **drawn)
         values.update(explicit)
-        return Episode(self._scenario(values), start, settle, values,
-                       self.sensing.draw_seed(rng), point)
+        sensing_seed = self.sensing.draw_seed(rng)
+        gap, extra = self._draw_start(options, start, point, rng)
+        return Episode(self._scenario(values), start, settle, values, sensing_seed, point,
+                       gap, extra)
+
+    def _library(self, rnd: dict) -> bool:
+        """Whether resets draw start-library points: ``randomize_points`` set and a box
+        or a seeded rock gap to draw."""
+        return self.randomize_points is not None and bool(
+            rnd or self.start_steps["start_gap_mm"])
 
     @staticmethod
     def point_values(j: int, rnd: dict) -> dict:
@@ -902,10 +974,18 @@ class DrillCore:
         (:func:`drill_env.sim.simulator.prefill_steady_starts`)."""
         rnd = (self.default_randomize if randomize is None
                else self._check_randomize(randomize))
-        if not rnd or self.randomize_points is None:
+        if not self._library(rnd):
             return []
-        return [self._scenario(dict(self.defaults, **self.point_values(j, rnd)))
-                for j in range(self.randomize_points)]
+        out = []
+        for j in range(self.randomize_points):
+            sc = self._scenario(dict(self.defaults, **self.point_values(j, rnd)))
+            if self.default_start == "steady" and self.start_steps["start_gap_mm"]:
+                # the point's seeded rock gap (resolve's draw): the start a reset loads
+                gap = 1e-6 * _draw_steps(np.random.default_rng([POINTS_SEED, j, 1]),
+                                         self.start_steps["start_gap_mm"])
+                sc = dataclasses.replace(sc, rock_gap=sc.rock_gap + gap)
+            out.append(sc)
+        return out
 
     def _scenario(self, values: dict) -> Scenario:
         changes = {}
@@ -925,19 +1005,21 @@ class DrillCore:
         (:func:`~drill_env.sim.simulator.steady_start`), computed at the simulator's
         default step settings (converged on the validation set, see
         ``scripts/convergence.py``) whatever the env's own ``dt``/``tol``, so a
-        start's error does not depend on them; ``"equilibrium"``: the analytic
-        steady-drilling state, settled ``settle_s`` [s] under the nominal inputs
-        (all such rows in one kernel call).  Then the clock is set to 0.
+        start's error does not depend on them, perturbed by the episode's seeded
+        start (:func:`seeded_start`); ``"equilibrium"``: the analytic
+        steady-drilling state, settled ``settle_s`` plus the seeded extra time [s]
+        under the nominal inputs (all such rows in one kernel call).  Then the clock
+        is set to 0.
         """
         b = self.batch
         settle = np.zeros(self.n)
         for i, ep in zip(rows, episodes):
             sc = ep.scenario
             if ep.start == "steady":
-                state = steady_start(sc, n_cells=b.n_cells)
+                state = seeded_start(sc, ep.start_gap_m, ep.start_extra_s, b.n_cells)
             else:
                 state = equilibrium_state(sc, b.n_cells)
-                settle[i] = ep.settle_s
+                settle[i] = ep.settle_s + ep.start_extra_s
             b.load(i, state, sc)
             self.episodes[i] = ep
         if np.any(settle > 0):
