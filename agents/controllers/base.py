@@ -3,9 +3,9 @@
 A controller maps the environment's observation (and ``info``) to an action in the
 env's normalised action space ``Box(-1, 1)``::
 
-    ctrl = SomeController.from_env(env)      # reads the env's scenario and parameters
+    obs, info = env.reset(seed=0)            # draws the episode's scenario
+    ctrl = SomeController.from_env(env)      # designed for it (scenario, parameters)
     ctrl.reset(seed=0)
-    obs, info = env.reset(seed=0)
     while True:
         obs, r, term, trunc, info = env.step(ctrl.act(obs, info))
         ...
@@ -36,6 +36,20 @@ SURFACE_SIGNALS = ("t", "w_rt", "surface_torque", "motor_torque", "I_m", "hook_l
 OBS_MODES = ("full", "surface", "field")
 #: where a controller sits: at the surface (drives) or downhole (the absorber's tool)
 SIDES = ("surface", "downhole")
+
+
+def episode_scenario(env, who: str):
+    """The scenario of ``env``'s current episode (what a controller is designed for);
+    before the env's first reset a ``RuntimeError`` that says what to do.  ``who``
+    names the controller in the message."""
+    sc = env.unwrapped.scenario
+    if sc is None:
+        raise RuntimeError(f"{who} is designed for the env's episode scenario (set-points, "
+                           f"rock, absorber start), which env.reset() draws: call "
+                           f"env.reset(seed=...) before {who}(env), or build it with "
+                           f"{who}.from_env(env), which resets an env not reset yet "
+                           f"(seed 0)")
+    return sc
 
 
 class Measurements:

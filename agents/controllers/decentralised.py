@@ -35,7 +35,7 @@ import dataclasses
 
 import numpy as np
 
-from .base import Controller
+from .base import Controller, episode_scenario
 
 __all__ = ["Decentralised"]
 
@@ -73,8 +73,7 @@ class Decentralised(Controller):
         from .softtorque import SoftTorque
 
         base = _base_env(env)
-        if base.unwrapped.scenario is None:
-            raise RuntimeError("reset the env before building Decentralised")
+        episode_scenario(base, "Decentralised")
         super().__init__(base, obs_mode)
         field = getattr(base.unwrapped, "obs_set", "full") == "field"
         self.surface = SoftTorque(base, obs_mode="field" if field else "surface",

@@ -21,7 +21,7 @@ import numpy as np
 from drill_env.sim import metrics
 from drill_env.sim.simulator import Inputs, Scenario, SimulationDiverged, Simulator, steady_start
 
-from .base import Controller
+from .base import Controller, episode_scenario
 
 #: the default tuning grid (percent of the 100 % absorber values)
 DEFAULT_K_PCTS = (0.1, 0.2, 0.3, 0.4, 0.6, 1.0, 100.0)
@@ -203,10 +203,7 @@ class FixedAbsorber(Controller):
         super().__init__(env, obs_mode)
         self.tuning = None
         if k_pct is None or c_pct is None:
-            sc = self.env.scenario
-            if sc is None:
-                raise RuntimeError("reset the env before building FixedAbsorber (it tunes "
-                                   "at the env's scenario)")
+            sc = episode_scenario(self.env, type(self).__name__)
             kw = dict(tune_kw or {})
             kw.setdefault("episode_s", float(getattr(self.env, "episode_s", DEFAULT_EPISODE_S)))
             self.tuning = tune_absorber(sc, **kw)

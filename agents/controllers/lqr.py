@@ -236,7 +236,9 @@ class LQRController(Controller):
     def reset(self, seed: int | None = None) -> None:
         self._ensure_design()
         if self.design is None:
-            raise RuntimeError(f"{self.name}: reset the env before the controller")
+            raise RuntimeError(f"{type(self).__name__}: call env.reset(seed=...) before "
+                               f"controller.reset() (the design is made for the episode's "
+                               f"scenario, which env.reset() draws)")
         ones = np.ones(self.env.action_space.shape)
         self._lo = self.env.action_to_physical(-ones)
         self._hi = self.env.action_to_physical(ones)

@@ -21,7 +21,7 @@ import numpy as np
 from drill_env._support.fixedla import round_design
 from drill_env.analysis.linear import OUTPUT_NAMES, linearize
 
-from .base import Controller
+from .base import Controller, episode_scenario
 
 _O = {n: i for i, n in enumerate(OUTPUT_NAMES)}
 
@@ -184,9 +184,7 @@ class PIDController(Controller):
         super().__init__(env, obs_mode)
         if feed not in ("velocity", "wob"):
             raise ValueError(f"feed must be 'velocity' or 'wob', got {feed!r}")
-        sc = self.env.scenario
-        if sc is None:
-            raise RuntimeError("reset the env before building the controller")
+        sc = episode_scenario(self.env, type(self).__name__)
         self.sc = sc
         self.feed = feed
         lm = linearize(sc)

@@ -140,7 +140,7 @@ import numpy as np
 from drill_env.task.rig import ACTION_SETS
 from drill_env._support.fixedla import matvec, round_design
 
-from .base import Controller
+from .base import Controller, episode_scenario
 from .composite import Composite
 
 __all__ = ["DOWNHOLE_SIGNALS", "SkyhookTuning", "GroundhookTuning", "OnOffTuning",
@@ -277,9 +277,7 @@ class SemiActiveAbsorber(Controller):
 
     def __init__(self, env, obs_mode: str = "full", tuning=None, **overrides):
         super().__init__(env, obs_mode)
-        sc = self.env.scenario
-        if sc is None:
-            raise RuntimeError(f"reset the env before building {self.name}")
+        sc = episode_scenario(self.env, type(self).__name__)
         tuning = self.tuning_cls() if tuning is None else tuning
         self.tuning = dataclasses.replace(tuning, **overrides)
         self.sc = sc

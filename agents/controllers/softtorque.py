@@ -24,7 +24,7 @@ import math
 
 from drill_env.analysis.linear import linearize
 
-from .base import Controller
+from .base import Controller, episode_scenario
 from .pid import TorqueDrive, pi_for_margin, saturates, table_admittance
 
 
@@ -210,9 +210,7 @@ class SoftTorque(Controller):
                  inertia: str | float = "critical", structure: str = "speed",
                  f_speed: float = 1.0, pm_speed: float = 60.0):
         super().__init__(env, obs_mode)
-        sc = self.env.scenario
-        if sc is None:
-            raise RuntimeError("reset the env before building the controller")
+        sc = episode_scenario(self.env, type(self).__name__)
         p = sc.params
         if impedance not in ("pipe", "lumped"):
             raise ValueError(f"impedance must be 'pipe' or 'lumped', got {impedance!r}")
@@ -372,9 +370,7 @@ class ZTorque(Controller):
     def __init__(self, env, obs_mode: str = "full", tau_mean: float = 5.0,
                  f_speed: float = 1.0, pm_speed: float = 60.0, impedance: str = "pipe"):
         super().__init__(env, obs_mode)
-        sc = self.env.scenario
-        if sc is None:
-            raise RuntimeError("reset the env before building the controller")
+        sc = episode_scenario(self.env, type(self).__name__)
         p = sc.params
         self.sc = sc
         self.Z = pipe_impedance(p) if impedance == "pipe" else math.sqrt(p.K * p.J)
