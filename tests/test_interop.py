@@ -43,6 +43,7 @@ ROOT = Path(__file__).resolve().parents[1]
 HYPER = ROOT / "agents" / "hyperparams"
 FILES = sorted(HYPER.glob("*.yml"))
 ALL_IDS = list(RIG_IDS) + list(MODEL_IDS)
+V1_ID = "DrillString-v1"
 
 HAVE_ZOO = importlib.util.find_spec("rl_zoo3") is not None
 HAVE_TORCHRL = importlib.util.find_spec("torchrl") is not None
@@ -93,6 +94,10 @@ def test_every_file_reads_as_the_former_layout(path):
     assert cfg == before[path.name]
     assert training.from_file_layout({training.ENV_ID: before[path.name]}) == cfg
     doc = yaml.safe_load(path.read_text())
+    # the zoo's DrillString-v1 hyperparameters (ppo.yml: the README's zoo command) are
+    # the v0 ones, repeated under the other id
+    if V1_ID in doc:
+        assert doc.pop(V1_ID) == doc[training.ENV_ID]
     assert training.to_file_layout(cfg) == doc
     # nothing the zoo would pass to the algorithm that it does not take
     zoo = doc[training.ENV_ID]
@@ -211,17 +216,20 @@ def test_zoo_builds_what_train_py_builds(path, tmp_path):
 
 
 @needs_zoo
-def test_zoo_trains_ppo_yml_and_the_model_loads(tmp_path):
-    """``python -m rl_zoo3.train`` with agents/hyperparams/ppo.yml unchanged, 2,048 env
-    steps (one rollout of its 8 rigs x 256 steps), its own evaluation off; then the saved
-    model and VecNormalize statistics load and act on the zoo's saved env arguments."""
+@pytest.mark.parametrize("env_id", [training.ENV_ID, V1_ID])
+def test_zoo_trains_ppo_yml_and_the_model_loads(env_id, tmp_path):
+    """``python -m rl_zoo3.train --env ID --gym-packages drill_env -conf
+    agents/hyperparams/ppo.yml`` unchanged (ID: DrillString-v0 and the README's
+    DrillString-v1), 2,048 env steps (one rollout of its 8 rigs x 256 steps), its own
+    evaluation off; then the saved model and VecNormalize statistics load and act on the
+    zoo's saved env arguments."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1",
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     logs = tmp_path / "logs"
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", training.ENV_ID,
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", env_id,
            "--gym-packages", "drill_env", "-conf", str(HYPER / "ppo.yml"), "-f", str(logs),
            "--n-timesteps", "2048", "--eval-freq", "-1", "--seed", "0", "--device", "cpu",
            "--num-threads", "1"]
@@ -229,13 +237,13 @@ def test_zoo_trains_ppo_yml_and_the_model_loads(tmp_path):
                          timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert "total_timesteps | 2048" in run.stdout
-    out = logs / "ppo" / f"{training.ENV_ID}_1"
-    assert "ppo.yml" in (out / training.ENV_ID / "command.txt").read_text()
+    out = logs / "ppo" / f"{env_id}_1"
+    assert "ppo.yml" in (out / env_id / "command.txt").read_text()
     cfg = training.load_config(HYPER / "ppo.yml")
-    venv = VecNormalize.load(str(out / training.ENV_ID / "vecnormalize.pkl"), DummyVecEnv(
-        [lambda: gym.make(training.ENV_ID, **training.env_kwargs(cfg))]))
+    venv = VecNormalize.load(str(out / env_id / "vecnormalize.pkl"), DummyVecEnv(
+        [lambda: gym.make(env_id, **training.env_kwargs(cfg))]))
     venv.training, venv.norm_reward = False, False
-    model = PPO.load(str(out / f"{training.ENV_ID}.zip"), env=venv, device="cpu")
+    model = PPO.load(str(out / f"{env_id}.zip"), env=venv, device="cpu")
     assert model.num_timesteps == 2048 and model.n_steps == cfg["n_steps"]
     obs = venv.reset()
     for _ in range(3):
