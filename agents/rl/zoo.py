@@ -6,10 +6,12 @@ mapping holds only keys the zoo's ``ExperimentManager`` knows (the algorithm's k
 arguments, ``n_envs``, ``n_timesteps``, ``policy``, ``normalize``, ``policy_kwargs`` as
 a Python expression, ``env_kwargs``, ``env_wrapper``), so::
 
-    python -m rl_zoo3.train --algo ppo --env DrillString-v0 --gym-packages drill_env \\
+    python -m rl_zoo3.train --algo ppo --env DrillString-v1 --gym-packages drill_env \\
         -conf agents/hyperparams/ppo.yml
 
-trains with them unchanged.  Two of the project's training options are wrappers here,
+trains with them unchanged (the zoo keys hyperparameters by env id: ``ppo.yml`` repeats
+its ``DrillString-v0`` mapping as ``DrillString-v1``, the other files have the v0 id
+only).  Two of the project's training options are wrappers here,
 listed under ``env_wrapper`` (the zoo applies them to every scalar env, outside its
 ``Monitor``, in the order listed; :func:`agents.rl.train_config.load_config` reads the same
 entries back (:data:`agents.rl.train_config.ZOO_WRAPPERS`) as the ``residual`` block and the

@@ -191,29 +191,31 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     """
     ## Description
 
-    A land drilling rig drilling rock at a set-point table speed ``w_d`` and feed
-    ``V_d`` (the Kamel, Muthalif & Falah 2025 rig; physics spec in the design notes' MODEL.md):
-    a drawworks DC motor lowers the string through the drill line, a rotary-table
-    DC motor turns it, and the bit cuts rock with the regenerative Detournay law.
-    An MRE-F axial absorber between the BHA and the bit has an adjustable
-    stiffness ``K_mr`` and damping ``C_mr``.  With the absorber rigid (100 %/100 %)
-    and the nominal voltages, the rig falls into torsional stick-slip (the bit
-    speed swings between 0 and about twice ``w_d`` at 0.4 Hz) with coupled axial
-    vibration; a soft, well-damped absorber (e.g. ``K_mr`` 0.4 %, ``C_mr`` 100 %)
-    set from the start (``kmr_pct``/``cmr_pct`` reset options) drills smoothly.
-    Switched on during fully developed stick-slip it does not quench it within a
-    minute (SI 0.57 over 60 s): the stick-slip limit cycle coexists with the
-    stable steady motion, so the task is not trivial.  The task: drill smoothly,
-    i.e. minimise the paper's smoothness index.  The physics is :mod:`drill_env.sim.simulator` (14 states plus
-    the bottom-hole profile, adaptive L-stable Rosenbrock integration); this
-    class adds none of its own.
+    A land rig drilling rock at a set-point table speed ``w_d`` and feed ``V_d`` (the
+    Kamel, Muthalif & Falah 2025 rig): a drawworks DC motor feeds the string, a
+    rotary-table DC motor turns it, the bit cuts rock (regenerative Detournay law), and
+    an MRE-F axial absorber between the BHA and the bit has an adjustable stiffness
+    ``K_mr`` and damping ``C_mr``.  At the default scenario (120 rpm, 7 mm/s, absorber
+    rigid) the rig is in torsional stick-slip with coupled axial vibration.  The task:
+    drill smoothly, i.e. minimise the paper's smoothness index (SI).  The physics is
+    :mod:`drill_env.sim.simulator`.
+
+    ``model=`` selects a variant model instead (``"rgd"``, ``"besselink"``,
+    ``"liu8dof"``: :class:`drill_env.models.task.ModelCore`, in the model's own units):
+    actions ``Box(-1, 1, (k,))`` over its ``action_inputs`` (``a = 0`` the stationary
+    motion's inputs, ``+-1`` the model's bounds), observations its
+    :meth:`~drill_env.models.base.Model.observe`, the same reward, a start
+    ``"stationary"`` (bit speed kicked by ``perturb`` ``w_op U(-1, 1)``, seeded) or
+    ``"developed"`` (``settle`` after a 50 % kick, advanced ``U(0, 2 pi)``), truncation
+    after ``episode_steps`` (600); arguments ``params``, ``control_dt``,
+    ``episode_steps``, ``action_inputs``, ``start``, ``perturb``, ``settle``, ``h_max``.
 
     ## Action Space
 
-    ``Box(-1, 1, (n,), float32)``, ``n`` = 4, 2 or 2 for ``action_set`` =
-    ``"full"``, ``"absorber"``, ``"surface"``.  Each action is held for one control
-    period.  Out-of-range values are **clipped** to ``[-1, 1]``; NaN/inf raise
-    ``ValueError``.
+    ``Box(-1, 1, (n,), float32)``, ``n`` = 4 / 2 / 2 for ``action_set`` = ``"full"`` /
+    ``"absorber"`` / ``"surface"``, held over one control period; values outside
+    ``[-1, 1]`` are clipped, NaN/inf raise ``ValueError``.  Channels outside the set hold
+    their episode-start value (nominal voltages; ``kmr_pct``/``cmr_pct``).
 
     | Num (full) | absorber | surface | Input | Physical range | Mapping of `a` |
     |---|---|---|---|---|---|
@@ -222,27 +224,17 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     | 2 | 0  | - | absorber stiffness `K_mr` | 0.001 % .. 100 % of 7.54e9 N/m | `K_max 10^(5 (a - 1)/2)` (log; `a=0`: 0.316 %) |
     | 3 | 1  | - | absorber damping `C_mr` | 1 % .. 100 % of 5.13e4 N s/m | `C_max 10^(a - 1)` (log; `a=0`: 10 %) |
 
-    ``V_CD,nom = K_mo n_o w_d`` and ``V_c,nom = K_m n_dw N V_d / R_dw`` are the
-    scenario's nominal voltages (``a = 0``).  Channels outside the action set
-    hold their episode-start value: the nominal voltages (``"absorber"``) or the
-    start absorber setting ``kmr_pct``/``cmr_pct`` (``"surface"``).  Optional
-    actuator realism, default OFF: ``actuator_tau`` (first-order lag [s]) and
-    ``actuator_rate`` (rate limit [normalised units/s]) per channel, see
-    :class:`drill_env.task.rig.ActionMap` (exact discrete lag at the control
-    instants, period-mean held).  A change of ``K_mr`` is semi-active: the spring
-    force stays continuous (:func:`drill_env.sim.dynamics.apply_inputs`).
-    ``env.unwrapped.action_to_physical`` / ``physical_to_action`` convert.
+    ``env.unwrapped.action_names``; ``action_to_physical``/``physical_to_action``
+    convert; ``action_zero="start"`` puts ``a = 0`` at the episode-start inputs.
 
     ## Observation Space
 
-    ``Box(-10, 10, (m,), float32)``: deviations from the scenario's analytic
-    steady-drilling solution (subscript ``op``, :func:`~drill_env.sim.simulator.operating_point`),
-    so steady drilling at the operating point reads about 0; every entry is
-    clipped to ``[-obs_clip, obs_clip]`` (default 10).  ``obs="full"`` has all
-    18 entries, ``obs="surface"`` the 12 that a rig measures or knows at the
-    surface (no downhole entries).  ``env.unwrapped.obs_names`` names them and
-    ``env.unwrapped.downhole_mask`` marks the downhole ones (used by
-    :class:`drill_env.envs.wrappers.MWDTelemetry`).
+    ``Box(-obs_clip, obs_clip, (m,), float32)`` (``obs_clip`` 10): deviations from the
+    scenario's analytic steady drilling (subscript ``op``), about 0 when drilling
+    steadily.  ``obs="full"``: the 18 entries; ``obs="surface"``: the 12 without the
+    downhole group; ``sensing="field"``: the 18 noisy, the downhole ones by mud-pulse
+    telemetry, plus ``mwd_age`` (:mod:`drill_env.task.sensing`).  ``env.unwrapped``'s
+    ``obs_names``, ``obs_groups`` and ``downhole_mask`` describe them.
 
     | Num (full) | surface | Name | Group | Normalisation |
     |---|---|---|---|---|
@@ -265,234 +257,83 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     | 16 | 10 | `wd`             | setpoint | `w_d / (120 rpm) - 1` |
     | 17 | 11 | `vd`             | setpoint | `V_d / (7 mm/s) - 1` |
 
-    At the paper's point (120 rpm, 7 mm/s): ``w_op = 12.56 rad/s``, ``v_op =
-    7.06 mm/s``, ``WOB_op = 63.6 kN``, ``TOB_op = 5.37 kN m``, ``d_op = 3.53 mm``.
-
-    ## Information structures (``sensing``)
-
-    Named presets of what the controller observes and how the actuators respond
-    (:mod:`drill_env.task.sensing` has the details, the defaults and their sources); the
-    scalar and the native vector env alike, row by row (the vector env stays equal to
-    ``N`` scalar envs bit for bit):
-
-    | `sensing` | observation | noise | telemetry (downhole entries) | actuators |
-    |---|---|---|---|---|
-    | `"full"` (default) | the 18 entries above, exact, at the control rate | - | - | ideal (unless `actuator_tau`/`actuator_rate`) |
-    | `"surface"` | the 12 surface/actuator/set-point entries (= `obs="surface"`) | - | - (no downhole entries) | ideal (idem) |
-    | `"field"` | the 18 entries + `mwd_age` (19) | surface 1 %, downhole 2 % of the operating value (std) | mud-pulse MWD: a frame every 6 s, 7 s late, 8 bit on [-1, 3], 5 % of frames lost (the last frame held) | `K_mr`, `C_mr` lag 30 ms; `V_CD`, `V_c` rate-limited to the full range in 1 s |
-
-    ``sensing=None`` (the default) follows ``obs``, so ``obs="surface"`` alone is the
-    ``surface`` preset as before; with a preset, ``obs`` is omitted (or agrees).
-    ``sensing=drill_env.task.sensing.FieldSensing(...)`` is a ``field`` preset with other
-    figures (``update_s``, ``delay_s``, ``bits``, ``lo``, ``hi``, ``dropout``,
-    ``noise_surface``, ``noise_downhole``, ``actuator_tau``, ``actuator_rate``);
-    explicit ``actuator_tau``/``actuator_rate`` arguments win over the preset's.  The
-    ``field`` noise and frame losses come from generators seeded per episode by a draw
-    from the env's RNG (the vector row's), so ``reset(seed=s)`` repeats an episode bit
-    for bit; ``full``/``surface`` draw nothing.  ``info`` (and the reward) is the
-    physical truth in every preset; under ``field`` ``info`` also carries what the
-    field sensors deliver, in SI (``meas_*`` the noisy surface signals, ``mwd_*`` and
-    ``mwd_age`` the telemetry, ``tool_*`` the absorber tool's noisy signals:
-    :data:`drill_env.task.sensing.FIELD_INFO_KEYS`), which controllers on physical signals
-    read in ``agents.controllers.base.Measurements`` mode ``"field"``.  ``env.unwrapped.core.local_obs()`` gives the
-    downhole-local signals a tool at the absorber measures (every preset; noisy under
-    ``field``): the ``downhole`` agent's observation in
-    :class:`drill_env.envs.multiagent.DrillStringParallelEnv` (the PettingZoo two-agent
-    env: ``surface`` commands ``V_CD, V_c``, ``downhole`` ``K_mr, C_mr``, shared
-    reward).  Presets are for the main rig (a variant model refuses ``sensing``).
-
     ## Rewards
 
-    Minus the control-period mean of the smoothness-index integrand (MODEL.md):
-
-    *r = -(1/Δt) ∫ [α (1 - w/w<sub>d</sub>)<sup>2</sup> + (1 - α)(1 - v/V<sub>d</sub>)<sup>2</sup>] dt*
-
-    over the control period ``Δt = control_dt``, integrated exactly over every
-    integrator step (:class:`drill_env.task.rig.SmoothnessReward`); ``v`` is the BHA
-    velocity (``reward_velocity="bha"``, the paper's) or the bit velocity
-    (``"bit"``), ``α = alpha`` (0.5).  An episode of ``N`` steps (``T = N Δt``)
-    returns exactly **-N SI²** with SI over ``[0, T]``; smooth drilling at the
-    set-points gives 0, a stopped rig (w = 0, v = 0) -1 per step.  On
-    termination the steps left to the time limit are charged as a stopped rig
-    (``-charge_remaining`` each, default 1, for the steps left to ``episode_s /
-    control_dt`` = 1200) so that failing is never cheaper than drilling badly; set
-    ``charge_remaining=0`` to disable.
+    Minus the control-period mean of the SI integrand,
+    ``r = -(1/dt) int [alpha (1 - w/w_d)^2 + (1 - alpha)(1 - v/V_d)^2] dt``, exact over
+    every integrator step: ``v`` the BHA velocity (``reward_velocity="bha"``) or the
+    bit's (``"bit"``), ``alpha`` 0.5.  An episode of ``N`` steps returns ``-N SI^2``.
+    On termination the steps left to ``episode_s`` are charged ``-charge_remaining``
+    (1) each.
 
     ## Starting State
 
-    ``reset()`` starts from the cached steady-drilling state of the scenario
-    (:func:`~drill_env.sim.simulator.steady_start`: the paper's lowering onto the
-    rock and 60 s of drilling under the nominal inputs, simulated once per
-    scenario and process -- ~0.05-2 s -- then served from memory and the disk
-    cache), with the clock at 0.  At the default scenario that is fully
-    developed stick-slip.  ``start="equilibrium"`` starts instead from the
-    analytic steady-drilling state (:func:`~drill_env.sim.simulator.equilibrium_state`)
-    settled for ``settle_s`` (5 s) under the nominal inputs: much cheaper per new
-    parameter set, so use it for domain randomisation over continuous ranges
-    (every new scenario would cost a 60 s settle, and a cache entry, with
-    ``"steady"``); it is not the fully developed stick-slip cycle of an unstable
-    operating point, only its onset.  Or keep ``"steady"`` and pass
-    ``randomize_points=M`` (the start library): each reset then draws one of M
-    fixed, seeded points of the ``randomize`` box (point ``j`` from
-    ``default_rng([POINTS_SEED, j])``, the same in every process) instead of a new
-    continuous draw, so every start after the first of its point comes from the
-    cache; ``scripts/train.py`` computes the library's starts on all cores before
-    training (:func:`~drill_env.sim.simulator.prefill_steady_starts`).
+    ``start="steady"`` (default): the scenario's state after the paper's start, the bit
+    lowered onto the rock and 60 s of drilling under the nominal inputs
+    (:func:`~drill_env.sim.simulator.steady_start`: about 0.3 s once per scenario,
+    then cached in memory and on disk); ``"equilibrium"``: the analytic steady state
+    settled ``settle_s`` (5 s).  The clock starts at 0.
 
-    ``reset(options=...)`` accepts (one episode; constructor arguments of the
-    same names set the defaults that later resets and vector autoresets use):
-    ``wd_rpm``, ``vd_mm_s`` (set-points), ``kmr_pct``, ``cmr_pct`` (absorber start,
-    % in [0.001, 100] and [1, 100]), ``eps_mpa``, ``sigma_mpa``, ``kc_mn_m`` (rock:
-    ε, σ, k_c), ``ln_mm`` (bit wear-flat length), ``lp_m`` (drill-pipe length),
-    ``start``, ``settle_s`` and ``randomize={name: (lo, hi)}`` or ``(lo, hi, "log")``
-    for any scenario option, drawn from ``self.np_random`` (uniform or
-    log-uniform, in sorted-name order; an explicit value in the same options
-    wins).  Unknown keys, non-positive or non-finite values raise ``ValueError``.
+    * ``-v1``: ``reset(seed=s)`` draws the benchmark protocol's start
+      (:func:`drill_env.task.rig.seeded_start`): the rock a further
+      U[0, ``start_gap_mm_max`` = 1 mm] below the hanging bit (whole micrometres), then
+      a further U[0, ``start_extra_s_max`` = 5 s] under the nominal inputs (whole
+      milliseconds; with ``"equilibrium"`` added to ``settle_s``, no gap).  Reset
+      options ``start_gap_mm``, ``start_extra_s`` pin them; ``{"start_gap_mm": 0,
+      "start_extra_s": 0}`` is the paper's deterministic start.  With
+      ``randomize_points=M`` the gap belongs to each of the M library points.
+    * ``-v0``: the paper's start whatever the seed (both maxima 0).
+
+    ``reset(options=...)`` (constructor arguments of the same names set the defaults):
+    ``wd_rpm``, ``vd_mm_s``, ``kmr_pct``, ``cmr_pct``, ``eps_mpa``, ``sigma_mpa``,
+    ``kc_mn_m``, ``ln_mm``, ``lp_m`` (scenario), ``start``, ``settle_s``,
+    ``randomize={name: (lo, hi) or (lo, hi, "log")}`` (drawn from ``np_random``; explicit
+    values win), ``start_gap_mm``, ``start_extra_s``.
 
     ## Episode End
 
-    * Truncation: after ``episode_s`` of drilling (default 60 s = 1200 steps at the
-      default control period); the registered ``TimeLimit`` (``max_episode_steps``
-      = 1200) is the same limit at the defaults -- for ``episode_s`` > 60 s pass
-      ``max_episode_steps`` to ``gymnasium.make`` as well.
-    * Termination, only on a real failure, with ``info["termination"]`` the
-      reason: numerical divergence (kernel status not OK) or twist-off, the pipe
-      torque at the surface beyond ``twist_off_torque`` = 57.3 kN m (torsional
-      yield of the API 5 in 19.5 lb/ft E-75 drill pipe whose section the model's
-      lumped pipe has: ``A_p``, ``I_p`` give a 127.0 x 108.6 mm tube; see
-      :data:`drill_env.task.rig.TWIST_OFF_TORQUE`), checked at the control instants.
+    * Truncation after ``episode_s`` (60 s = 1200 steps at ``control_dt`` 0.05 s), by
+      the env itself; ``env.spec.max_episode_steps`` is that number on ``-v1``
+      (``gym.make(..., max_episode_steps=N)`` can only shorten it).  The ``-v0`` ids
+      keep their registered ``TimeLimit`` (1200): pass ``max_episode_steps`` with
+      ``episode_s``.
+    * Termination on a real failure, ``info["termination"]`` the reason: numerical
+      divergence, or twist-off (pipe torque at the surface beyond ``twist_off_torque``
+      = 57.3 kN m, :data:`drill_env.task.rig.TWIST_OFF_TORQUE`).
 
-    ## Info
-
-    ``t`` (episode time [s]); ``si_bha``, ``si_bit`` (running SI of the episode with
-    the BHA / bit velocity, from the exact accumulators); ``ssi`` (stick-slip
-    severity ``(max w - min w) / (2 mean w)`` over the episode, the mean from the
-    bit angle); ``stick`` (``w < 1 % w_d`` now), ``off_bottom`` (bit off the rock
-    now); ``stick_fraction``, ``off_bottom_fraction`` (episode time fractions);
-    ``wob`` [N], ``tob`` [N m], ``doc`` [m] (now); ``rop`` (episode-mean rate of
-    penetration [m/s]); every raw physical signal of
-    :data:`drill_env.sim.dynamics.OBS_NAMES` under its own name (SI: ``w``, ``w_rt``,
-    ``v_bit``, ``v_a``, ``hook_load``, ``surface_torque``, ... ; ``t``, ``wob``,
-    ``tob``, ``doc`` are the same values as above); ``input_v_cd``, ``input_v_c``
-    [V], ``input_k_mr`` [N/m], ``input_c_mr`` [N s/m] (the physical inputs held over
-    the last period); ``termination`` (only when terminated).  The ``info`` is
-    *flat* (no nested dicts), so Gymnasium's vector envs and TorchRL batch it.
-
-    ## Variant models
-
-    ``model=`` selects the model: ``"kamel2025"`` (the main rig above, the default)
-    or a key of :data:`drill_env.models.MODELS` (``"rgd"``, ``"besselink"``,
-    ``"liu8dof"``; registered as ``DrillString-RGD-v0`` etc.) or a
-    :class:`~drill_env.models.base.Model`.  A variant is the control task of
-    :class:`drill_env.models.task.ModelCore` on the shared generic kernel, in the
-    model's own units (``model.time_unit``: ``t*`` for the dimensionless RGD and
-    Besselink models):
-
-    * Actions: ``Box(-1, 1, (k,))`` over ``action_inputs`` (default: the model's);
-      ``u = u_nom + a (u_nom - u_low)`` for ``a < 0``, ``u_nom + a (u_high - u_nom)``
-      for ``a >= 0`` (:func:`drill_env.task.rig.piecewise_action`): ``a = 0`` holds the
-      nominal inputs of the stationary motion, ``+-1`` the model's input bounds.
-    * Observations: the model's :meth:`~drill_env.models.base.Model.observe`
-      (``bit_speed``, ``bit_velocity``, ``wob``, ``tob``, ``doc``, ``in_<input>``
-      relative to the stationary motion, a model may add entries), clipped to
-      ``obs_clip``.
-    * Reward: the same smoothness-index reward; on divergence the failing step and
-      the steps left are charged ``-charge_remaining`` each.
-    * Start: ``start="stationary"`` (the stationary motion, bit speed kicked by
-      ``perturb w_op U(-1, 1)``) or ``"developed"`` (the state ``settle`` time units
-      after a 50 % kick, advanced a further ``U(0, 2 pi)``); reset options
-      ``start``, ``perturb``, ``settle``.
-    * End: truncation after ``episode_steps`` (600, the registered limit);
-      termination on divergence.
-    * Info: ``t``, ``si_bha``, ``si_bit``, ``stick``, ``off_bottom``,
-      ``stick_fraction``, ``off_bottom_fraction``, ``wob``, ``tob``, ``doc``, every
-      state by its name, ``phase``, ``input_<name>``, and the model's own entries.
-    * Arguments: ``model``, ``params`` (the model's params dataclass), ``control_dt``
-      (default ``model.control_dt``), ``episode_steps``, ``action_inputs``, ``alpha``,
-      ``reward_velocity``, ``start``, ``perturb`` (0.05), ``settle`` (default
-      ``model.settle_time``), ``charge_remaining``, ``obs_clip``, ``h_max``, ``tol``,
-      ``n_cells``, ``history_s``.  The rendered chart shows the model's signals in
-      its own units (the axis labels are the main rig's SI units).
-
-    ## Rendering
-
-    ``render_mode="rgb_array"``: a strip chart (matplotlib, headless) of the last
-    ``history_s`` (10 s) of bit/table speed, BHA/bit axial velocity and WOB/TOB
-    as an RGB ``uint8`` array; ``"human"`` shows it in a pyplot window after every
-    step (nothing is shown under a non-interactive backend).
+    ``info`` is flat: ``t``, ``si_bha``, ``si_bit``, ``ssi``, ``stick``, ``off_bottom``,
+    ``stick_fraction``, ``off_bottom_fraction``, ``wob``, ``tob``, ``doc``, ``rop``
+    (:data:`drill_env.task.rig.INFO_KEYS`), every physical signal of
+    :data:`drill_env.sim.dynamics.OBS_NAMES` (SI) and ``input_v_cd``, ``input_v_c``,
+    ``input_k_mr``, ``input_c_mr`` (held inputs).
 
     ## Arguments
 
     ```python
-    >>> import gymnasium as gym, drill_env
-    >>> env = gym.make("DrillString-v0")                      # all four actions
-    >>> env = gym.make("DrillString-v0", action_set="absorber", obs="surface")
+    >>> import gymnasium as gym
+    >>> env = gym.make("drill_env:DrillString-v1")     # imports drill_env itself
+    >>> env = gym.make("DrillString-v1", action_set="absorber", obs="surface")
     >>> obs, info = env.reset(seed=0, options={"kmr_pct": 0.4, "cmr_pct": 100})
-    >>> envs = gym.make_vec("DrillString-v0", num_envs=16)    # native vector env
+    >>> envs = gym.make_vec("DrillString-v1", num_envs=16)    # native vector env
 
     ```
 
-    ``action_set`` ("full" | "absorber" | "surface"), ``obs`` ("full" | "surface"),
-    ``sensing`` (None | "full" | "surface" | "field" | a ``FieldSensing``, see
-    *Information structures*),
-    ``control_dt`` (0.05 s: the torsional stick-slip mode is at 0.4 Hz and the
-    lightly damped drawworks and table-motor loops ring at 2-3 Hz; 20 Hz resolves
-    all of them with a margin of ~7 samples per period of the fastest, and is a
-    rate a rig PLC can run; the simulator sub-steps adaptively inside),
-    ``alpha`` (0.5), ``reward_velocity`` ("bha" | "bit"), the scenario defaults
-    above, ``randomize``, ``randomize_points`` (None: continuous draws; M in
-    [1, 1e6]: the start library above), ``start`` ("steady" | "equilibrium"), ``settle_s``,
-    ``params`` (a :class:`~drill_env.sim.params.RigParams` base), ``actuator_tau``,
-    ``actuator_rate``, ``twist_off_torque`` [N m] (None: off), ``charge_remaining``,
-    ``episode_s`` (60 s: the horizon of the termination charge; the registered
-    ``max_episode_steps`` = 1200 matches it -- change both together), ``obs_clip``,
-    the integrator's ``dt`` (largest step, :data:`drill_env.sim.simulator.DEFAULT_DT` =
-    2e-3 s) and ``tol`` (:data:`~drill_env.sim.simulator.DEFAULT_TOL` = 1e-5), ``n_cells``
-    (profile cells), ``history_s``, ``action_zero`` (``"absolute"``, the default: the
-    fixed maps of the action table, ``a = 0`` is ``K_mr`` 0.316 %, ``C_mr`` 10 % at
-    the nominal voltages; ``"start"``: ``a = 0`` holds the episode-start inputs --
-    the nominal voltages and the ``kmr_pct``/``cmr_pct`` start setting -- and ``+-1``
-    reach the ends of each range, :class:`drill_env.task.rig.ActionMap`), and ``model``
-    (see *Variant models*).
-
-    ## Bounds
-
-    Every argument and reset option is checked when given (a
-    :class:`~drill_env.sim.params.OptionError`, a ``ValueError``, naming it with its unit and
-    range, one line): real numbers only (``int``, ``float``, numpy real scalars; not
-    ``bool``, strings or complex numbers), finite, within
-
-    | argument / option | range | unit |
-    |---|---|---|
-    | `wd_rpm` | 10 .. 400 | rpm |
-    | `vd_mm_s` | 0.5 .. 30 | mm/s |
-    | `kmr_pct`, `cmr_pct` | the device range `100 K_frac_min` .. 100, `100 C_frac_min` .. 100 (0.001 .. 100, 1 .. 100) | % |
-    | `eps_mpa`, `sigma_mpa` | 1 .. 1000 | MPa |
-    | `kc_mn_m` | 0.1 .. 10 000 | MN/m |
-    | `ln_mm` | 0.01 .. 20 | mm |
-    | `lp_m` | 10 .. 10 000 | m |
-    | `settle_s` | 0 .. 3600 (chunked: Ctrl-C is seen every simulated second) | s |
-    | `control_dt` | 0.001 .. 10 | s |
-    | `episode_s` | (0, 86 400] (at most 1e7 control steps) | s |
-    | `history_s` | 0 .. 3600 | s |
-    | `dt` | (0, 0.01] | s |
-    | `tol` | 1e-12 .. 0.1 | - |
-    | `n_cells` | 16 .. 100 000 | - |
-    | `num_envs` (vector env) | 1 .. 4096 | - |
-    | `alpha` | 0 .. 1 | - |
-    | `obs_clip` | (0, 1e6] | - |
-    | `charge_remaining` | 0 .. 1e6 | per step |
-    | `actuator_tau` | 0 .. 3600 | s |
-    | `actuator_rate` | (0, 1e9] or inf | units/s |
-    | `twist_off_torque` | (0, 1e9] or None | N m |
-
-    (the sources: :data:`drill_env.sim.params.PARAM_RANGES`, the bounds table of
-    :mod:`drill_env.sim.simulator`, :data:`drill_env.task.rig.CONTROL_DT_RANGE`).  Actions must be
-    real-valued arrays (integer or float dtype; complex, masked, string or object arrays
-    raise an ``OptionError`` naming ``action``).
+    ``action_set``, ``obs``, ``sensing`` (None, ``"full"``, ``"surface"``, ``"field"`` or
+    a ``FieldSensing``), ``control_dt`` (0.05 s), ``alpha``, ``reward_velocity``, the
+    scenario options above, ``randomize``, ``randomize_points``, ``start``,
+    ``settle_s``, ``start_gap_mm_max``, ``start_extra_s_max``, ``params`` (a
+    :class:`~drill_env.sim.params.RigParams`), ``actuator_tau``, ``actuator_rate``,
+    ``twist_off_torque`` (None: off), ``charge_remaining``, ``episode_s`` (60 s),
+    ``obs_clip``, ``dt``, ``tol``, ``n_cells``, ``history_s``, ``action_zero``,
+    ``model``; ``render_mode`` ``"rgb_array"`` (a strip chart) or ``"human"``.  Every
+    value is checked: a one-line :class:`~drill_env.sim.params.OptionError` names the
+    argument, its unit and range (:data:`drill_env.sim.params.PARAM_RANGES`).
 
     ## Version History
 
+    * v1: seeded starts by default (above); no registered ``TimeLimit``: the env
+      truncates after ``episode_s`` and ``spec.max_episode_steps`` follows it (the
+      variant models' ``-v1``: the spec only, their start was already seeded).
     * v0: Initial version.
     """
 

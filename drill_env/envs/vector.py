@@ -30,7 +30,9 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
     ``vector_entry_point``), or directly.
 
     * Arguments: ``num_envs``, ``max_episode_steps`` (truncation; default
-      ``episode_s / control_dt`` = 1200, ``make_vec`` passes the spec's) and every
+      ``episode_s / control_dt`` = 1200; ``make_vec`` passes a ``-v0`` id's registered
+      limit, the ``-v1`` ids register none; ``spec.max_episode_steps`` is the smaller
+      of the two, the episode the env runs) and every
       keyword argument of :class:`~drill_env.envs.drill_string.DrillStringEnv`, which documents
       the spaces, reward, options and info.
     * Spaces: ``single_observation_space``/``single_action_space`` are the scalar
