@@ -137,9 +137,9 @@ def env_ids() -> list:
 
 
 def _is_variant(env_id) -> bool:
-    from drill_env.models import ENV_IDS
+    import gymnasium as gym
 
-    return env_id in ENV_IDS
+    return "model" in gym.spec(env_id).kwargs  # a variant model's id (-v0 or -v1)
 
 
 def run_env(env_id, kick=False):
