@@ -912,10 +912,9 @@ class DrillCore:
         """The seeded start's ``(gap [m], extra [s])`` of a reset: drawn from ``rng``
         (the gap from start-library point ``point``'s own stream when there is one),
         then pinned by explicit options; the gap applies to the steady start only."""
-        gap_steps, extra_steps = self.start_steps["start_gap_mm"], self.start_steps["start_extra_s"]
-        gap_rng = rng if point is None else np.random.default_rng([POINTS_SEED, point, 1])
-        gap_um = _draw_steps(gap_rng, gap_steps)
-        extra_ms = _draw_steps(rng, extra_steps)
+        gap_um = (_draw_steps(rng, self.start_steps["start_gap_mm"]) if point is None
+                  else self._point_gap_um(point))
+        extra_ms = _draw_steps(rng, self.start_steps["start_extra_s"])
         if "start_gap_mm" in options:
             gap_um = self._start_steps("start_gap_mm", options["start_gap_mm"])
             if gap_um > 0 and start != "steady":
@@ -955,6 +954,13 @@ class DrillCore:
         return Episode(self._scenario(values), start, settle, values, sensing_seed, point,
                        gap, extra)
 
+    def _point_gap_um(self, j: int) -> int:
+        """The seeded rock gap [um] of start-library point ``j``: drawn from
+        ``default_rng([POINTS_SEED, j, 1])`` (a stream of its own, so the point's box
+        values keep their draws)."""
+        return _draw_steps(np.random.default_rng([POINTS_SEED, int(j), 1]),
+                           self.start_steps["start_gap_mm"])
+
     def _library(self, rnd: dict) -> bool:
         """Whether resets draw start-library points: ``randomize_points`` set and a box
         or a seeded rock gap to draw."""
@@ -980,10 +986,8 @@ class DrillCore:
         for j in range(self.randomize_points):
             sc = self._scenario(dict(self.defaults, **self.point_values(j, rnd)))
             if self.default_start == "steady" and self.start_steps["start_gap_mm"]:
-                # the point's seeded rock gap (resolve's draw): the start a reset loads
-                gap = 1e-6 * _draw_steps(np.random.default_rng([POINTS_SEED, j, 1]),
-                                         self.start_steps["start_gap_mm"])
-                sc = dataclasses.replace(sc, rock_gap=sc.rock_gap + gap)
+                # the point's seeded rock gap: the steady start a reset loads
+                sc = dataclasses.replace(sc, rock_gap=sc.rock_gap + 1e-6 * self._point_gap_um(j))
             out.append(sc)
         return out
 
