@@ -139,6 +139,8 @@ def env_ids() -> list:
 def _is_variant(env_id) -> bool:
     import gymnasium as gym
 
+    import drill_env  # noqa: F401  (registers the ids)
+
     return "model" in gym.spec(env_id).kwargs  # a variant model's id (-v0 or -v1)
 
 
