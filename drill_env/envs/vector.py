@@ -30,7 +30,9 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
     ``vector_entry_point``), or directly.
 
     * Arguments: ``num_envs``, ``max_episode_steps`` (truncation; default
-      ``episode_s / control_dt`` = 1200, ``make_vec`` passes the spec's) and every
+      ``episode_s / control_dt`` = 1200; ``make_vec`` passes a ``-v0`` id's registered
+      limit, the ``-v1`` ids register none; ``spec.max_episode_steps`` is the smaller
+      of the two, the episode the env runs) and every
       keyword argument of :class:`~drill_env.envs.drill_string.DrillStringEnv`, which documents
       the spaces, reward, options and info.
     * Spaces: ``single_observation_space``/``single_action_space`` are the scalar
@@ -106,6 +108,9 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
     def np_random_seed(self) -> tuple:
         self.np_random
         return tuple(self._seeds)
+
+    def _episode_steps(self) -> int:
+        return int(min(self.max_episode_steps, self.core.horizon))
 
     # -- API --------------------------------------------------------------------------
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
