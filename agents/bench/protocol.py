@@ -165,22 +165,10 @@ def perturbed_start(extra_s: float, gap_m: float = 0.0):
     def make(scenario, state):
         if extra_s <= 0.0 and gap_m <= 0.0:
             return state
-        import dataclasses
+        from drill_env.task.rig import seeded_start
 
-        from drill_env.sim.simulator import Simulator, steady_start
-
-        n_cells = state.profile.shape[0]
-        if gap_m > 0.0:
-            state = steady_start(dataclasses.replace(
-                scenario, rock_gap=scenario.rock_gap + gap_m), n_cells=n_cells)
-        if extra_s <= 0.0:
-            return state
-        sim = Simulator(scenario, n_cells=n_cells)
-        sim.reset(state)
-        sim.advance(extra_s, scenario.nominal_inputs)
-        new = sim.state
-        new.t = 0.0
-        return new
+        return seeded_start(scenario, gap_m, extra_s, n_cells=state.profile.shape[0],
+                            state=state)
 
     return make
 

@@ -703,16 +703,17 @@ class Termination:
 
 # =====================================================================================
 def seeded_start(scenario: Scenario, gap_m: float = 0.0, extra_s: float = 0.0,
-                 n_cells: int = DEFAULT_CELLS) -> SimState:
+                 n_cells: int = DEFAULT_CELLS, state: SimState | None = None) -> SimState:
     """The steady start of ``scenario`` perturbed as the benchmark protocol's start:
     the paper's 60 s start (:func:`~drill_env.sim.simulator.steady_start`, cached) with
     the rock ``gap_m`` [m] further below the hanging bit, then advanced ``extra_s`` [s]
     under the nominal inputs at the simulator's default step settings, the clock
-    reset to 0 (``gap_m = extra_s = 0``: the steady start itself)."""
+    reset to 0 (``gap_m = extra_s = 0``: the steady start itself).  Without a gap,
+    ``state`` (if given) replaces the steady start as the state advanced."""
     if gap_m > 0.0:
         state = steady_start(dataclasses.replace(scenario, rock_gap=scenario.rock_gap + gap_m),
                              n_cells=n_cells)
-    else:
+    elif state is None:
         state = steady_start(scenario, n_cells=n_cells)
     if extra_s > 0.0:
         sim = Simulator(scenario, n_cells=n_cells)
