@@ -160,7 +160,9 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error(f"--alpha must be in [0, 1], got {a.alpha:g}")
     if not 1 <= a.workers <= sweep_backends.MAX_WORKERS:
         ap.error(f"--workers must be in [1, {sweep_backends.MAX_WORKERS}], got {a.workers}")
-    _cli.check_outputs(ap, ("--out", a.out, "dir"))
+    _cli.check_outputs(ap, ("--out", a.out, "dir"),
+                       *(("--out", a.out / f"absorber_grid{ext}", "file")
+                         for ext in (".csv", ".json", ".png", ".sweep.csv")))
     try:
         grid_spec(a)  # the engine's checks of every point (e.g. K_mr >= 0.001 %)
     except sweep.SpecError as exc:
@@ -418,9 +420,11 @@ def main(argv=None) -> int:
     csv_path = a.out / "absorber_grid.csv"
     json_path = a.out / "absorber_grid.json"
     png_path = a.out / "absorber_grid.png"
-    write_csv(rows, csv_path)
-    write_json(rows, a, wall, json_path)
-    plot_grid(rows, a, png_path)
+    for path, write in ((csv_path, lambda p: write_csv(rows, p)),
+                        (json_path, lambda p: write_json(rows, a, wall, p)),
+                        (png_path, lambda p: plot_grid(rows, a, p))):
+        with _cli.writing("--out", path):
+            write(path)
 
     n_div = sum(r["status"] == "diverged" for r in rows)
     for kind, label in SI_KINDS.items():

@@ -170,17 +170,17 @@ def main(argv=None) -> int:
     seeds = _cli.check_count(ap, "--seeds", a.seeds, 2, 10_000)
     steps = _cli.check_count(ap, "--steps", a.steps, 1, 100_000)
     workers = _cli.check_count(ap, "--workers", a.workers, 1, 1024)
-    _cli.check_outputs(ap, ("--out", a.out, "dir"))
+    _cli.check_outputs(ap, ("--out", a.out, "dir"), ("--out", a.out / "actions.json", "file"),
+                       ("--out", a.out / "actions.md", "file"))
     t0 = time.perf_counter()
     rungs = tuple(convergence.LADDER) + (REFERENCE,)
     run = run_all(seeds, steps, rungs, workers)
     wall = time.perf_counter() - t0
-    a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / "actions.json").write_text(json.dumps(run, indent=1, default=float))
+    _cli.write_text("--out", a.out / "actions.json", json.dumps(run, indent=1, default=float))
     md = (f"{seeds} windows of {steps} uniform random actions against the reference "
           f"(dt {REFERENCE[0]:g}, tol {REFERENCE[1]:g}); errors "
           f"in units of each metric's tolerance\n\n" + table(run) + "\n")
-    (a.out / "actions.md").write_text(md)
+    _cli.write_text("--out", a.out / "actions.md", md)
     print(md)
     print(f"{seeds} windows x {len(rungs) + 1} runs in {wall:.0f} s; tables in "
           f"{a.out}")

@@ -32,12 +32,11 @@ def check_pct(ap: argparse.ArgumentParser, name: str, values) -> None:
 
 
 def check_window(ap: argparse.ArgumentParser, a: argparse.Namespace) -> None:
-    """``0 <= --window-start < --t-end`` and ``--sample-dt`` leaves two samples in it."""
-    if a.window_start < 0:
-        ap.error(f"--window-start must be >= 0, got {a.window_start:g}")
-    if a.t_end <= a.window_start:
-        ap.error(f"--t-end ({a.t_end:g}) must be greater than --window-start "
-                 f"({a.window_start:g})")
+    """``0 <= --window-start < --t-end`` (:func:`agents.cli.common.check_range`) and ``--sample-dt`` leaves two samples in it."""
+    from agents.cli.common import check_range
+
+    check_range(ap, "", (a.window_start, a.t_end), 0, None, "s",
+                names=("--window-start", "--t-end"))
     if not 0 < a.sample_dt <= (a.t_end - a.window_start) / 2:
         ap.error(f"--sample-dt must be > 0 and leave at least two samples in the window, "
                  f"got {a.sample_dt:g}")

@@ -205,9 +205,8 @@ def main(argv=None) -> int:
               f"{w['ratio_best']:6.2f} {w['ratio_median']:6.2f}  {w['attempts_ref']:,.0f} / "
               f"{w['attempts_this']:,.0f} ({same})")
     if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps({"ref": a.ref, "commit": commit, "rounds": a.rounds,
-                                      "workloads": rows}, indent=1))
+        _cli.write_text("--json", a.json, json.dumps(
+            {"ref": a.ref, "commit": commit, "rounds": a.rounds, "workloads": rows}, indent=1))
     return 0
 
 

@@ -123,7 +123,7 @@ def main(argv=None) -> int:
 
 def entry() -> int:
     """The command line (``drill-env-bench-render``, ``python scripts/bench_render.py``): its exit status."""
-    return main()
+    return _cli.run(main)
 
 
 if __name__ == "__main__":

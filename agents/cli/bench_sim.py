@@ -197,8 +197,8 @@ def main(argv=None) -> int:
     print(f"peak resident memory of this process: {peak_rss:.0f} MiB "
           f"(Python-side peak during a run: {max(r['py_peak_mb'] for r in rows):.1f} MiB)")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"rows": rows, "peak_rss_mib": peak_rss}, fh, indent=2)
+        _cli.write_text("--json", args.json,
+                        json.dumps({"rows": rows, "peak_rss_mib": peak_rss}, indent=2))
     return 0
 
 

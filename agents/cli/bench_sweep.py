@@ -169,7 +169,7 @@ def main(argv=None) -> int:
         for r in results:
             for label in ("real", "tiny"):
                 r[label].pop("rows")
-        a.json.write_text(json.dumps(results, indent=1) + "\n")
+        _cli.write_text("--json", a.json, json.dumps(results, indent=1) + "\n")
         print(f"wrote {a.json}")
     return 0 if all(r["identical_to_first"] for r in results) else 1
 

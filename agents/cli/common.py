@@ -6,6 +6,14 @@ of a traceback for a user error.
   checked up front: a file is not an existing directory, a directory not an existing
   file; the nearest existing ancestor is a writable directory (so the parents can be
   created); an existing file is writable; no two outputs are the same file.
+  A file that exists is replaced (``exists="replace"``, the default), kept and extended
+  (``"resume"``: a run that appends its rows) or refused (``"refuse"``); the file
+  system must have free space (where it reports it: not ``/dev/full``).
+* :func:`writing` / :func:`write_text` -- the write itself: an ``OSError`` while writing
+  (a full disk, a file removed meanwhile) becomes one line naming the option and the
+  file (``--json /dev/full: cannot write: No space left on device``).
+* :func:`check_range` -- a ``LOW HIGH`` pair (``--wd-range 30 250``): finite, in its
+  bounds, ``LOW < HIGH``; every range argument of the scripts goes through it.
 * :func:`check_number` -- an argument within its documented bounds
   (:func:`drill_env.sim.params.check_real`'s one-line message, as an argparse error).
 * :func:`run` -- ``sys.exit(run(main))``: a :class:`drill_env.sim.params.OptionError` (any
@@ -25,7 +33,9 @@ The scripts import it as ``_cli`` (their own folder is ``sys.path[0]``).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import shutil
 import re
 import sys
 import tempfile
@@ -33,7 +43,8 @@ from pathlib import Path
 
 from drill_env.sim.params import OptionError, check_int, check_real
 
-__all__ = ["check_outputs", "check_number", "check_count", "run", "fail", "HelpFormatter",
+__all__ = ["check_outputs", "check_number", "check_count", "check_range", "writing",
+           "write_text", "RowWriter", "OutputError", "run", "fail", "HelpFormatter",
            "RawDescriptionHelpFormatter", "states_default"]
 
 
@@ -96,16 +107,54 @@ def _writable_dir(d: Path) -> Path | None:
     return p
 
 
-def output_problem(path: Path, kind: str = "file") -> str | None:
-    """Why ``path`` cannot be written as a ``kind`` ("file" or "dir"), or None."""
+def _no_space(d: Path) -> bool:
+    """Whether the file system of the directory ``d`` reports no free space (unknown:
+    False)."""
+    try:
+        return shutil.disk_usage(d).free == 0 and os.statvfs(d).f_blocks > 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _full_device(path: Path) -> bool:
+    """Whether ``path`` is a character device that refuses writes for want of space
+    (``/dev/full``): a zero-byte write is accepted, so one byte is tried."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK)
+    except OSError:
+        return False
+    try:
+        os.write(fd, b"\n")
+    except OSError as exc:
+        return exc.errno == 28  # ENOSPC
+    finally:
+        os.close(fd)
+    return False
+
+
+#: what :func:`check_outputs` does with a file output that exists already
+EXISTS_POLICIES = ("replace", "resume", "refuse")
+
+
+def output_problem(path: Path, kind: str = "file", exists: str = "replace") -> str | None:
+    """Why ``path`` cannot be written as a ``kind`` ("file" or "dir"), or None.
+    ``exists``: one of :data:`EXISTS_POLICIES` (for a file; a directory output that
+    exists is written into)."""
     path = Path(path)
     if str(path) == "" or "\0" in str(path):
         return "is not a path"
+    if exists not in EXISTS_POLICIES:
+        raise ValueError(f"exists={exists!r}: not one of {EXISTS_POLICIES}")
     if kind == "file":
         if path.is_dir():
             return "is a directory"
-        if path.exists() and not os.access(path, os.W_OK):
-            return "is not writable"
+        if path.exists():
+            if exists == "refuse":
+                return "exists already (remove it or choose another path)"
+            if not os.access(path, os.W_OK):
+                return "is not writable"
+            if path.is_char_device() and _full_device(path):
+                return "cannot be written: no space left on device"
         parent = path.parent
     else:
         if path.exists() and not path.is_dir():
@@ -114,6 +163,8 @@ def output_problem(path: Path, kind: str = "file") -> str | None:
     anc = _writable_dir(parent.resolve() if parent != Path("") else Path("."))
     if anc is None:
         return f"cannot be created: no writable directory above {parent}"
+    if not (kind == "file" and path.is_char_device()) and _no_space(anc):
+        return f"cannot be written: no space left on the file system of {anc}"
     return None
 
 
@@ -123,11 +174,14 @@ FIGURE_SUFFIXES = {"", ".png", ".pdf", ".svg", ".svgz", ".jpg", ".jpeg", ".eps",
 
 
 def check_outputs(ap: argparse.ArgumentParser, *outputs) -> None:
-    """``outputs``: ``(flag, path, kind)`` triples (``path`` None: not asked for; kind
-    "file", "figure" -- a file with a matplotlib suffix -- or "dir").  ``ap.error``
-    (exit 2, one line) on the first problem; the files must be pairwise distinct."""
+    """``outputs``: ``(flag, path, kind)`` or ``(flag, path, kind, exists)`` tuples
+    (``path`` None: not asked for; kind "file", "figure" -- a file with a matplotlib
+    suffix -- or "dir"; ``exists`` one of :data:`EXISTS_POLICIES`, default
+    ``"replace"``).  ``ap.error`` (exit 2, one line) on the first problem; the files
+    must be pairwise distinct."""
     seen = {}
-    for flag, path, kind in outputs:
+    for flag, path, kind, *policy in outputs:
+        exists = policy[0] if policy else "replace"
         if path is None:
             continue
         if kind == "figure":
@@ -135,7 +189,7 @@ def check_outputs(ap: argparse.ArgumentParser, *outputs) -> None:
                 ap.error(f"{flag} {path}: unknown figure format {Path(path).suffix!r}; use one "
                          f"of {', '.join(sorted(s for s in FIGURE_SUFFIXES if s))}")
             kind = "file"
-        why = output_problem(Path(path), kind)
+        why = output_problem(Path(path), kind, exists)
         if why:
             ap.error(f"{flag} {path}: {why}")
         if kind == "file":
@@ -143,6 +197,83 @@ def check_outputs(ap: argparse.ArgumentParser, *outputs) -> None:
             if key in seen:
                 ap.error(f"{flag} and {seen[key]} are the same file ({path})")
             seen[key] = flag
+
+
+class OutputError(OSError):
+    """Writing an output failed; the message is one line naming the option and file."""
+
+
+@contextlib.contextmanager
+def writing(flag: str, path):
+    """Context in which the output ``flag`` (``path``) is written: an ``OSError``
+    raised inside (``open``, ``write``, ``close``, ``savefig``...) becomes an
+    :class:`OutputError` ``"<flag> <path>: cannot write: <reason>"`` (one line, which
+    :func:`run` prints with exit status 2)."""
+    try:
+        yield Path(path)
+    except (OutputError, ConnectionError):  # named already / not the file's
+        raise
+    except OSError as exc:
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        where = f"{flag} {path}" if flag else str(path)
+        raise OutputError(f"{where}: cannot write: {reason}") from None
+
+
+def write_text(flag: str, path, text: str) -> Path:
+    """Write ``text`` to the output ``flag`` (``path``, its parents created) under
+    :func:`writing`; returns the path."""
+    path = Path(path)
+    with writing(flag, path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w") as fh:
+            fh.write(text)
+    return path
+
+
+class RowWriter:
+    """A CSV output written as the rows come (each row flushed), so that an
+    interrupted or failed run keeps the rows done; every ``OSError`` is one line naming
+    ``flag`` and the file (:func:`writing`).  ``value(v)``: a cell's text (default
+    ``str``).  Use as a context manager: the header is written on entry."""
+
+    def __init__(self, flag: str, path, columns, value=str):
+        self.flag, self.path, self.columns, self.value = flag, Path(path), list(columns), value
+        self._fh = self._w = None
+
+    def __enter__(self) -> "RowWriter":
+        import csv
+
+        with writing(self.flag, self.path):
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.path, "w", newline="")
+            self._w = csv.DictWriter(self._fh, fieldnames=self.columns, extrasaction="ignore")
+            self._w.writeheader()
+            self._fh.flush()
+        return self
+
+    def write(self, row: dict) -> None:
+        """Append ``row`` (its ``columns``; missing: empty) and flush it to the file."""
+        with writing(self.flag, self.path):
+            self._w.writerow({k: self.value(row.get(k, "")) for k in self.columns})
+            self._fh.flush()
+
+    def __exit__(self, *exc) -> None:
+        with writing(self.flag, self.path):
+            self._fh.close()
+
+
+def check_range(ap: argparse.ArgumentParser, flag: str, pair, lo=None, hi=None,
+                unit: str = "", names=None, **kw) -> tuple[float, float]:
+    """A ``LOW HIGH`` argument ``flag`` (``--wd-range 30 250``), or two arguments that
+    bound a range (``names=("--window-start", "--t-end")``): both finite numbers within
+    ``lo``/``hi`` (as :func:`check_number`, ``**kw`` its ``lo_open``/``hi_open``) and
+    ``LOW < HIGH`` (``ap.error`` otherwise, one line); returns ``(LOW, HIGH)``."""
+    n_lo, n_hi = names or (f"{flag} LOW", "HIGH")
+    low = check_number(ap, n_lo, pair[0], lo, hi, unit, **kw)
+    high = check_number(ap, n_hi if names else f"{flag} HIGH", pair[1], lo, hi, unit, **kw)
+    if not low < high:
+        ap.error(f"{n_lo} must be below {n_hi}, got {low:g} and {high:g}")
+    return low, high
 
 
 def check_number(ap: argparse.ArgumentParser, flag: str, value, lo=None, hi=None,

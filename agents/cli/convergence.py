@@ -365,13 +365,9 @@ def main(argv=None) -> int:
             docblocks.read_block(a.update_readme.read_text(), BLOCK)
         except (OSError, ValueError) as exc:
             ap.error(f"--update-readme {a.update_readme}: {exc}")
-    try:
-        a.out.mkdir(parents=True, exist_ok=True)
-        probe = a.out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        ap.error(f"--out {a.out}: {exc}")
+    _cli.check_outputs(ap, ("--out", a.out, "dir"), ("--update-readme", a.update_readme, "file"),
+                       *(("--out", a.out / f"convergence.{ext}", "file")
+                         for ext in ("json", "md", "png")))
     ladder = QUICK_LADDER if a.quick else LADDER
     t0 = time.perf_counter()
     if a.from_json is not None:
@@ -404,14 +400,15 @@ def main(argv=None) -> int:
         wall = time.perf_counter() - t0
     results = {n: judge(runs[n], perturbed[n], perturbed_default.get(n, ()))
                for n in names}
-    (a.out / "convergence.json").write_text(json.dumps(
+    _cli.write_text("--out", a.out / "convergence.json", json.dumps(
         {"ladder": ladder, "runs": runs, "perturbed": perturbed,
          "perturbed_default": perturbed_default, "verdicts": results,
          "perturb_nm": PERTURB_NM, "reference": ref_rows,
          "wall_s": wall, "default": [dyn.DEFAULT_TOL]}, indent=1, default=float))
     md = markdown(results, ladder, ref_rows)
-    (a.out / "convergence.md").write_text(md)
-    plot(results, runs, ladder, a.out / "convergence.png")
+    _cli.write_text("--out", a.out / "convergence.md", md)
+    with _cli.writing("--out", a.out / "convergence.png"):
+        plot(results, runs, ladder, a.out / "convergence.png")
     n_fail = sum(1 for v in results.values() if "error" not in v
                  for w in WINDOWS for m in METRICS if not v[w][m]["rungs"][0]["pass"])
     n_conv = sum(1 for v in results.values() if "error" not in v
@@ -433,7 +430,7 @@ def main(argv=None) -> int:
 
 def entry() -> int:
     """The command line (``drill-env-convergence``, ``python scripts/convergence.py``): its exit status."""
-    return main()
+    return _cli.run(main)
 
 
 if __name__ == "__main__":

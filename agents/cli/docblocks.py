@@ -46,7 +46,12 @@ def replace_block(text: str, name: str, block: str) -> str:
     return text[:i] + block + text[j:]
 
 
-def update_file(path: Path, name: str, block: str) -> None:
-    """Replace block ``name`` in the file at ``path`` (``ValueError`` without markers)."""
+def update_file(path: Path, name: str, block: str, flag: str = "--update-readme") -> None:
+    """Replace block ``name`` in the file at ``path`` (``ValueError`` without markers; a
+    failed write is one line naming ``flag`` and the file)."""
+    from agents.cli.common import writing
+
     path = Path(path)
-    path.write_text(replace_block(path.read_text(), name, block))
+    text = replace_block(path.read_text(), name, block)
+    with writing(flag, path):
+        path.write_text(text)

@@ -39,6 +39,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
+import contextlib
 import math
 import sys
 from pathlib import Path
@@ -133,6 +134,7 @@ def _fail(msg: str) -> int:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
+    _cli.check_outputs(ap, ("--csv", a.csv, "file"))
     model = a.model
     if model is None:
         if a.allow_untrusted is None:
@@ -193,22 +195,30 @@ def main(argv=None) -> int:
     entry = registry.Entry(name, loader, obs=obs, kind="rl", action_set=action_set,
                            kwargs={**kw, "path": str(pf.zip)},
                            description=f"RL policy {model.name}")
-    runs = []
-    for scen, opts, held in scenarios:
-        for seed in range(a.episodes):
-            try:
-                r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
-                                   "held_out": held, "seed": seed,
-                                   "start_extra_s": bench.start_extra_s(seed),
-                                   "start_gap_m": bench.start_gap_m(seed),
-                                   "episode_s": a.episode_s, "quick": False,
-                                   "record": False, "keep_going": False})
-            except RuntimeError as exc:  # "... failed:\n<traceback>": its first and last line
-                lines = [x for x in str(exc).splitlines() if x.strip()]
-                print(f"evaluate.py: error: {lines[0]} {lines[-1].strip()}", file=sys.stderr)
-                return 1
-            runs.append(r["row"])
-    rows = bench.aggregate(runs)
+    rows = []
+    # --csv: a scenario's row is written as soon as its episodes are done
+    with (_cli.RowWriter("--csv", a.csv, bench.COLUMNS, bench._csv_value) if a.csv
+          else contextlib.nullcontext()) as csv_out:
+        for scen, opts, held in scenarios:
+            runs = []
+            for seed in range(a.episodes):
+                try:
+                    r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
+                                       "held_out": held, "seed": seed,
+                                       "start_extra_s": bench.start_extra_s(seed),
+                                       "start_gap_m": bench.start_gap_m(seed),
+                                       "episode_s": a.episode_s, "quick": False,
+                                       "record": False, "keep_going": False})
+                except RuntimeError as exc:  # "... failed:\n<traceback>": first, last line
+                    lines = [x for x in str(exc).splitlines() if x.strip()]
+                    print(f"evaluate.py: error: {lines[0]} {lines[-1].strip()}",
+                          file=sys.stderr)
+                    return 1
+                runs.append(r["row"])
+            row, = bench.aggregate(runs)
+            rows.append(row)
+            if csv_out is not None:
+                csv_out.write(row)
     head = ["scenario", "held", *bench.METRICS, "terminated"]
     table = [[r["scenario"], "yes" if r["held_out"] else "",
               *(bench._fmt(r[k], ".4f") for k in bench.METRICS),
@@ -227,15 +237,13 @@ def main(argv=None) -> int:
     if held:
         print(f"mean SI (BHA) over the held-out scenarios: {np.mean(held):.4f}")
     if a.csv:
-        cols = [c for c in bench.COLUMNS]
-        bench.write_csv(a.csv, rows, cols)
         print(f"wrote {a.csv}")
     return 1 if any(not math.isfinite(r["si_bha"]) for r in rows) else 0
 
 
 def entry() -> int:
     """The command line (``drill-env-evaluate``, ``python scripts/evaluate.py``): its exit status."""
-    return main()
+    return _cli.run(main)
 
 
 if __name__ == "__main__":

@@ -131,8 +131,9 @@ def main(argv=None) -> int:
     fig.suptitle("Besselink, van de Wouw & Nijmeijer 2011 (seed 000): axial stability chart "
                  "(markers: simulation, filled = grew) and the axial limit cycle", fontsize=11)
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    fig.savefig(a.out, dpi=120)
+    with _cli.writing("--out", a.out):
+        os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+        fig.savefig(a.out, dpi=120)
     stick = np.mean(np.abs(rec.v_bit[rec.t > 20]) < 0.01 * v0)
     print(f"limit cycle: period {period:.4f} (stretched) = {period / tau:.4f} x tau_bar_n "
           f"{tau:.4f}; stick fraction {stick:.3f}; chart/simulation disagreements: {disagree}")

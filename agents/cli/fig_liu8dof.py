@@ -142,8 +142,8 @@ def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
     check_finite(ap, a, ("low_rpm", "high_rpm", "duration"))
-    _cli.check_number(ap, "--low-rpm", a.low_rpm, 0.0, 1000.0, "rpm", lo_open=True)
-    _cli.check_number(ap, "--high-rpm", a.high_rpm, 0.0, 1000.0, "rpm", lo_open=True)
+    _cli.check_range(ap, "", (a.low_rpm, a.high_rpm), 0.0, 1000.0, "rpm", lo_open=True,
+                     names=("--low-rpm", "--high-rpm"))
     _cli.check_number(ap, "--duration", a.duration, 10.0, 3600.0, "s")
     _cli.check_outputs(ap, ("--out", a.out, "figure"), ("--json", a.json, "file"))
     runs = [simulate(rpm, a.duration) for rpm in (a.low_rpm, a.high_rpm)]
@@ -155,12 +155,13 @@ def main(argv=None) -> int:
         for s in sweep:
             print(f"{s['rpm']:5g} {s['stick_fraction']:6.3f} {s['pipe_whirl']:>11} "
                   f"{s['pipe_whirl_rate_ratio']:8.3f} {s['realtime_factor']:11.0f}")
-    plot(a.out, runs, sweep)
-    print(f"wrote {a.out}")
-    if a.json is not None:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps({"runs": [r[2] for r in runs], "sweep": sweep}, indent=1))
+    if a.json is not None:  # the numbers first: a failed figure does not lose them
+        _cli.write_text("--json", a.json,
+                        json.dumps({"runs": [r[2] for r in runs], "sweep": sweep}, indent=1))
         print(f"wrote {a.json}")
+    with _cli.writing("--out", a.out):
+        plot(a.out, runs, sweep)
+    print(f"wrote {a.out}")
     return 0
 
 

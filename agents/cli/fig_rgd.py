@@ -116,8 +116,9 @@ def main(argv=None) -> int:
     fig.tight_layout()
     import os
 
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    fig.savefig(a.out, dpi=120)
+    with _cli.writing("--out", a.out):
+        os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+        fig.savefig(a.out, dpi=120)
     print(f"rightmost root {roots[0]:.6g} (|P| relative residual {res:.1e}); simulated small-"
           f"kick growth {sigma:.6g} at {omega:.6g} rad/t* up to t = {t_lin:.0f} t*; stick-slip "
           f"period {period:.4f} t*, peak w/w0 {large.w[large.t > 0.5 * a.t_end].max() / w0:.3f}")

@@ -160,14 +160,15 @@ def main(argv=None) -> int:
         print(f"absorber {100 * f:>8g} %: largest difference over 0-{BOUNCE_S:g} s: w "
               f"{conv['w_rad_s'][k]:.2e} rad/s, v_bit {conv['v_bit_m_s'][k]:.2e} m/s, WOB "
               f"{conv['wob_n'][k]:.3g} N")
-    plot(args.out, runs, conv, args.t_end)
-    print(f"wrote {args.out}")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
+    if args.json is not None:  # the numbers first: a failed figure does not lose them
         clean = {n: {k: (v if math.isfinite(v) else None) for k, v in m.items()}
                  for n, m in metrics.items()}
-        args.json.write_text(json.dumps({"metrics": clean, "convergence": conv}, indent=2))
+        _cli.write_text("--json", args.json,
+                        json.dumps({"metrics": clean, "convergence": conv}, indent=2))
         print(f"wrote {args.json}")
+    with _cli.writing("--out", args.out):
+        plot(args.out, runs, conv, args.t_end)
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -83,6 +83,7 @@ def main(argv=None) -> int:
             docblocks.read_block(a.update_readme.read_text(), BLOCK)
         except (OSError, ValueError) as exc:
             ap.error(f"--update-readme {a.update_readme}: {exc}")
+    _cli.check_outputs(ap, ("--update-readme", a.update_readme, "file"))
     text = block(rows())
     print(text)
     if a.update_readme is not None:
@@ -93,7 +94,7 @@ def main(argv=None) -> int:
 
 def entry() -> int:
     """The command line (``drill-env-results``, ``python scripts/results.py``): its exit status."""
-    return main()
+    return _cli.run(main)
 
 
 if __name__ == "__main__":

@@ -137,10 +137,11 @@ def main(argv=None) -> int:
         _fail(f"{a.run}: {exc}")
     if a.description:
         meta["description"] = a.description
-    dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(a.run / "best.zip", dest / f"{a.name}.zip")
-    shutil.copyfile(a.run / "best.vecnormalize.pkl", dest / f"{a.name}.vecnormalize.pkl")
-    (dest / f"{a.name}.json").write_text(json.dumps(meta, indent=2) + "\n")
+    with _cli.writing("--dest", dest):
+        dest.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(a.run / "best.zip", dest / f"{a.name}.zip")
+        shutil.copyfile(a.run / "best.vecnormalize.pkl", dest / f"{a.name}.vecnormalize.pkl")
+        (dest / f"{a.name}.json").write_text(json.dumps(meta, indent=2) + "\n")
     print(f"shipped {a.run}/best.* as {dest / a.name}.{{zip,vecnormalize.pkl,json}}: "
           f"eval mean SI {meta['eval_mean_si']:.4f} at {meta['env_steps']} env steps, "
           f"{meta['train_wall_s']:.0f} s of training ({meta['env_steps_per_s']:.0f} env "

@@ -147,14 +147,13 @@ def main(argv=None) -> int:
     print_table(result)
 
     if a.json is not None:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        with open(a.json, "w") as fh:
-            json.dump(to_jsonable(result), fh, allow_nan=False, indent=2)
-            fh.write("\n")
+        _cli.write_text("--json", a.json,
+                        json.dumps(to_jsonable(result), allow_nan=False, indent=2) + "\n")
         print(f"wrote {a.json}")
     if a.plot is not None:
         from drill_env.analysis.plots import plot_fig4
-        plot_fig4(rec, sc, path=a.plot)
+        with _cli.writing("--plot", a.plot):
+            plot_fig4(rec, sc, path=a.plot)
         print(f"wrote {a.plot}")
     return 0
 

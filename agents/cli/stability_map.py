@@ -136,14 +136,13 @@ def main(argv=None) -> int:
         if not 2 <= getattr(args, name) <= MAX_GRID:
             ap.error(f"--{name.replace('_', '-')} must be in [2, {MAX_GRID}], got "
                      f"{getattr(args, name)}")
-    for name in ("wd_range", "vd_range", "k_range", "c_range"):
-        for v in getattr(args, name):
-            _cli.check_number(ap, f"--{name.replace('_', '-')}", v)
+    from drill_env.sim.simulator import VD_MM_S_RANGE, WD_RPM_RANGE
+
+    args.wd_range = _cli.check_range(ap, "--wd-range", args.wd_range, *WD_RPM_RANGE, "rpm")
+    args.vd_range = _cli.check_range(ap, "--vd-range", args.vd_range, *VD_MM_S_RANGE, "mm/s")
+    args.k_range = _cli.check_range(ap, "--k-range", args.k_range, 0, 100, "%", lo_open=True)
+    args.c_range = _cli.check_range(ap, "--c-range", args.c_range, 0, 100, "%", lo_open=True)
     _cli.check_outputs(ap, ("--out", args.out, "figure"), ("--json", args.json, "file"))
-    if min(args.k_range) <= 0 or min(args.c_range) <= 0 or max(args.k_range) > 100 \
-            or max(args.c_range) > 100:
-        print("error: absorber ranges must lie in (0, 100] %", file=sys.stderr)
-        return 2
     from agents import sweep
 
     backend = sweep.backend_from_args(build_parser(), args)  # exit 2: a bad combination
@@ -245,8 +244,9 @@ def main(argv=None) -> int:
             ax.legend(loc="lower right", fontsize=8)
     fig.suptitle("Linear stability of steady drilling (regenerative delay, "
                  "pseudospectral roots)")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=110)
+    with _cli.writing("--out", args.out):
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.out, dpi=110)
     print(f"wrote {args.out}")
     if args.json is not None:
         def clean(a):
@@ -255,8 +255,7 @@ def main(argv=None) -> int:
                 "cmr_pct_op": args.cmr_pct, "re_op": clean(re1), "im_op": clean(im1),
                 "kmr_pct": kg.tolist(), "cmr_pct": cg.tolist(), "wd_rpm_abs": args.wd_rpm,
                 "vd_mm_s_abs": args.vd_mm_s, "re_abs": clean(re2), "im_abs": clean(im2)}
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(data))
+        _cli.write_text("--json", args.json, json.dumps(data))
         print(f"wrote {args.json}")
     return 0
 

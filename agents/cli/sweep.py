@@ -126,7 +126,7 @@ def main(argv=None) -> int:
     backend = sweep.backend_from_args(ap, a)
     out = a.out or ROOT / "results" / "sweeps" / f"{spec.name}.csv"
     if not a.dry_run:
-        _cli.check_outputs(ap, ("--out", out, "file"))
+        _cli.check_outputs(ap, ("--out", out, "file", "resume"))
     points = spec.points()
     print(f"sweep {spec.name!r}: {len(points)} {spec.kind} point(s) "
           f"({' x '.join(f'{len(v)} {p}' for p, v in spec.grid.items()) or 'no grid'}"
@@ -139,8 +139,9 @@ def main(argv=None) -> int:
         return 0
     handlers = sweep.stop_on_signals()  # SIGTERM/SIGHUP: kill the workers, close the table
     try:
-        res = sweep.run_sweep(spec, out, backend=backend, restart=a.restart,
-                              progress=not a.no_progress)
+        with _cli.writing("--out", out):  # the table is written row by row
+            res = sweep.run_sweep(spec, out, backend=backend, restart=a.restart,
+                                  progress=not a.no_progress)
     except sweep.TableLocked as exc:
         print(f"sweep.py: {exc}", file=sys.stderr)
         return 2

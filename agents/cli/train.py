@@ -112,7 +112,8 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     cfg, timesteps = config_from_args(ap, a)
     out = a.out or ROOT / "runs" / f"{a.algo}_seed{a.seed}"
-    _cli.check_outputs(ap, ("--out", out, "dir"))
+    _cli.check_outputs(ap, ("--out", out, "dir"), *(("--out", out / f, "file") for f in (
+        "config.yml", "eval.csv", "learning_curve.png")))
 
     import torch
 
@@ -122,8 +123,7 @@ def main(argv=None) -> int:
     if a.algo not in _algos():
         ap.error(f"--algo {a.algo} needs sb3-contrib (pip install sb3-contrib)")
 
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.yml").write_text(
+    _cli.write_text("--out", out / "config.yml",
         "# " + shlex.join(["python", "scripts/train.py", *argv]) + "\n"
         + json.dumps({ENV_ID: dict(cfg, n_timesteps=timesteps)}, indent=2, default=str) + "\n")
     progress = not a.no_progress
@@ -146,10 +146,12 @@ def main(argv=None) -> int:
                      "seed": a.seed, "row_seeds": res.row_seeds, "config": str(a.config),
                      "eval_mean_si": ev_cb.rows[-1]["mean_si"] if ev_cb.rows else None},
                     residual=res.residual)
-    write_eval_csv(ev_cb.rows, out / "eval.csv")
+    with _cli.writing("--out", out / "eval.csv"):
+        write_eval_csv(ev_cb.rows, out / "eval.csv")
     if ev_cb.rows:
-        plot_curves(ev_cb.rows, out / "learning_curve.png",
-                    f"{a.algo.upper()} seed {a.seed}: eval SI (scenarios never trained on)")
+        with _cli.writing("--out", out / "learning_curve.png"):
+            plot_curves(ev_cb.rows, out / "learning_curve.png",
+                        f"{a.algo.upper()} seed {a.seed}: eval SI (scenarios never trained on)")
     model.get_env().close()
     print(f"done: {steps} env steps in {wall:.1f} s ({train_wall:.1f} s training, "
           f"{sps:.0f} env steps/s during training); model {zp}", flush=True)

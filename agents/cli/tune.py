@@ -87,7 +87,8 @@ def main(argv=None) -> int:
     except (OSError, ValueError, ImportError) as exc:
         ap.error(str(exc))
     out = a.out or ROOT / "runs" / f"tune_{a.algo}"
-    _cli.check_outputs(ap, ("--out", out, "dir"))
+    _cli.check_outputs(ap, ("--out", out, "dir"), ("--out", out / "best.yml", "file"),
+                       ("--out", out / "trials.csv", "file"))
     print(f"tuning {a.algo.upper()}: {a.samples} sample(s) of "
           + ", ".join(space) + f"; {timesteps} env steps per full trial, eval every "
           f"{cfg['eval']['freq']} on " + ", ".join(map(str, cfg["eval"]["scenarios"]))
@@ -96,8 +97,10 @@ def main(argv=None) -> int:
                           grace_steps=a.grace_steps, out=out, address=a.address,
                           threads=a.threads, cpus_per_trial=a.cpus_per_trial,
                           verbose=0 if a.quiet else 1)
-    best_yml = tuning.write_best_yaml(summary, out / "best.yml", a.algo, argv, a.seed)
-    trials_csv = tuning.write_trials_csv(summary, out / "trials.csv")
+    with _cli.writing("--out", out / "best.yml"):
+        best_yml = tuning.write_best_yaml(summary, out / "best.yml", a.algo, argv, a.seed)
+    with _cli.writing("--out", out / "trials.csv"):
+        trials_csv = tuning.write_trials_csv(summary, out / "trials.csv")
     for t in sorted(summary.trials, key=lambda t: t["eval_si"]):
         print(f"  trial {t['trial']}: eval SI {t['eval_si']:.4f} at {t['env_steps']} env "
               "steps; " + ", ".join(f"{k}={t[k]!r}" for k in space) + f" [{t['status']}]")

@@ -650,7 +650,10 @@ class Simulator:
         bar = None
         if progress:
             from tqdm.auto import tqdm
-            bar = tqdm(total=round(duration, 6), unit="sim s", leave=False)
+            # the counts rounded (a float total adds up to 24.010187000000002)
+            bar = tqdm(total=round(duration, 6), unit="sim s", leave=False,
+                       bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} {unit} "
+                                  "[{elapsed}<{remaining}, {rate_fmt}]")
         rows = []
         acc = np.zeros(dyn.NACC)
         acc[dyn.A_WMAX] = acc[dyn.A_WOBMAX] = acc[dyn.A_TOBMAX] = -np.inf
