@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import numba
+import pytest
 
 from drill_env._support import kernel_cache as kc
 
@@ -103,3 +104,113 @@ def test_a_changed_constant_is_compiled_afresh(tmp_path):
                                    " P_IMDW, P_TIDW, P_IMRT, P_TIRT, P_SPARE) = range(46)\nNP = 46"))
     assert int(run()) == n0 + 1
     assert len(list((tmp_path / "cache").glob("src-*"))) == 2
+
+
+# -- trust by location: numba's cache files are pickles ----------------------------------
+ENV_PY = ("import drill_env; from drill_env._support import fixedmath, kernel_cache; "
+          "fixedmath.exp(0.5); print('REFUSED', kernel_cache.REFUSED)")
+
+
+class _Payload:
+    """Unpickling this creates ``marker`` (what a planted cache file could do)."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _kernel_run(cache: Path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    p = subprocess.run([sys.executable, "-c", ENV_PY], env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    return p
+
+
+def _plant(cache: Path, marker: Path) -> list[Path]:
+    import pickle
+
+    nbi = sorted(cache.rglob("*.nbi"))
+    assert nbi, "the first run cached nothing"
+    for f in nbi:
+        f.write_bytes(pickle.dumps(_Payload(marker)))
+    return nbi
+
+
+def _other_uid():
+    return 4242 if os.getuid() == 0 else None
+
+
+@pytest.mark.parametrize("how", ["folder group-writable", "folder world-writable",
+                                 "file owned by another user", "file group-writable",
+                                 "a symbolic link inside"])
+def test_a_planted_cache_pickle_never_runs(tmp_path, how):
+    """A real payload planted in every index file of numba's cache runs when the cache is
+    the user's own (the control: the payload works and is reached), and never runs when
+    the folder or a file in it could have been written by someone else: the package then
+    compiles into a private folder (and says so on stderr)."""
+    if how == "file owned by another user" and _other_uid() is None:
+        pytest.skip("changing a file's owner needs root")
+    cache = tmp_path / "cache"
+    cache.mkdir(mode=0o700)
+    marker = tmp_path / "payload-ran"
+    _kernel_run(cache)  # compiles and caches the kernel
+    _plant(cache, marker)
+    p = _kernel_run(cache)  # the control: a protected cache is trusted
+    assert marker.exists() and "REFUSED None" in p.stdout, p.stdout
+    marker.unlink()
+    nbi = _plant(cache, marker)
+    target = nbi[0].parent.parent
+    if how == "folder group-writable":
+        os.chmod(target, 0o770)
+    elif how == "folder world-writable":
+        os.chmod(cache, 0o707)
+    elif how == "file owned by another user":
+        os.chown(nbi[0], _other_uid(), -1)
+    elif how == "file group-writable":
+        os.chmod(nbi[-1], 0o660)
+    else:
+        (nbi[0].parent / "elsewhere").symlink_to(tmp_path)
+    p = _kernel_run(cache)
+    assert not marker.exists(), p.stderr
+    assert "REFUSED None" not in p.stdout
+    assert "kernel cache is not used" in p.stderr and "private folder" in p.stderr, p.stderr
+
+
+def test_the_protection_rules(tmp_path, monkeypatch):
+    d = tmp_path / "c"
+    assert kc.unprotected(d) is None  # missing: its (protected) ancestors count
+    d.mkdir(mode=0o755)
+    (d / "f").write_text("")
+    os.chmod(d / "f", 0o644)
+    assert kc.unprotected(d) is None
+    os.chmod(d / "f", 0o646)
+    assert kc.unprotected(d) == f"{d / 'f'} is writable by others"
+    os.chmod(d / "f", 0o644)
+    os.chmod(tmp_path, 0o777)  # an ancestor anyone may change
+    assert kc.unprotected(d) == f"{tmp_path} is writable by group and others"
+    os.chmod(tmp_path, 0o1777)  # sticky, as /tmp: others cannot replace d
+    assert kc.unprotected(d) is None
+    os.chmod(tmp_path, 0o700)
+
+
+def test_configure_falls_back_to_a_private_folder(tmp_path, monkeypatch, caplog):
+    loose = tmp_path / "loose"
+    loose.mkdir()
+    os.chmod(loose, 0o777)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(loose))
+    saved = numba.config.CACHE_DIR
+    try:
+        with caplog.at_level("WARNING", logger=kc.__name__):
+            target = kc.configure()
+        assert not target.is_relative_to(loose) and kc.REFUSED.startswith(str(loose))
+        assert (target.stat().st_mode & 0o777) == 0o700 and target.stat().st_uid == os.getuid()
+        assert numba.config.CACHE_DIR == str(target)
+        assert "kernel cache is not used" in caplog.text
+        os.chmod(loose, 0o755)
+        assert kc.configure().parent == loose and kc.REFUSED is None
+    finally:
+        numba.config.CACHE_DIR = saved

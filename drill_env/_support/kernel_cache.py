@@ -15,15 +15,34 @@ if the package directory is writable (an editable install), else
 other versions of this checkout untouched for :data:`PRUNE_AFTER_S` are removed (a
 process still running older code keeps its directory meanwhile); elsewhere nothing is
 deleted.
+
+numba's cache files are pickles, loaded without any check: whoever can write one runs
+code in the next process that imports the package.  So the cache is used only where
+just the current user (or root) can write: :func:`unprotected` checks, before numba
+sees the folder, that every directory from the cache's folder up to ``/`` is owned by
+the current user or root and not writable by group or others (an ancestor with the
+sticky bit, as ``/tmp``, may be), and that every file and folder inside it is owned by
+the user or root, not writable by group or others, and not a symbolic link.  A folder
+that fails is not used: the next candidate above is tried, and if none passes, numba
+compiles into a fresh private temporary folder (mode 700, removed at exit) -- the cost
+of a cold start (see :func:`configure`) instead of running a planted file.  A user
+whose umask makes new folders group-writable (``002``) gets that fallback too; set
+``NUMBA_CACHE_DIR`` to a folder only you write.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
+import logging
 import os
 import shutil
+import stat
+import tempfile
 import time
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 PACKAGE = Path(__file__).resolve().parents[1]  #: the drill_env package folder
 PREFIX = "src-"
@@ -55,20 +74,110 @@ def _writable(d: Path) -> bool:
         return False
 
 
+_WRITE_GO = stat.S_IWGRP | stat.S_IWOTH
+
+
+def _owner_ok(st: os.stat_result) -> bool:
+    return st.st_uid in (os.getuid(), 0)
+
+
+def _who(mode: int) -> str:
+    return " and ".join(w for w, bit in (("group", stat.S_IWGRP), ("others", stat.S_IWOTH))
+                        if mode & bit)
+
+
+def unprotected(folder: Path) -> str | None:
+    """Why numba's cache in ``folder`` could hold files written by someone other than the
+    current user (or root), or None if it cannot: the rules of the module docstring.
+    ``folder`` need not exist (its nearest existing ancestor is checked)."""
+    folder = Path(os.path.abspath(folder))
+    p = folder
+    while True:  # the folder and its ancestors
+        try:
+            st = os.lstat(p)
+        except FileNotFoundError:
+            p = p.parent
+            continue
+        except OSError as exc:
+            return f"{p} cannot be checked ({exc.strerror or exc})"
+        if stat.S_ISLNK(st.st_mode):
+            p = Path(os.path.realpath(p))  # a link: the chain of its target counts
+            continue
+        if not _owner_ok(st):
+            return f"{p} is owned by uid {st.st_uid}"
+        inside = p == folder or p.is_relative_to(folder)
+        if st.st_mode & _WRITE_GO and (inside or not st.st_mode & stat.S_ISVTX):
+            return f"{p} is writable by {_who(st.st_mode)}"
+        if p.parent == p:
+            break
+        p = p.parent
+    if not folder.is_dir():
+        return None
+    for dirpath, dirnames, filenames in os.walk(folder):  # everything inside
+        for n in dirnames + filenames:
+            f = os.path.join(dirpath, n)
+            try:
+                st = os.lstat(f)
+            except OSError:
+                continue  # removed meanwhile (another process pruning)
+            if stat.S_ISLNK(st.st_mode):
+                return f"{f} is a symbolic link"
+            if not _owner_ok(st):
+                return f"{f} is owned by uid {st.st_uid}"
+            if st.st_mode & _WRITE_GO:
+                return f"{f} is writable by {_who(st.st_mode)}"
+    return None
+
+
+def _private_dir() -> Path:
+    """A fresh folder only this user can enter (removed at exit)."""
+    d = Path(tempfile.mkdtemp(prefix="drill_env-numba-"))
+    atexit.register(shutil.rmtree, d, ignore_errors=True)
+    return d
+
+
+#: why the last :func:`configure` did not use a persistent cache (None: it did)
+REFUSED: str | None = None
+
+
 def configure() -> Path:
-    """Point numba's cache at this code version's directory (see the module docstring);
-    returns it.  Idempotent."""
+    """Point numba's cache at this code version's directory (see the module docstring)
+    if it is protected (:func:`unprotected`), else at a private temporary folder (one
+    warning naming the problem); returns it.  Idempotent.
+
+    Start-up of ``gym.make("DrillString-v0")`` + ``reset`` + ``step`` in a fresh process
+    (2 shared cores): about 6 s from a protected cache, about 60-70 s compiling
+    (a first run, or the private fallback every time); the check itself walks the
+    cache's ~100 files in a few milliseconds."""
     import numba
 
+    global REFUSED
     user = os.environ.get("NUMBA_CACHE_DIR", "")
-    own = not user
+    tag = f"{PREFIX}{source_hash()}"
     if user:
-        base = Path(user)
+        candidates = [(Path(user), False)]
     else:
-        base = PACKAGE / "__pycache__" / "numba"
-        if not _writable(base):
-            base, own = Path.home() / ".cache" / "drill_env" / "numba", False
-    target = base / f"{PREFIX}{source_hash()}"
+        candidates = [(PACKAGE / "__pycache__" / "numba", True),
+                      (Path.home() / ".cache" / "drill_env" / "numba", False)]
+    problems = []
+    for base, own in candidates:
+        why = unprotected(base / tag)
+        if why is None and not (user or _writable(base)):
+            why = f"{base} is not writable"
+        if why is None:
+            break
+        problems.append(f"{base}: {why}")
+    else:
+        REFUSED = "; ".join(problems)
+        target = _private_dir()
+        log.warning("drill_env: numba's kernel cache is not used (%s): its files are "
+                    "pickles anyone who can write them could plant; compiling into the "
+                    "private folder %s instead (set NUMBA_CACHE_DIR to a folder only you "
+                    "can write)", REFUSED, target)
+        numba.config.CACHE_DIR = str(target)
+        return target
+    REFUSED = None
+    target = base / tag
     if own and base.is_dir():
         now = time.time()
         for old in base.glob(f"{PREFIX}*"):
