@@ -8,7 +8,9 @@ The malicious policy is a zip whose ``data`` entry is what SB3's loader unpickle
 test asserts the marker never appears; the ``--allow-untrusted`` tests show the payload
 does write it when the file is loaded, so the refusal tests can fail.  The policy
 directory is a tmp dir (``$DRILL_ENV_POLICY_DIR`` for the scripts, the ``directory``
-argument in process).  Nothing is trained.
+argument in process), trusted by name (``$DRILL_ENV_TRUST_POLICY_DIR``) except in the tests
+of trust by location, where a planted folder with its own ``MANIFEST`` is refused.
+Nothing is trained.
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ def pol(tmp_path, monkeypatch):
     d = tmp_path / "policies"
     d.mkdir()
     monkeypatch.setenv(registry.POLICY_DIR_ENV, str(d))
+    monkeypatch.setenv(registry.TRUST_DIR_ENV, str(d))  # outside the repository: named
     before = set(registry.REGISTRY)
     yield d, tmp_path / "MARKER"
     for n in set(registry.REGISTRY) - before:
@@ -79,10 +82,14 @@ def pol(tmp_path, monkeypatch):
     registry.REFUSED.clear()
 
 
-def _run(script: Path, *args, policy_dir: Path, timeout=300):
+def _run(script: Path, *args, policy_dir: Path, timeout=300, trust=True):
     env = os.environ.copy()
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
     env[registry.POLICY_DIR_ENV] = str(policy_dir)
+    if trust:
+        env[registry.TRUST_DIR_ENV] = str(policy_dir)
+    else:
+        env.pop(registry.TRUST_DIR_ENV, None)
     env.setdefault("NUMBA_NUM_THREADS", "1")
     return subprocess.run([sys.executable, str(script), *map(str, args)], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=timeout)
@@ -398,3 +405,66 @@ def test_ship_policy_rehash_writes_the_manifest(tmp_path, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no policy" in err[0]
+
+
+# -- trust by location: a planted folder with its own MANIFEST ---------------------------
+def _planted(pol):
+    """A policy folder outside the repository holding a payload policy *and* a MANIFEST
+    that lists it with the right hashes (what an attacker who can write there makes)."""
+    d, marker = pol
+    evil_zip(d / "evil.zip", marker)
+    evil_pkl(d / "evil.vecnormalize.pkl", marker)
+    registry.update_manifest(d, [d / "evil.zip", d / "evil.vecnormalize.pkl"])
+    assert set(registry.read_manifest(d)[0]) == {"evil.zip", "evil.vecnormalize.pkl"}
+    return d, marker
+
+
+def test_a_planted_folder_with_its_manifest_is_refused_in_process(pol, monkeypatch):
+    d, marker = _planted(pol)
+    monkeypatch.delenv(registry.TRUST_DIR_ENV)
+    assert not d.resolve().is_relative_to(registry.REPOSITORY)
+    entries, lines = _discover(d)
+    assert entries == [] and "evil" not in registry.REGISTRY
+    assert len(lines) == 1 and "outside the repository" in lines[0], lines
+    assert "outside the repository" in registry.REFUSED["evil"]
+    with pytest.raises(registry.PolicyRefused, match="outside the repository"):
+        registry.inspect_policy(d / "evil.zip")
+    assert not marker.exists()
+    # named explicitly (the env var, or trust_policy_dir): the folder's MANIFEST counts
+    monkeypatch.setenv(registry.TRUST_DIR_ENV, str(d))
+    assert registry.manifest_untrusted(d) is None
+    assert registry.inspect_policy(d / "evil.zip").trusted
+    monkeypatch.delenv(registry.TRUST_DIR_ENV)
+    assert registry.manifest_untrusted(d) is not None
+    try:
+        registry.trust_policy_dir(d)
+        assert registry.manifest_untrusted(d) is None
+    finally:
+        registry.TRUSTED_DIRS.discard(d.resolve())
+    assert registry.manifest_untrusted(registry.POLICY_DIR) is None  # the shipped ones
+    assert not marker.exists()  # inspecting never unpickles
+
+
+def test_evaluate_refuses_a_planted_folder_with_its_manifest(pol):
+    d, marker = _planted(pol)
+    p = _run(EVALUATE, d / "evil.zip", "--scenario", "critical", "--episode-s", "0.5",
+             policy_dir=d, trust=False)
+    assert p.returncode == 2, p.stderr
+    line = _one_line_error(p.stderr)
+    assert "outside the repository" in line and "--trust-policy-dir" in line
+    assert f"--allow-untrusted {d / 'evil.zip'}" in line
+    assert p.stdout == "" and not marker.exists()
+    # the control: vouched for with --trust-policy-dir, the planted payload is loaded
+    p = _run(EVALUATE, d / "evil.zip", "--trust-policy-dir", d, "--scenario", "critical",
+             "--episode-s", "0.5", policy_dir=d, trust=False)
+    assert marker.exists(), (p.stdout, p.stderr)
+
+
+def test_benchmark_refuses_a_planted_folder_with_its_manifest(pol, tmp_path):
+    d, marker = _planted(pol)
+    p = _run(BENCHMARK, "--controllers", "evil", "--quick", "--no-progress", "--out",
+             tmp_path / "out", policy_dir=d, trust=False)
+    assert p.returncode == 2, p.stderr
+    line = _one_line_error(p.stderr)
+    assert "'evil' refused" in line and "outside the repository" in line
+    assert not marker.exists()

@@ -15,7 +15,9 @@ pickles -- loading one can execute arbitrary code.  This script loads MODEL and 
 statistics file (``--vecnormalize``, default ``NAME.vecnormalize.pkl`` next to
 ``NAME.zip``) only if they are trusted: inside the policy directory
 (``agents/policies``, or ``$DRILL_ENV_POLICY_DIR``) and listed with their SHA-256 in its
-``MANIFEST``, as is the sidecar ``NAME.json`` (see :mod:`agents.controllers.registry`).  Anything
+``MANIFEST``, as is the sidecar ``NAME.json`` (see :mod:`agents.controllers.registry`);
+a policy directory outside the repository is trusted only if named
+(``--trust-policy-dir DIR`` or ``$DRILL_ENV_TRUST_POLICY_DIR``).  Anything
 else is refused (exit status 2, one line naming the file and why) unless you vouch for
 it with ``--allow-untrusted MODEL`` (MODEL may then be omitted): the script prints the
 files it will unpickle, with their SHA-256, before loading them.  The sidecar (``obs``,
@@ -96,6 +98,11 @@ def build_parser():
                          "its statistics without the manifest check, after printing what "
                          "will be unpickled: only for files you trust (your own runs; "
                          "default: none, the manifest is checked)")
+    ap.add_argument("--trust-policy-dir", type=Path, metavar="DIR",
+                    help="verify MODEL against DIR/MANIFEST, a policy folder outside the "
+                         "repository that you vouch for (its MANIFEST is otherwise not "
+                         "trusted; default: the policy directory, trusted only inside the "
+                         "repository or if named in $" + registry.TRUST_DIR_ENV + ")")
     ap.add_argument("--vecnormalize", type=Path, metavar="PATH",
                     help="its VecNormalize statistics (a pickle: trusted files only; "
                          "default NAME.vecnormalize.pkl next to MODEL)")
@@ -149,6 +156,11 @@ def main(argv=None) -> int:
         return _fail("--vecnormalize and --no-vecnormalize exclude each other")
     from agents.rl.sb3 import vecnormalize_path
 
+    if a.trust_policy_dir is not None:
+        if not a.trust_policy_dir.is_dir():
+            return _fail(f"--trust-policy-dir {a.trust_policy_dir}: not a folder")
+        registry.trust_policy_dir(a.trust_policy_dir)
+    manifest_dir = a.trust_policy_dir or registry.policy_dir()
     explicit_vn = False if a.no_vecnormalize else a.vecnormalize  # None: the sidecar's
     try:
         side = registry.read_sidecar(model.with_suffix(".json"))
@@ -157,7 +169,8 @@ def main(argv=None) -> int:
         if vn is not False and not Path(vn).is_file():
             return _fail(f"no VecNormalize statistics {vn} (pass --vecnormalize PATH, or "
                          "--no-vecnormalize for a model trained without it)")
-        pf = registry.inspect_policy(model, trusted=not untrusted, vecnormalize=explicit_vn)
+        pf = registry.inspect_policy(model, trusted=not untrusted, vecnormalize=explicit_vn,
+                                     directory=manifest_dir)
     except registry.PolicyRefused as exc:
         manifest = registry.MANIFEST_NAME in str(exc)  # not listed / mismatch / outside
         hint = f" (to run it anyway: --allow-untrusted {model})" if manifest and not \
@@ -180,7 +193,7 @@ def main(argv=None) -> int:
     else:
         print(f"loading model {model}" + (f" and statistics {vn}" if vn is not False else
                                           " (no VecNormalize statistics)")
-              + f", verified against {registry.policy_dir() / registry.MANIFEST_NAME}",
+              + f", verified against {manifest_dir / registry.MANIFEST_NAME}",
               flush=True)
     import torch
 

@@ -55,7 +55,12 @@ policies and controllers are unaffected.  ``allow_untrusted=[PATH, ...]`` (the s
 reports what will be unpickled (the files and their SHA-256) first.
 
 The policy directory is :func:`policy_dir`: ``$DRILL_ENV_POLICY_DIR`` if set (tests),
-else :data:`POLICY_DIR`.
+else :data:`POLICY_DIR`.  A ``MANIFEST`` vouches for its files only in a folder whose
+location is trusted (:func:`manifest_untrusted`): inside the repository that holds this
+code (:data:`REPOSITORY`), or named explicitly -- :func:`trust_policy_dir`, the scripts'
+``--trust-policy-dir DIR``, or ``$DRILL_ENV_TRUST_POLICY_DIR`` (folders separated by
+``os.pathsep``).  Anywhere else, a planted file plus its line in a planted ``MANIFEST``
+would run; so every policy there is refused unless named with ``allow_untrusted``.
 """
 
 from __future__ import annotations
@@ -71,7 +76,8 @@ from pathlib import Path
 
 __all__ = ["Entry", "ControllerImportError", "PolicyRefused", "UntrustedPolicyWarning",
            "REGISTRY", "REFUSED", "POLICY_LOADER", "POLICY_LOADERS", "POLICY_DIR",
-           "POLICY_DIR_ENV", "MANIFEST_NAME", "SIDECAR_KWARGS", "PolicyFiles",
+           "POLICY_DIR_ENV", "MANIFEST_NAME", "REPOSITORY", "TRUST_DIR_ENV", "TRUSTED_DIRS",
+           "trust_policy_dir", "manifest_untrusted", "SIDECAR_KWARGS", "PolicyFiles",
            "policy_dir", "sha256_file", "read_manifest", "update_manifest", "read_sidecar",
            "inspect_policy", "register", "register_policy", "discover_policies", "get",
            "names", "load_class", "action_set_of", "make_env", "make", "with_obs"]
@@ -89,6 +95,14 @@ POLICY_DIR = Path(__file__).resolve().parents[1] / "policies"
 POLICY_DIR_ENV = "DRILL_ENV_POLICY_DIR"
 #: the manifest of trusted policy files, in the policy directory
 MANIFEST_NAME = "MANIFEST"
+#: the checkout (or installation) that holds this code: a policy folder inside it is
+#: trusted by location
+REPOSITORY = Path(__file__).resolve().parents[2]
+#: environment variable naming policy folders outside :data:`REPOSITORY` whose MANIFEST
+#: is trusted (``os.pathsep``-separated)
+TRUST_DIR_ENV = "DRILL_ENV_TRUST_POLICY_DIR"
+#: folders trusted in this process (:func:`trust_policy_dir`)
+TRUSTED_DIRS: set[Path] = set()
 #: the ``kwargs`` keys a sidecar may pass to its loader
 SIDECAR_KWARGS = ("vecnormalize", "deterministic", "algo", "base", "base_kw", "scale")
 #: entry kwargs set by discovery only (the files and their verified hashes); neither a
@@ -234,6 +248,31 @@ def policy_dir() -> Path:
     """The policy directory: ``$DRILL_ENV_POLICY_DIR`` if set, else :data:`POLICY_DIR`."""
     env = os.environ.get(POLICY_DIR_ENV)
     return Path(env) if env else POLICY_DIR
+
+
+def trust_policy_dir(directory) -> Path:
+    """Trust the ``MANIFEST`` of ``directory`` in this process although it lies outside
+    :data:`REPOSITORY` (the scripts' ``--trust-policy-dir DIR``); returns it resolved."""
+    d = Path(directory).resolve()
+    TRUSTED_DIRS.add(d)
+    return d
+
+
+def manifest_untrusted(directory) -> str | None:
+    """Why the ``MANIFEST`` of ``directory`` may not vouch for its files (one line), or
+    None: it may if the folder lies inside :data:`REPOSITORY` or is trusted explicitly
+    (:func:`trust_policy_dir`, ``$DRILL_ENV_TRUST_POLICY_DIR``)."""
+    d = Path(directory).resolve()
+    if d.is_relative_to(REPOSITORY):
+        return None
+    named = {Path(x).resolve() for x in os.environ.get(TRUST_DIR_ENV, "").split(os.pathsep)
+             if x}
+    if d in TRUSTED_DIRS | named:
+        return None
+    return (f"the policy directory {directory} is outside the repository {REPOSITORY}, so "
+            f"its {MANIFEST_NAME} vouches only for itself (trust the folder with "
+            f"--trust-policy-dir {directory} or ${TRUST_DIR_ENV}, or load one file with "
+            "--allow-untrusted)")
 
 
 def sha256_file(path) -> str:
@@ -441,7 +480,8 @@ def inspect_policy(zip_path, trusted: bool = True, directory=None,
     choice, e.g. ``evaluate.py --vecnormalize``), else the sidecar's, else
     ``NAME.vecnormalize.pkl``, and must exist.  With ``trusted`` (default) every file --
     the zip, the statistics, the sidecar -- must lie inside ``directory`` (default
-    :func:`policy_dir`) and be listed in its ``MANIFEST`` with a matching SHA-256.
+    :func:`policy_dir`), a folder trusted by location (:func:`manifest_untrusted`),
+    and be listed in its ``MANIFEST`` with a matching SHA-256.
     ``trusted=False`` (``--allow-untrusted``) skips the manifest only: the hashes are
     still computed (to report and pin them).
     """
@@ -457,6 +497,9 @@ def inspect_policy(zip_path, trusted: bool = True, directory=None,
         directory = policy_dir() if directory is None else Path(directory)
         root = directory.resolve()
         manifest = directory / MANIFEST_NAME
+        where = manifest_untrusted(directory)
+        if where is not None:
+            raise PolicyRefused(f"{rzip}: {where}")
         listed, _ = read_manifest(directory)
 
     def check(f: Path) -> None:
@@ -517,7 +560,15 @@ def discover_policies(directory=None, allow_untrusted=(), report=None) -> list[E
     allowed = {Path(p).resolve(): Path(p) for p in allow_untrusted}
     out = []
     zips = sorted(directory.glob("*.zip")) if directory.is_dir() else []
-    if zips:
+    where = manifest_untrusted(directory) if zips else None
+    if where is not None:  # one line for the folder; each policy is still recorded
+        refused = [z for z in zips if z.resolve() not in allowed and z.stem not in REGISTRY]
+        if refused:
+            report(f"refused {len(refused)} policy file(s) (not loaded): {where}")
+        for z in refused:
+            REFUSED[z.stem] = f"{z.resolve()}: {where}"
+        zips = [z for z in zips if z.resolve() in allowed]
+    elif zips:
         for problem in read_manifest(directory)[1]:
             report(problem)
     seen = set()
