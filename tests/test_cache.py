@@ -94,6 +94,10 @@ def _zero(p):
     p.write_bytes(b"")
 
 
+def _zeroed(p):
+    p.write_bytes(bytes(p.stat().st_size))  # the size kept, every byte zero
+
+
 def _shapes(p):
     m = _members(p)
     m["profile"] = m["profile"][:-1]
@@ -134,6 +138,7 @@ def _pickle(p):
 
 
 DAMAGE = {"truncated": _truncate, "bit_flipped": _flip, "zero_length": _zero,
+          "zeroed": _zeroed,
           "wrong_shapes": _shapes, "nan": _nan, "scaled_wrong_checksum": _scaled,
           "other_code_hash": _other_code, "legacy_layout": _legacy, "pickled": _pickle}
 
@@ -151,6 +156,10 @@ def test_damaged_entry_is_recomputed_to_the_same_state(cdir, fresh, caplog, dama
     lines = [r.getMessage() for r in caplog.records if r.name == "drill_env.sim.cache"]
     assert len(lines) == 1 and path.name in lines[0] and "recomputing" in lines[0], lines
     assert "\n" not in lines[0]
+    # no line suggests an unsafe load (numpy's "load it unsafely using allow_pickle")
+    assert "unsafe" not in lines[0] and "allow_pickle" not in lines[0], lines[0]
+    if damage in ("zeroed", "pickled"):
+        assert ("all zero bytes" if damage == "zeroed" else "never loaded") in lines[0]
     # the damaged file was replaced by a good entry, served without a word
     caplog.clear()
     simulator._MEMO.clear()

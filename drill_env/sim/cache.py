@@ -243,6 +243,20 @@ def _check(z, key: str, shapes: dict) -> dict:
     return out
 
 
+#: the first bytes of a zip archive (an .npz entry)
+_ZIP_MAGIC = b"PK\x03\x04"
+
+
+def _reason(exc: BaseException) -> str:
+    """One line on why an entry was not loaded.  numpy's refusal of pickled data suggests
+    loading it "unsafely using allow_pickle"; the cache never does, so that advice is
+    not repeated."""
+    text = " ".join(str(exc).split())
+    if "pickle" in text.lower():
+        return "holds pickled (object) data, which is never loaded"
+    return text if type(exc) is ValueError else f"{type(exc).__name__}: {text}"
+
+
 def _discard(path: Path, st: os.stat_result | None, reason: str) -> None:
     """Log one line and delete ``path`` (unless another writer replaced it meanwhile)."""
     log.warning(f"drill_env cache: discarded {path.name} ({reason}); recomputing")
@@ -268,12 +282,15 @@ def load(key: str, shapes: dict) -> dict | None:
     except OSError as exc:
         _warn_once(f"drill_env cache: cannot read {path} ({exc.strerror or exc})")
         return None
+    if not data.startswith(_ZIP_MAGIC):  # np.load would try (and refuse) a pickle
+        _discard(path, st, "not an .npz archive" + (" (all zero bytes)" if data and
+                                                   not data.strip(b"\0") else ""))
+        return None
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             out = _check(z, key, shapes)
     except Exception as exc:  # any damage: BadZipFile, EOFError, ValueError, KeyError...
-        _discard(path, st, str(exc) if type(exc) is ValueError
-                 else f"{type(exc).__name__}: {exc}")
+        _discard(path, st, _reason(exc))
         return None
     try:
         os.utime(path)
