@@ -266,3 +266,19 @@ def test_evaluate_keeps_the_rows_of_an_interrupted_run(tmp_path):
     assert p.returncode in (0, 130), se  # 0: it finished before the signal arrived
     if p.returncode == 130:
         assert _one_line(se).endswith("interrupted") and len(rows) == 1
+
+
+def test_the_simulate_progress_bar_prints_rounded_counts(capsys):
+    """The progress bar over simulated time prints ``2.5/3.0``, never the float sum
+    (``24.010187000000002/150.0``)."""
+    import re
+
+    from drill_env.sim.simulator import Scenario, Simulator
+
+    sim = Simulator(Scenario.paper())
+    sim.reset_hanging()
+    sim.run(3.0, sample_dt=0.01, progress=True)
+    err = capsys.readouterr().err
+    counts = re.findall(r"\| (\S+)/(\S+) sim s", err)
+    assert counts and counts[-1][1] == "3.0", err
+    assert all(re.fullmatch(r"\d+\.\d", n) for pair in counts for n in pair), counts
