@@ -407,7 +407,9 @@ def test_registry_make_runs_an_episode():
         registry.REGISTRY.pop("stand_in2")
 
 
-def test_register_policy_hook(tmp_path):
+def test_register_policy_hook(tmp_path, monkeypatch):
+    # a folder outside the repository: its MANIFEST counts only when named
+    monkeypatch.setenv(registry.TRUST_DIR_ENV, str(tmp_path))
     with pytest.raises(FileNotFoundError):
         registry.register_policy("ppo_x", tmp_path / "missing.zip")
     (tmp_path / "ppo_x.zip").write_bytes(b"PK")
