@@ -290,7 +290,7 @@ def test_policy_uses_saved_normalisation(trained):
         SB3Policy.from_file(zp, surf)
 
 
-def test_registry_hook_runs_a_trained_policy(trained, tmp_path):
+def test_registry_hook_runs_a_trained_policy(trained, tmp_path, monkeypatch):
     """A trained run copied into a policy folder: discover_policies registers it and
     the benchmark's make_env/make/run_episode path runs it (kind rl)."""
     from agents.controllers import registry
@@ -304,6 +304,7 @@ def test_registry_hook_runs_a_trained_policy(trained, tmp_path):
                    (src.with_suffix(".json"), "sac_test_policy.json")):
         shutil.copy(s, pol_dir / dst)
     registry.update_manifest(pol_dir, sorted(pol_dir.iterdir()))  # what ship_policy does
+    monkeypatch.setenv(registry.TRUST_DIR_ENV, str(pol_dir))  # outside the repository
     try:
         entries = registry.discover_policies(pol_dir)
         assert [e.name for e in entries] == ["sac_test_policy"]
@@ -433,7 +434,7 @@ def test_reward_floor_clips_training_rewards_but_not_the_monitor():
     assert min(seen) < -0.05  # the floor was active in this run
 
 
-def test_ship_policy_copies_best_with_its_provenance(trained, tmp_path, capsys):
+def test_ship_policy_copies_best_with_its_provenance(trained, tmp_path, capsys, monkeypatch):
     """scripts/ship_policy.py: best.* of a run into a policy folder, the sidecar names
     the exact train.py command, config and seed, and the registry runs it."""
     from agents.controllers import registry
@@ -459,6 +460,7 @@ def test_ship_policy_copies_best_with_its_provenance(trained, tmp_path, capsys):
         with pytest.raises(SystemExit) as exc:
             ship.main(argv)
         assert exc.value.code == 2 and msg in capsys.readouterr().err
+    monkeypatch.setenv(registry.TRUST_DIR_ENV, str(dest))  # outside the repository
     try:
         [e] = registry.discover_policies(dest)
         env = registry.make_env(e, episode_s=1.0)
