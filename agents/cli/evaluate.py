@@ -15,7 +15,9 @@ pickles -- loading one can execute arbitrary code.  This script loads MODEL and 
 statistics file (``--vecnormalize``, default ``NAME.vecnormalize.pkl`` next to
 ``NAME.zip``) only if they are trusted: inside the policy directory
 (``agents/policies``, or ``$DRILL_ENV_POLICY_DIR``) and listed with their SHA-256 in its
-``MANIFEST``, as is the sidecar ``NAME.json`` (see :mod:`agents.controllers.registry`).  Anything
+``MANIFEST``, as is the sidecar ``NAME.json`` (see :mod:`agents.controllers.registry`);
+a policy directory outside the repository is trusted only if named
+(``--trust-policy-dir DIR`` or ``$DRILL_ENV_TRUST_POLICY_DIR``).  Anything
 else is refused (exit status 2, one line naming the file and why) unless you vouch for
 it with ``--allow-untrusted MODEL`` (MODEL may then be omitted): the script prints the
 files it will unpickle, with their SHA-256, before loading them.  The sidecar (``obs``,
@@ -39,6 +41,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
+import contextlib
 import math
 import sys
 from pathlib import Path
@@ -95,6 +98,11 @@ def build_parser():
                          "its statistics without the manifest check, after printing what "
                          "will be unpickled: only for files you trust (your own runs; "
                          "default: none, the manifest is checked)")
+    ap.add_argument("--trust-policy-dir", type=Path, metavar="DIR",
+                    help="verify MODEL against DIR/MANIFEST, a policy folder outside the "
+                         "repository that you vouch for (its MANIFEST is otherwise not "
+                         "trusted; default: the policy directory, trusted only inside the "
+                         "repository or if named in $" + registry.TRUST_DIR_ENV + ")")
     ap.add_argument("--vecnormalize", type=Path, metavar="PATH",
                     help="its VecNormalize statistics (a pickle: trusted files only; "
                          "default NAME.vecnormalize.pkl next to MODEL)")
@@ -133,6 +141,7 @@ def _fail(msg: str) -> int:
 def main(argv=None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
+    _cli.check_outputs(ap, ("--csv", a.csv, "file"))
     model = a.model
     if model is None:
         if a.allow_untrusted is None:
@@ -147,6 +156,11 @@ def main(argv=None) -> int:
         return _fail("--vecnormalize and --no-vecnormalize exclude each other")
     from agents.rl.sb3 import vecnormalize_path
 
+    if a.trust_policy_dir is not None:
+        if not a.trust_policy_dir.is_dir():
+            return _fail(f"--trust-policy-dir {a.trust_policy_dir}: not a folder")
+        registry.trust_policy_dir(a.trust_policy_dir)
+    manifest_dir = a.trust_policy_dir or registry.policy_dir()
     explicit_vn = False if a.no_vecnormalize else a.vecnormalize  # None: the sidecar's
     try:
         side = registry.read_sidecar(model.with_suffix(".json"))
@@ -155,7 +169,8 @@ def main(argv=None) -> int:
         if vn is not False and not Path(vn).is_file():
             return _fail(f"no VecNormalize statistics {vn} (pass --vecnormalize PATH, or "
                          "--no-vecnormalize for a model trained without it)")
-        pf = registry.inspect_policy(model, trusted=not untrusted, vecnormalize=explicit_vn)
+        pf = registry.inspect_policy(model, trusted=not untrusted, vecnormalize=explicit_vn,
+                                     directory=manifest_dir)
     except registry.PolicyRefused as exc:
         manifest = registry.MANIFEST_NAME in str(exc)  # not listed / mismatch / outside
         hint = f" (to run it anyway: --allow-untrusted {model})" if manifest and not \
@@ -178,7 +193,7 @@ def main(argv=None) -> int:
     else:
         print(f"loading model {model}" + (f" and statistics {vn}" if vn is not False else
                                           " (no VecNormalize statistics)")
-              + f", verified against {registry.policy_dir() / registry.MANIFEST_NAME}",
+              + f", verified against {manifest_dir / registry.MANIFEST_NAME}",
               flush=True)
     import torch
 
@@ -193,22 +208,30 @@ def main(argv=None) -> int:
     entry = registry.Entry(name, loader, obs=obs, kind="rl", action_set=action_set,
                            kwargs={**kw, "path": str(pf.zip)},
                            description=f"RL policy {model.name}")
-    runs = []
-    for scen, opts, held in scenarios:
-        for seed in range(a.episodes):
-            try:
-                r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
-                                   "held_out": held, "seed": seed,
-                                   "start_extra_s": bench.start_extra_s(seed),
-                                   "start_gap_m": bench.start_gap_m(seed),
-                                   "episode_s": a.episode_s, "quick": False,
-                                   "record": False, "keep_going": False})
-            except RuntimeError as exc:  # "... failed:\n<traceback>": its first and last line
-                lines = [x for x in str(exc).splitlines() if x.strip()]
-                print(f"evaluate.py: error: {lines[0]} {lines[-1].strip()}", file=sys.stderr)
-                return 1
-            runs.append(r["row"])
-    rows = bench.aggregate(runs)
+    rows = []
+    # --csv: a scenario's row is written as soon as its episodes are done
+    with (_cli.RowWriter("--csv", a.csv, bench.COLUMNS, bench._csv_value) if a.csv
+          else contextlib.nullcontext()) as csv_out:
+        for scen, opts, held in scenarios:
+            runs = []
+            for seed in range(a.episodes):
+                try:
+                    r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
+                                       "held_out": held, "seed": seed,
+                                       "start_extra_s": bench.start_extra_s(seed),
+                                       "start_gap_m": bench.start_gap_m(seed),
+                                       "episode_s": a.episode_s, "quick": False,
+                                       "record": False, "keep_going": False})
+                except RuntimeError as exc:  # "... failed:\n<traceback>": first, last line
+                    lines = [x for x in str(exc).splitlines() if x.strip()]
+                    print(f"evaluate.py: error: {lines[0]} {lines[-1].strip()}",
+                          file=sys.stderr)
+                    return 1
+                runs.append(r["row"])
+            row, = bench.aggregate(runs)
+            rows.append(row)
+            if csv_out is not None:
+                csv_out.write(row)
     head = ["scenario", "held", *bench.METRICS, "terminated"]
     table = [[r["scenario"], "yes" if r["held_out"] else "",
               *(bench._fmt(r[k], ".4f") for k in bench.METRICS),
@@ -227,15 +250,13 @@ def main(argv=None) -> int:
     if held:
         print(f"mean SI (BHA) over the held-out scenarios: {np.mean(held):.4f}")
     if a.csv:
-        cols = [c for c in bench.COLUMNS]
-        bench.write_csv(a.csv, rows, cols)
         print(f"wrote {a.csv}")
     return 1 if any(not math.isfinite(r["si_bha"]) for r in rows) else 0
 
 
 def entry() -> int:
     """The command line (``drill-env-evaluate``, ``python scripts/evaluate.py``): its exit status."""
-    return main()
+    return _cli.run(main)
 
 
 if __name__ == "__main__":
