@@ -40,26 +40,27 @@ def test_shipped_policy_runs_an_episode_deterministically(path):
 @pytest.mark.slow
 def test_best_shipped_policy_beats_the_best_classical_on_the_held_out_set():
     """The RL issue's claim under the benchmark's protocol (60 s episodes, the seeded
-    independent starts 0-2 of :func:`agents.bench.suite.run_cell`, paired): on the
-    pre-registered held-out scenarios (agents.bench.suite.HELD_OUT) ``ppo_residual_rock`` has a
+    independent starts 0-2 of :func:`agents.bench.runs.run_cell`, paired): on the
+    pre-registered held-out scenarios (agents.bench.protocol.HELD_OUT) ``ppo_residual_rock`` has a
     held-out mean SI (BHA) below 0.8 x that of SoftTorque + the closed-loop-tuned absorber
     (the oracle classical controller).  A mean over 12 episodes, not one chaotic
     trajectory: the README's K = 5 block gives 0.268 [0.218, 0.358] against 0.548
     [0.416, 0.772]."""
-    from agents.bench import suite as bench
+    from agents.bench import protocol
+    from agents.bench import runs
 
     registry.discover_policies()
     starts = [0, 1, 2]
     mean = {}
     for name in ("ppo_residual_rock", "soft_torque_absorber"):
         sis = []
-        for i, h in enumerate(bench.HELD_OUT):
+        for i, h in enumerate(protocol.HELD_OUT):
             task = {"entry": registry.get(name), "scenario": f"h{i}", "held_out": True,
-                    "options": dict(bench.CRITICAL, **h), "seeds": starts,
-                    "start_extras": [bench.start_extra_s(k) for k in starts],
-                    "start_gaps": [bench.start_gap_m(k) for k in starts], "quick": False,
-                    "episode_s": bench.DEFAULT_EPISODE_S, "record_seed": None,
+                    "options": dict(protocol.CRITICAL, **h), "seeds": starts,
+                    "start_extras": [protocol.start_extra_s(k) for k in starts],
+                    "start_gaps": [protocol.start_gap_m(k) for k in starts], "quick": False,
+                    "episode_s": protocol.DEFAULT_EPISODE_S, "record_seed": None,
                     "keep_going": False}
-            sis += [r["row"]["si_bha"] for r in bench.run_cell(task)]
+            sis += [r["row"]["si_bha"] for r in runs.run_cell(task)]
         mean[name] = float(np.mean(sis))
     assert mean["ppo_residual_rock"] < 0.8 * mean["soft_torque_absorber"], mean

@@ -216,13 +216,13 @@ def test_evaluate_script_loads_and_runs(trained, algo):
 
 
 def test_evaluate_held_out_runs_the_preregistered_set(trained):
-    from agents.bench import suite as bench
+    from agents.bench import protocol
 
     proc = _subprocess(EVALUATE, "--allow-untrusted", trained["ppo"] / "ppo.zip",
                        "--scenario", "critical", "--held-out", "--episode-s", "0.5")
     assert proc.returncode == 0, proc.stderr
-    for h in bench.HELD_OUT:
-        assert bench.scenario_name(h) in proc.stdout
+    for h in protocol.HELD_OUT:
+        assert protocol.scenario_name(h) in proc.stdout
     assert "mean SI (BHA) over the held-out scenarios" in proc.stdout
 
 
@@ -386,14 +386,14 @@ def test_every_config_parses_and_its_residual_base_exists(path):
 
 
 def test_benchmark_held_out_lies_in_the_rock_box_and_is_refused_for_selection():
-    """bench.HELD_OUT: the rock config's box holds every point (so they test
+    """protocol.HELD_OUT: the rock config's box holds every point (so they test
     interpolation over the trained envelope) and no eval block may select on them."""
-    from agents.bench import suite as bench
+    from agents.bench import protocol
     from agents.rl.training import env_kwargs, eval_scenarios, load_config
 
     box = env_kwargs(load_config(HYPER / "ppo_residual_rock.yml"))["randomize"]
-    assert len(bench.HELD_OUT) == 4
-    for h in bench.HELD_OUT:
+    assert len(protocol.HELD_OUT) == 4
+    for h in protocol.HELD_OUT:
         assert set(h) == set(box)
         assert all(box[k][0] < v < box[k][1] for k, v in h.items())
         spec = ",".join(f"{k}={v:g}" for k, v in h.items())
@@ -401,7 +401,7 @@ def test_benchmark_held_out_lies_in_the_rock_box_and_is_refused_for_selection():
             eval_scenarios(["critical", spec])
     for path in sorted(HYPER.glob("*.yml")):  # every shipped config selects elsewhere
         names = [n for n, _ in eval_scenarios(load_config(path)["eval"]["scenarios"])]
-        assert not set(names) & {bench.scenario_name(h) for h in bench.HELD_OUT}
+        assert not set(names) & {protocol.scenario_name(h) for h in protocol.HELD_OUT}
 
 
 def test_reward_floor_clips_training_rewards_but_not_the_monitor():

@@ -6,7 +6,7 @@ ids any client finds.
   native vector env;
 * the draws are the protocol's: whole micrometres in [0, 1 mm], whole milliseconds in
   [0, 5 s], spread over the range; pinned by options, start ``k`` of the benchmark
-  (:func:`agents.bench.suite.perturbed_start`) is the env's start with those options,
+  (:func:`agents.bench.protocol.perturbed_start`) is the env's start with those options,
   and zero pins the paper's deterministic start (``-v0``'s);
 * ``spec.max_episode_steps`` is the episode the env runs, for the default and a
   shorter ``episode_s`` / ``episode_steps``, scalar and vector;
@@ -100,7 +100,7 @@ def test_draws_are_the_protocols_distribution():
 def test_options_pin_the_paper_start_and_benchmark_starts():
     """``start_gap_mm = start_extra_s = 0`` is -v0's (the paper's) start; the options of
     benchmark start k give the start the benchmark builds for it."""
-    from agents.bench.suite import perturbed_start, start_extra_s, start_gap_m
+    from agents.bench.protocol import perturbed_start, start_extra_s, start_gap_m
     from agents.controllers.runner import _reset_from
 
     v1, v0 = gym.make("DrillString-v1"), gym.make("DrillString-v0")
@@ -226,7 +226,7 @@ def test_make_without_import_in_a_fresh_process():
 
 def test_seeded_start_constants():
     assert SEEDED_START == {"start_gap_mm_max": 1.0, "start_extra_s_max": 5.0}
-    from agents.bench.suite import START_EXTRA_S, START_GAP_M
+    from agents.bench.protocol import START_EXTRA_S, START_GAP_M
 
     # the benchmark protocol's ranges
     assert SEEDED_START["start_gap_mm_max"] == 1e3 * START_GAP_M

@@ -193,7 +193,7 @@ def test_clipped_optimal_design():
 
 
 def test_tuning_scenarios_are_in_the_box_and_not_held_out():
-    from agents.bench.suite import HELD_OUT
+    from agents.bench.protocol import HELD_OUT
 
     assert len(sa.TUNING_SCENARIOS) >= 3
     for sc in sa.TUNING_SCENARIOS:
@@ -247,15 +247,15 @@ def test_composite_matches_fixed_absorber_when_smooth(name):
 @pytest.mark.parametrize("name", COMPOSITES)
 def test_composite_beats_fixed_absorber_critical(name):
     """The critical point from developed stick-slip (chaotic), 20 s, the benchmark's
-    first 5 seeded starts (agents.bench.suite.perturbed_start, paired: the same start state
+    first 5 seeded starts (agents.bench.protocol.perturbed_start, paired: the same start state
     for both): each composite is below the nominal-voltage fixed absorber
     (``fixed_absorber`` at its documented 60 s tuning K 0.3 % / C 25 %) on every start,
     and on average by more than 0.05.  Measured with the former phase-only starts (the
-    independent starts of agents.bench.suite.start_gap_m pass too): fixed 0.73-0.82 (mean 0.764);
+    independent starts of agents.bench.protocol.start_gap_m pass too): fixed 0.73-0.82 (mean 0.764);
     skyhook 0.54-0.74 (0.616), groundhook 0.640, on-off 0.636, clipped-optimal 0.620
     (``soft_torque_fixed``, the same SoftTorque with the absorber held at K 0.2 % /
     C 100 %: 0.611)."""
-    from agents.bench.suite import perturbed_start, start_extra_s, start_gap_m
+    from agents.bench.protocol import perturbed_start, start_extra_s, start_gap_m
     from agents.controllers.fixed import FixedAbsorber
 
     def si(make):

@@ -206,7 +206,7 @@ def aggregate(runs: list[dict]) -> list[dict]:
 
 
 
-def _csv_value(v):
+def csv_value(v):
     if isinstance(v, float):
         return "nan" if math.isnan(v) else repr(v)
     return v
@@ -226,7 +226,7 @@ class RowLog:
 
     def write(self, rows) -> None:
         for r in rows:
-            self._w.writerow({k: _csv_value(r.get(k, "")) for k in self.columns})
+            self._w.writerow({k: csv_value(r.get(k, "")) for k in self.columns})
         self._f.flush()
 
     def close(self) -> None:

@@ -174,6 +174,11 @@ def build_parser() -> argparse.ArgumentParser:
                          "listed with matching hashes in the policy directory's MANIFEST; "
                          "prints the files it will unpickle first. Policies are code: "
                          "only for files you trust (default: none)")
+    ap.add_argument("--trust-policy-dir", type=Path, action="append", default=[],
+                    metavar="DIR",
+                    help="trust the MANIFEST of the policy folder DIR although DIR is outside "
+                         "the repository (repeatable; also $DRILL_ENV_TRUST_POLICY_DIR; "
+                         "default: none)")
     return ap
 
 
@@ -205,6 +210,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     for p in a.allow_untrusted:
         if p.suffix != ".zip" or not p.is_file():
             _fail(f"--allow-untrusted {p}: no policy file (an SB3 model .zip)")
+    for d in a.trust_policy_dir:
+        registry.trust_policy_dir(d)
     try:
         registry.discover_policies(
             allow_untrusted=a.allow_untrusted,

@@ -2,13 +2,13 @@
 """Evaluate a saved Stable-Baselines3 policy on the benchmark's scenarios.
 
 The policy runs, deterministically, through the benchmark's own run
-(:func:`bench.run_one`, i.e. :func:`agents.controllers.runner.run_episode` on ``DrillString-v0``
+(:func:`agents.bench.runs.run_one`, i.e. :func:`agents.controllers.runner.run_episode` on ``DrillString-v0``
 started, as the benchmark's start k, from the steady state of each scenario with the
-rock a seeded :func:`agents.bench.suite.start_gap_m` (k) further below the hanging bit,
-advanced a seeded extra :func:`agents.bench.suite.start_extra_s` (k)) and the same metrics as the
+rock a seeded :func:`agents.bench.protocol.start_gap_m` (k) further below the hanging bit,
+advanced a seeded extra :func:`agents.bench.protocol.start_extra_s` (k)) and the same metrics as the
 benchmark are printed per scenario (mean over ``--episodes`` starts 0..N-1), plus the
 mean SI over the suite and over the held-out ones (``--scenario KEY=VAL,...``, and
-``--held-out``: the benchmark's pre-registered set :data:`agents.bench.suite.HELD_OUT`).
+``--held-out``: the benchmark's pre-registered set :data:`agents.bench.protocol.HELD_OUT`).
 
 SECURITY: SB3 model files (``.zip``) and VecNormalize statistics (``.pkl``) are Python
 pickles -- loading one can execute arbitrary code.  This script loads MODEL and its
@@ -51,7 +51,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 
 from agents.cli import common as _cli
-from agents.bench import suite as bench  # noqa: E402  (light: the registry, lazily)
+from agents.bench import protocol  # noqa: E402  (light: the registry, lazily)
+from agents.bench import runs
+from agents.bench import stats
+from agents.cli import args
 from agents.controllers import registry  # noqa: E402
 
 TRUST = ("SB3 model files (.zip) and VecNormalize statistics (.pkl) are Python pickles: "
@@ -67,18 +70,18 @@ def _scenario(text: str):
     """A suite name, or ``key=val,...`` (a held-out scenario, as ``--scenario`` of the
     benchmark)."""
     if "=" not in text:
-        if text not in bench.SUITE:
+        if text not in protocol.SUITE:
             raise argparse.ArgumentTypeError(
-                f"unknown scenario {text!r}; suite: {', '.join(bench.SUITE)}, or "
+                f"unknown scenario {text!r}; suite: {', '.join(protocol.SUITE)}, or "
                 "KEY=VAL,...")
-        return (text, dict(bench.SUITE[text][0]), False)
-    return _held_out(bench.parse_scenario(text))
+        return (text, dict(protocol.SUITE[text][0]), False)
+    return _held_out(protocol.parse_scenario(text))
 
 
 def _held_out(opts: dict):
     """``(name, full reset options, True)`` of a held-out scenario (unset keys: the
     critical point's)."""
-    return (bench.scenario_name(opts), dict(bench.CRITICAL, **opts), True)
+    return (protocol.scenario_name(opts), dict(protocol.CRITICAL, **opts), True)
 
 
 def build_parser():
@@ -88,7 +91,7 @@ def build_parser():
         description="Run a saved SB3 policy through the benchmark's episode loop and "
                     "metrics. " + TRUST,
         epilog="Scenario suite: " + "; ".join(f"{k}: {d}" for k, (_, d) in
-                                               bench.SUITE.items()))
+                                               protocol.SUITE.items()))
     ap.add_argument("model", type=Path, nargs="?", metavar="MODEL",
                     help="the SB3 model .zip to load (a pickle: only a policy listed in "
                          "the policy directory's MANIFEST, or the --allow-untrusted one; "
@@ -110,18 +113,18 @@ def build_parser():
                     help="the model was trained without VecNormalize: raw observations")
     ap.add_argument("--held-out", action="store_true",
                     help="the benchmark's pre-registered held-out scenarios "
-                         "(agents.bench.suite.HELD_OUT), after the suite or the --scenario ones")
+                         "(agents.bench.protocol.HELD_OUT), after the suite or the --scenario ones")
     ap.add_argument("--scenario", type=_scenario, action="append", default=[],
                     metavar="NAME|KEY=VAL,...",
                     help="scenario (repeatable): a suite name or a held-out KEY=VAL,... "
-                         "(keys: " + ", ".join(bench.SCENARIO_KEYS) + "; unset: the "
+                         "(keys: " + ", ".join(protocol.SCENARIO_KEYS) + "; unset: the "
                          "critical point's); default: the whole suite")
-    ap.add_argument("--episodes", type=bench.positive_int, default=1, metavar="N",
+    ap.add_argument("--episodes", type=args.positive_int, default=1, metavar="N",
                     help="starts 0..N-1 per scenario: the benchmark's seeded starts "
-                         "(agents.bench.suite.start_gap_m, start_extra_s; default 1)")
-    ap.add_argument("--episode-s", type=bench.positive_float,
-                    default=bench.DEFAULT_EPISODE_S, metavar="S",
-                    help=f"episode length [s] (default {bench.DEFAULT_EPISODE_S:g}, "
+                         "(agents.bench.protocol.start_gap_m, start_extra_s; default 1)")
+    ap.add_argument("--episode-s", type=args.positive_float,
+                    default=protocol.DEFAULT_EPISODE_S, metavar="S",
+                    help=f"episode length [s] (default {protocol.DEFAULT_EPISODE_S:g}, "
                          "the benchmark's)")
     ap.add_argument("--obs", choices=("full", "surface"),
                     help="observation mode (default: the sidecar NAME.json's, else full)")
@@ -180,9 +183,9 @@ def main(argv=None) -> int:
     vn = pf.vecnormalize or False
     obs = a.obs or meta.get("obs", "full")
     action_set = a.action_set or meta.get("action_set", "full")
-    scenarios = a.scenario or [(n, dict(o), False) for n, (o, _) in bench.SUITE.items()]
+    scenarios = a.scenario or [(n, dict(o), False) for n, (o, _) in protocol.SUITE.items()]
     if a.held_out:
-        scenarios += [_held_out(h) for h in bench.HELD_OUT]
+        scenarios += [_held_out(h) for h in protocol.HELD_OUT]
     names = [s[0] for s in scenarios]
     if len(set(names)) != len(names):
         return _fail("a scenario is given twice")
@@ -210,16 +213,16 @@ def main(argv=None) -> int:
                            description=f"RL policy {model.name}")
     rows = []
     # --csv: a scenario's row is written as soon as its episodes are done
-    with (_cli.RowWriter("--csv", a.csv, bench.COLUMNS, bench._csv_value) if a.csv
+    with (_cli.RowWriter("--csv", a.csv, runs.COLUMNS, runs.csv_value) if a.csv
           else contextlib.nullcontext()) as csv_out:
         for scen, opts, held in scenarios:
             runs = []
             for seed in range(a.episodes):
                 try:
-                    r = bench.run_one({"entry": entry, "scenario": scen, "options": opts,
+                    r = runs.run_one({"entry": entry, "scenario": scen, "options": opts,
                                        "held_out": held, "seed": seed,
-                                       "start_extra_s": bench.start_extra_s(seed),
-                                       "start_gap_m": bench.start_gap_m(seed),
+                                       "start_extra_s": protocol.start_extra_s(seed),
+                                       "start_gap_m": protocol.start_gap_m(seed),
                                        "episode_s": a.episode_s, "quick": False,
                                        "record": False, "keep_going": False})
                 except RuntimeError as exc:  # "... failed:\n<traceback>": first, last line
@@ -228,13 +231,13 @@ def main(argv=None) -> int:
                           file=sys.stderr)
                     return 1
                 runs.append(r["row"])
-            row, = bench.aggregate(runs)
+            row, = runs.aggregate(runs)
             rows.append(row)
             if csv_out is not None:
                 csv_out.write(row)
-    head = ["scenario", "held", *bench.METRICS, "terminated"]
+    head = ["scenario", "held", *runs.METRICS, "terminated"]
     table = [[r["scenario"], "yes" if r["held_out"] else "",
-              *(bench._fmt(r[k], ".4f") for k in bench.METRICS),
+              *(stats._fmt(r[k], ".4f") for k in runs.METRICS),
               str(r["terminated"])] for r in rows]
     w = [max(len(h), *(len(t[j]) for t in table)) for j, h in enumerate(head)]
     print(f"\n{name} ({meta.get('algo', 'sb3')}, obs {obs}, actions {action_set}): "

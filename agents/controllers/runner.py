@@ -37,7 +37,7 @@ def run_episode(env, controller, seed: int | None = None, options: dict | None =
 
     ``start``: optional ``start(scenario, state) -> SimState``, the state the episode
     starts from instead of ``state``, the env's own start (the cached steady start;
-    the benchmark's seeded start perturbation, :func:`agents.bench.suite.perturbed_start`);
+    the benchmark's seeded start perturbation, :func:`agents.bench.protocol.perturbed_start`);
     called during the env's reset with the episode's scenario.
     Everything else about the reset (clock at 0, accumulators, observer, action map)
     is the env's own, so the episode is an ordinary env episode from that state.

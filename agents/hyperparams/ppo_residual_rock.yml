@@ -9,7 +9,7 @@
 # reach C 100 %, which hard rock needs (SoftTorque + K 0.3 %: SI 0.835 at C 25 %, 0.515 at
 # C 100 %, eps = sigma = 85 MPa).  The box now spans the rock up to 90 MPa, where the
 # earlier wide run (ppo_residual_wide.yml, rock <= 75 MPa) bounced the bit at 85 MPa.
-# Held-out: the benchmark's pre-registered scenarios agents.bench.suite.HELD_OUT, four points
+# Held-out: the benchmark's pre-registered scenarios agents.bench.protocol.HELD_OUT, four points
 # drawn from this box (seed 20261214) and committed with this file, before training.  The
 # eval block (checkpoint selection) uses other scenarios; eval_scenarios refuses HELD_OUT.
 #   python scripts/train.py --algo ppo --config agents/hyperparams/ppo_residual_rock.yml --out runs/ppo_residual_rock

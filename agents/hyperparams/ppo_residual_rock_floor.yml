@@ -6,7 +6,7 @@
 # few bouncing rigs of the wide box (SI 15-50 at low feed set-points) returned 10^2-10^3
 # times a typical episode.  The floor (env_wrapper agents.rl.zoo.RewardFloorWrapper; in
 # train.py agents.rl.training.RewardFloor) caps such steps at an SI integrand of 4;
-# evaluation and the benchmark use the true SI.  Same base, box, eval block and held-out set (agents.bench.suite.HELD_OUT, not seen) as ppo_residual_rock.yml.
+# evaluation and the benchmark use the true SI.  Same base, box, eval block and held-out set (agents.bench.protocol.HELD_OUT, not seen) as ppo_residual_rock.yml.
 #   python scripts/train.py --algo ppo --config agents/hyperparams/ppo_residual_rock_floor.yml --out runs/ppo_residual_rock_floor
 # Selection rule, fixed before any result on HELD_OUT: the shipped full-observation policy
 # is the best.* (lowest eval-block mean SI) of the runs of this file -- seeds 0 and 1 at

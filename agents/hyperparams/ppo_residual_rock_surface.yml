@@ -2,7 +2,7 @@
 # ppo_residual_rock_floor.yml with ``obs: surface`` (the base runs on surface signals
 # only -- SoftTorque reads table speed and torques, the absorber setting is open loop --
 # and the policy sees no downhole signal).  Same base, box, reward floor, eval block and
-# held-out set (agents.bench.suite.HELD_OUT, not seen); see that file for the reasons.
+# held-out set (agents.bench.protocol.HELD_OUT, not seen); see that file for the reasons.
 # History (2026-12-14): without the reward floor two surface runs did not learn: eval SI
 # 0.92 (the base) -> 0.86 -> 1.04 over 200 k env steps (lr 3e-4, exploration std 0.37),
 # and 0.90-1.01 over 225 k (lr 1e-4, std 0.14).

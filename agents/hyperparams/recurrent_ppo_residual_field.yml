@@ -1,6 +1,6 @@
 # Recurrent PPO (sb3-contrib, an LSTM policy) on the field track: the rock task of
 # recurrent_ppo_residual_rock.yml (same box, reward floor, eval block; the held-out set
-# agents.bench.suite.HELD_OUT not seen) under the env's sensing="field" preset -- noisy surface
+# agents.bench.protocol.HELD_OUT not seen) under the env's sensing="field" preset -- noisy surface
 # signals at the control rate, the downhole signals only through mud-pulse telemetry
 # (a frame every 6 s, 7 s late, 8 bit, 5 % lost; the observation's mwd_age says how
 # old), MR actuator lag, drive rate limits and drive current limits (drill_env/task/sensing.py).  The LSTM's memory

@@ -1,6 +1,6 @@
 # Recurrent PPO (sb3-contrib, an LSTM policy) on the surface-only rock task: as
 # ppo_residual_rock_surface.yml (same base, box, reward floor, eval block; held-out set
-# agents.bench.suite.HELD_OUT not seen), with the policy's memory standing in for the
+# agents.bench.protocol.HELD_OUT not seen), with the policy's memory standing in for the
 # downhole state the surface signals do not show.
 #   python scripts/train.py --algo recurrent_ppo --config agents/hyperparams/recurrent_ppo_residual_rock.yml --out runs/recurrent_ppo_residual_rock
 DrillString-v0:

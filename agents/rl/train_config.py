@@ -436,24 +436,24 @@ def eval_scenarios(spec) -> list[tuple[str, dict]]:
     """``[(name, reset options)]`` of the eval block's ``scenarios``: benchmark suite
     names, or ``key=val,...`` strings parsed by the benchmark's ``parse_scenario``
     (unset keys: the critical point's values)."""
-    from agents.bench import suite as bench
+    from agents.bench import protocol
 
     out, taken = [], set()
     for s in spec:
         s = str(s)
         if "=" in s:
-            opts = bench.parse_scenario(s)
-            name, full = bench.scenario_name(opts), dict(bench.CRITICAL, **opts)
-        elif s in bench.SUITE:
-            name, full = s, dict(bench.SUITE[s][0])
+            opts = protocol.parse_scenario(s)
+            name, full = protocol.scenario_name(opts), dict(protocol.CRITICAL, **opts)
+        elif s in protocol.SUITE:
+            name, full = s, dict(protocol.SUITE[s][0])
         else:
             raise ValueError(f"eval scenario {s!r}: not a suite name "
-                             f"({', '.join(bench.SUITE)}) nor key=val,...")
+                             f"({', '.join(protocol.SUITE)}) nor key=val,...")
         if name in taken:
             raise ValueError(f"eval scenario {name!r} given twice")
-        if any(full == dict(bench.CRITICAL, **h) for h in bench.HELD_OUT):
+        if any(full == dict(protocol.CRITICAL, **h) for h in protocol.HELD_OUT):
             raise ValueError(f"eval scenario {name!r} is one of the benchmark's held-out "
-                             "scenarios (agents.bench.suite.HELD_OUT); checkpoint selection "
+                             "scenarios (agents.bench.protocol.HELD_OUT); checkpoint selection "
                              "must not see them")
         taken.add(name)
         out.append((name, full))

@@ -9,7 +9,7 @@ over the native batched env, in ``VecMonitor`` and (``normalize``) ``VecNormaliz
 the evaluation runs the deterministic policy through
 :func:`agents.controllers.runner.run_episode` on scalar envs of the eval scenarios, so its SI is
 the benchmark's.  The eval scenarios are never trained on but pick the best checkpoint,
-so they are not a test set: the benchmark's is ``agents.bench.suite.HELD_OUT``.  Runs are
+so they are not a test set: the benchmark's is ``agents.bench.protocol.HELD_OUT``.  Runs are
 deterministic given the seed (one torch thread).
 
 Stable-Baselines3 and torch are imported inside the functions: importing this module

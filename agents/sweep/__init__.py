@@ -26,7 +26,7 @@ Kinds (``python scripts/sweep.py --kinds`` lists every parameter with its defaul
   by the ramped drawworks) to ``t_end`` with the absorber held, metrics over
   ``[window_start, t_end]`` (``scripts/absorber_grid.py``, the paper's Fig. 8);
 * ``episode`` -- one ``DrillString-v0`` episode of a registered ``controller``
-  through :func:`agents.bench.suite.run_one` (the benchmark's loop and metrics);
+  through :func:`agents.bench.runs.run_one` (the benchmark's loop and metrics);
 * ``linear`` -- the rightmost characteristic root of the linearised delay model at
   the scenario (:func:`drill_env.analysis.linear.stability_map` at one point;
   ``scripts/stability_map.py``);

@@ -18,7 +18,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from agents.bench.suite import SCENARIO_KEYS  # the benchmark's scenario options, in order
+from agents.bench.protocol import SCENARIO_KEYS  # the benchmark's scenario options, in order
 
 #: every kind's last columns: the point's wall and CPU time [s] (its simulation, not
 #: the process's start or warm-up), its status and error message
@@ -259,15 +259,16 @@ EPISODE_METRICS = ("si_bha", "si_bit", "ssi", "stick_fraction", "off_bottom_frac
 
 
 def run_episode_point(p: dict) -> dict:
-    """An ``episode`` point: :func:`agents.bench.suite.run_one` of ``controller`` on the
+    """An ``episode`` point: :func:`agents.bench.runs.run_one` of ``controller`` on the
     scenario, ``episode_s`` [s] from its cached steady start, env seed ``seed``."""
-    from agents.bench import suite as bench
+    from agents.bench import protocol
+    from agents.bench import runs
     from agents.controllers import registry
 
     _controller(p["controller"])  # a worker process discovers the shipped policies
     opts = {k: p[k] for k in SCENARIO_KEYS if p[k] is not None}
-    out = bench.run_one({"entry": registry.get(p["controller"]), "options": opts,
-                         "scenario": bench.scenario_name(opts), "held_out": False,
+    out = runs.run_one({"entry": registry.get(p["controller"]), "options": opts,
+                         "scenario": protocol.scenario_name(opts), "held_out": False,
                          "seed": p["seed"], "episode_s": p["episode_s"],
                          "quick": p["quick"], "record": False, "keep_going": True})
     row = out["row"]
@@ -278,14 +279,15 @@ def run_episode_point(p: dict) -> dict:
 
 
 def _episode_kind() -> Kind:
-    from agents.bench import suite as bench
+    from agents.bench import protocol
+    from agents.bench import runs
 
     return Kind(
         "episode",
         {"controller": Param(REQUIRED, _controller, str,
                              "registered controller (agents.controllers.registry; RL policies too)"),
          **_scenario_params(),
-         "episode_s": Param(bench.DEFAULT_EPISODE_S, _range(0.0, 86_400.0), float,
+         "episode_s": Param(protocol.DEFAULT_EPISODE_S, _range(0.0, 86_400.0), float,
                             "episode length [s] from the cached steady start"),
          "quick": Param(False, _flag, bool, "the controller's cheaper --quick tuning")},
         {**{m: float for m in EPISODE_METRICS}, "steps": int, "termination": str},
