@@ -52,7 +52,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 from agents.cli import common as _cli
 from agents.bench import protocol  # noqa: E402  (light: the registry, lazily)
-from agents.bench import runs
+from agents.bench import runs as bench_runs
 from agents.bench import stats
 from agents.cli import args
 from agents.controllers import registry  # noqa: E402
@@ -213,13 +213,13 @@ def main(argv=None) -> int:
                            description=f"RL policy {model.name}")
     rows = []
     # --csv: a scenario's row is written as soon as its episodes are done
-    with (_cli.RowWriter("--csv", a.csv, runs.COLUMNS, runs.csv_value) if a.csv
+    with (_cli.RowWriter("--csv", a.csv, bench_runs.COLUMNS, bench_runs.csv_value) if a.csv
           else contextlib.nullcontext()) as csv_out:
         for scen, opts, held in scenarios:
             runs = []
             for seed in range(a.episodes):
                 try:
-                    r = runs.run_one({"entry": entry, "scenario": scen, "options": opts,
+                    r = bench_runs.run_one({"entry": entry, "scenario": scen, "options": opts,
                                        "held_out": held, "seed": seed,
                                        "start_extra_s": protocol.start_extra_s(seed),
                                        "start_gap_m": protocol.start_gap_m(seed),
@@ -231,13 +231,13 @@ def main(argv=None) -> int:
                           file=sys.stderr)
                     return 1
                 runs.append(r["row"])
-            row, = runs.aggregate(runs)
+            row, = bench_runs.aggregate(runs)
             rows.append(row)
             if csv_out is not None:
                 csv_out.write(row)
-    head = ["scenario", "held", *runs.METRICS, "terminated"]
+    head = ["scenario", "held", *bench_runs.METRICS, "terminated"]
     table = [[r["scenario"], "yes" if r["held_out"] else "",
-              *(stats._fmt(r[k], ".4f") for k in runs.METRICS),
+              *(stats._fmt(r[k], ".4f") for k in bench_runs.METRICS),
               str(r["terminated"])] for r in rows]
     w = [max(len(h), *(len(t[j]) for t in table)) for j, h in enumerate(head)]
     print(f"\n{name} ({meta.get('algo', 'sb3')}, obs {obs}, actions {action_set}): "
