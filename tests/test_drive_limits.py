@@ -9,7 +9,8 @@ import drill_env  # noqa: F401  (registers the ids)
 from drill_env.sim import dynamics as dyn
 from drill_env.sim.bitrock import NF
 from drill_env.sim.dynamics import current_limit
-from drill_env.sim.params import OptionError, RigParams
+from drill_env.sim.options import OptionError
+from drill_env.sim.params import RigParams
 from drill_env.task.sensing import FieldSensing
 from drill_env.sim.simulator import Scenario, Simulator, equilibrium_state, steady_start
 

@@ -3,7 +3,7 @@
 models) and the command-line scripts.
 
 The contract checked: an input is accepted, or refused with a documented exception --
-a ``ValueError``/``TypeError`` (``drill_env.sim.params.OptionError`` for bad values) whose
+a ``ValueError``/``TypeError`` (``drill_env.sim.options.OptionError`` for bad values) whose
 one-line message names the offending field -- and a script exits with status 2 and one
 error line, never a traceback; nothing hangs (each test has a ``timeout``; values that
 would be valid but expensive, such as a steady start or a long settle, are kept out of
@@ -28,7 +28,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from drill_env.task.rig import SCENARIO_OPTIONS
+from drill_env.sim.options import SCENARIO_OPTIONS
 from drill_env.envs.drill_string import DrillStringEnv
 from drill_env.sim.params import RigParams
 from drill_env.sim.simulator import Scenario

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from drill_env.envs.drill_string import DrillStringEnv
-from drill_env.sim.params import OptionError
+from drill_env.sim.options import OptionError
 from drill_env.task.sensing import LOCAL_NAMES, FieldSensing
 from drill_env.envs.vector import DrillStringVectorEnv
 

@@ -11,7 +11,7 @@ import drill_env  # noqa: F401
 from drill_env.sim import simulator
 from drill_env.task.rig import POINTS_SEED
 from drill_env.envs.drill_string import DrillStringEnv, make_core
-from drill_env.sim.params import OptionError
+from drill_env.sim.options import OptionError
 from drill_env.envs.vector import DrillStringVectorEnv
 
 BOX = {"wd_rpm": (80.0, 170.0), "vd_mm_s": (4.0, 10.0), "eps_mpa": (30.0, 90.0, "log")}

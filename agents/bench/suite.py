@@ -143,7 +143,7 @@ def parse_scenario(text: str) -> dict:
             raise argparse.ArgumentTypeError(f"{key}: the {what} must be > 0, got {val}")
         out[key] = v
     # the env's own checks (absorber range K >= 0.001 %, C >= 1 %, ...)
-    from drill_env.task.rig import check_option
+    from drill_env.sim.options import check_option
     from drill_env.sim.params import RigParams
 
     for k, v in out.items():
@@ -181,7 +181,7 @@ def positive_float(text: str) -> float:
 
 def _scenario_values(env) -> dict:
     """All scenario values of the env's current episode (rock and bit from the params)."""
-    from drill_env.task.rig import SCENARIO_OPTIONS
+    from drill_env.sim.options import SCENARIO_OPTIONS
 
     u = env.unwrapped
     ep = u.core.episodes[0]
@@ -191,8 +191,8 @@ def _scenario_values(env) -> dict:
         if k in ep.values:
             out[k] = float(ep.values[k])
         else:
-            pname, fac, _ = SCENARIO_OPTIONS[k]
-            out[k] = float(getattr(p, pname)) / fac
+            opt = SCENARIO_OPTIONS[k]
+            out[k] = float(opt.from_si(getattr(p, opt.param)))
     return out
 
 

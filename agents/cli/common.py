@@ -7,8 +7,8 @@ of a traceback for a user error.
   file; the nearest existing ancestor is a writable directory (so the parents can be
   created); an existing file is writable; no two outputs are the same file.
 * :func:`check_number` -- an argument within its documented bounds
-  (:func:`drill_env.sim.params.check_real`'s one-line message, as an argparse error).
-* :func:`run` -- ``sys.exit(run(main))``: a :class:`drill_env.sim.params.OptionError` (any
+  (:func:`drill_env.sim.options.check_real`'s one-line message, as an argparse error).
+* :func:`run` -- ``sys.exit(run(main))``: a :class:`drill_env.sim.options.OptionError` (any
   ``ValueError``), an ``OSError`` on a user-given path or a YAML error that escapes
   ``main`` prints ``<script>: error: <one line>`` and exits 2; Ctrl-C exits 130 with one
   line; a closed output pipe (``| head``) exits 141 quietly.  Other exceptions are bugs
@@ -31,7 +31,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from drill_env.sim.params import OptionError, check_int, check_real
+from drill_env.sim.options import OptionError, check_int, check_real
 
 __all__ = ["check_outputs", "check_number", "check_count", "run", "fail", "HelpFormatter",
            "RawDescriptionHelpFormatter", "states_default"]
@@ -147,7 +147,7 @@ def check_outputs(ap: argparse.ArgumentParser, *outputs) -> None:
 
 def check_number(ap: argparse.ArgumentParser, flag: str, value, lo=None, hi=None,
                  unit: str = "", **kw) -> float:
-    """``value`` checked by :func:`drill_env.sim.params.check_real` as argument ``flag``."""
+    """``value`` checked by :func:`drill_env.sim.options.check_real` as argument ``flag``."""
     try:
         return check_real(flag, value, lo, hi, unit, **kw)
     except OptionError as exc:

@@ -32,6 +32,7 @@ import numpy as np
 
 from agents.cli import common as _cli
 
+from drill_env.sim.options import OPTIONS
 from drill_env.sim.params import RigParams
 from drill_env.sim.simulator import RPM, Scenario, Simulator, summarize
 
@@ -137,8 +138,9 @@ def main(argv=None) -> int:
     if args.t_end <= 70.0:
         ap.error(f"--t-end must exceed 70 s (metrics over 60 s to the end), got {args.t_end}")
     _cli.check_number(ap, "--t-end", args.t_end, 70.0, 86_400.0, "s")
-    _cli.check_number(ap, "--wd-rpm", args.wd_rpm, 10.0, 400.0, "rpm")
-    _cli.check_number(ap, "--vd-mm-s", args.vd_mm_s, 0.5, 30.0, "mm/s")
+    for flag, name in (("--wd-rpm", "wd_rpm"), ("--vd-mm-s", "vd_mm_s")):
+        opt = OPTIONS[name]
+        _cli.check_number(ap, flag, getattr(args, name), *opt.range, opt.unit)
     _cli.check_outputs(ap, ("--out", args.out, "figure"), ("--json", args.json, "file"))
     args.out.parent.mkdir(parents=True, exist_ok=True)  # fail before simulating
     cases = {"rigid (4-DOF)": RigParams.rig4dof(), "absorber 100 %": stiff(1.0),

@@ -21,7 +21,7 @@ from pathlib import Path
 from agents.cli import common as _cli
 from agents.cli import args as cli
 from drill_env.sim.metrics import to_jsonable
-from drill_env.sim.params import OptionError
+from drill_env.sim.options import OptionError
 from drill_env.sim.simulator import (DEFAULT_DT, DEFAULT_TOL, Scenario, SimulationDiverged,
                                      Simulator, check_dt, check_sampling, check_tol, summarize)
 

@@ -283,7 +283,7 @@ def _algo_class(algo: str):
 
 
 def _number(key, v, lo=None, hi=None, integer=False):
-    from drill_env.sim.params import OptionError, check_int, check_real
+    from drill_env.sim.options import OptionError, check_int, check_real
 
     try:
         return check_int(key, v, lo, hi) if integer else check_real(key, v, lo, hi)

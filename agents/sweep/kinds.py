@@ -85,7 +85,7 @@ def _scenario_check(name: str):
     def check(v):
         if v is None:
             return None
-        from drill_env.task.rig import check_option
+        from drill_env.sim.options import check_option
 
         return check_option(name, _as_float(v), _rig())
     return check
@@ -122,24 +122,22 @@ def _controller(v) -> str:
 
 def _scenario_params() -> dict[str, Param]:
     """The scenario options: the paper's critical point, the rig's rock and bit."""
-    from drill_env.task.rig import SCENARIO_OPTIONS
+    from drill_env.sim.options import SCENARIO_OPTIONS
 
     d = {"wd_rpm": 120.0, "vd_mm_s": 7.0, "kmr_pct": 100.0, "cmr_pct": 100.0}
-    return {k: Param(d.get(k), _scenario_check(k), float, SCENARIO_OPTIONS[k][2])
+    return {k: Param(d.get(k), _scenario_check(k), float, SCENARIO_OPTIONS[k].help)
             for k in SCENARIO_KEYS}
 
 
 def scenario_of(p: dict):
     """The :class:`~drill_env.sim.simulator.Scenario` of a point's scenario parameters
-    (``None``: the rig's value), in the units of :data:`drill_env.task.rig.SCENARIO_OPTIONS`."""
-    from drill_env.task.rig import SCENARIO_OPTIONS
+    (``None``: the rig's value), in the units of :data:`drill_env.sim.options.SCENARIO_OPTIONS`."""
+    from drill_env.sim.options import scenario_fields
     from drill_env.sim.params import RigParams
     from drill_env.sim.simulator import Scenario
 
-    rig = {SCENARIO_OPTIONS[k][0]: p[k] * SCENARIO_OPTIONS[k][1] for k in SCENARIO_KEYS
-           if p.get(k) is not None and SCENARIO_OPTIONS[k][0] is not None}
-    return Scenario.paper(p["wd_rpm"], p["vd_mm_s"], p["kmr_pct"], p["cmr_pct"],
-                          params=RigParams().replace(**rig) if rig else None)
+    return Scenario(**scenario_fields({k: p[k] for k in SCENARIO_KEYS if p.get(k) is not None},
+                                      RigParams()))
 
 
 # -- the kinds of point --------------------------------------------------------------------

@@ -44,7 +44,7 @@ import gymnasium as gym
 from gymnasium import spaces
 
 from ..task.rig import CONTROL_DT_RANGE, TWIST_OFF_TORQUE, DrillCore
-from ..sim.params import check_real
+from ..sim.options import SCENARIO_OPTIONS, bounds_table, check_real
 from .._support.pickling import OwnsArrays
 from ..sim.bottomhole import DEFAULT_CELLS
 from ..sim.simulator import DEFAULT_DT, DEFAULT_TOL
@@ -435,20 +435,13 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     ## Bounds
 
     Every argument and reset option is checked when given (a
-    :class:`~drill_env.sim.params.OptionError`, a ``ValueError``, naming it with its unit and
+    :class:`~drill_env.sim.options.OptionError`, a ``ValueError``, naming it with its unit and
     range, one line): real numbers only (``int``, ``float``, numpy real scalars; not
     ``bool``, strings or complex numbers), finite, within
 
     | argument / option | range | unit |
     |---|---|---|
-    | `wd_rpm` | 10 .. 400 | rpm |
-    | `vd_mm_s` | 0.5 .. 30 | mm/s |
-    | `kmr_pct`, `cmr_pct` | the device range `100 K_frac_min` .. 100, `100 C_frac_min` .. 100 (0.001 .. 100, 1 .. 100) | % |
-    | `eps_mpa`, `sigma_mpa` | 1 .. 1000 | MPa |
-    | `kc_mn_m` | 0.1 .. 10 000 | MN/m |
-    | `ln_mm` | 0.01 .. 20 | mm |
-    | `lp_m` | 10 .. 10 000 | m |
-    | `settle_s` | 0 .. 3600 (chunked: Ctrl-C is seen every simulated second) | s |
+    {option_bounds}
     | `control_dt` | 0.001 .. 10 | s |
     | `episode_s` | (0, 86 400] (at most 1e7 control steps) | s |
     | `history_s` | 0 .. 3600 | s |
@@ -463,8 +456,10 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     | `actuator_rate` | (0, 1e9] or inf | units/s |
     | `twist_off_torque` | (0, 1e9] or None | N m |
 
-    (the sources: :data:`drill_env.sim.params.PARAM_RANGES`, the bounds table of
-    :mod:`drill_env.sim.simulator`, :data:`drill_env.task.rig.CONTROL_DT_RANGE`).  Actions must be
+    (the sources: the option table :data:`drill_env.sim.options.OPTIONS` (the rows of the
+    reset options, generated from it), the bounds of :mod:`drill_env.sim.simulator`,
+    :data:`drill_env.task.rig.CONTROL_DT_RANGE`; ``settle_s`` is simulated in chunks:
+    Ctrl-C is seen every simulated second).  Actions must be
     real-valued arrays (integer or float dtype; complex, masked, string or object arrays
     raise an ``OptionError`` naming ``action``).
 
@@ -570,6 +565,11 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
             self._chart.close()
             self._chart = None
         super().close()
+
+
+if DrillStringEnv.__doc__:  # the reset options' bounds, generated from the option table
+    DrillStringEnv.__doc__ = DrillStringEnv.__doc__.replace("{option_bounds}", bounds_table(
+        (*SCENARIO_OPTIONS, "settle_s"), header=False, what=False).replace("\n", "\n    "))
 
 
 def draw_row(chart, core, i: int, started: bool, label: str = "") -> np.ndarray:

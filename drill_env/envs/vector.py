@@ -12,7 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..task.rig import MAX_ENVS, MAX_HORIZON
 from .drill_string import CoreViews, draw_row, make_core
-from ..sim.params import check_int
+from ..sim.options import check_int
 from .._support.pickling import OwnsArrays
 
 

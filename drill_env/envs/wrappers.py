@@ -21,7 +21,7 @@ import numpy as np
 import gymnasium as gym
 from gymnasium.utils import seeding
 
-from ..sim.params import check_array, check_real
+from ..sim.options import check_array, check_real
 
 __all__ = ["MWDTelemetry", "SensorNoise"]
 

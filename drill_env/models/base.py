@@ -68,7 +68,7 @@ from ..sim import dynamics as dyn
 from ..sim.bitrock import NF
 from .._support.pickling import OwnsArrays
 from ..sim.bottomhole import DEFAULT_CELLS, read_surface
-from ..sim.params import OptionError, check_array
+from ..sim.options import OptionError, check_array
 from ..sim.simulator import SimulationDiverged, check_cells, check_real, check_sampling, check_tol
 from . import kernel
 
@@ -383,7 +383,7 @@ class ModelSimulator(OwnsArrays):
     n_cells : int
         Cells of the bottom-hole profile over one blade spacing.
 
-    Bounds (checked up front; :class:`drill_env.sim.params.OptionError` names the argument):
+    Bounds (checked up front; :class:`drill_env.sim.options.OptionError` names the argument):
 
     =============  ====================================  =====================
     argument       range                                 unit

@@ -20,7 +20,7 @@ import numpy as np
 from ..sim import dynamics as dyn
 from ..task.rig import (MAX_ENVS, MAX_HORIZON, ActionMap, SmoothnessReward, check_reset_options,
                         piecewise_action)
-from ..sim.params import OptionError, check_int, check_real
+from ..sim.options import OptionError, check_int, check_real
 from ..sim.bottomhole import DEFAULT_CELLS
 from ..sim.simulator import SimulationDiverged
 from . import kernel

@@ -24,24 +24,15 @@ Choices the paper leaves open (documented here, tested in ``tests/test_params.py
   2016 thesis's Table 4, compared there with this model's parameters and
   equations).
 
-Validation (:func:`check_fields`, :func:`check_real`: one check for every real-valued
-option of the package): every ``float`` field is a real number (``int``, ``float`` or a
-numpy real scalar; not ``bool``, strings or complex numbers), finite, positive or
-non-negative as its subsystem requires, and the fields the scenarios vary lie in
-physical ranges (:data:`PARAM_RANGES`); an :class:`OptionError` (a ``ValueError``) names
-the field, its unit and its range in one line:
-
-=========  =================  ======  ==================================================
-field      range              unit    what
-=========  =================  ======  ==================================================
-``eps``    1e6 .. 1e9         Pa      rock intrinsic specific energy: 1 .. 1000 MPa
-``sigma``  1e6 .. 1e9         Pa      wear-flat contact stress: 1 .. 1000 MPa
-``k_c``    1e5 .. 1e10        N/m     phase-I contact stiffness: 0.1 .. 10 000 MN/m
-``l_n``    1e-5 .. 2e-2       m       wear-flat length per blade: 0.01 .. 20 mm
-``L_p``    10 .. 10 000       m       drill-pipe length
-=========  =================  ======  ==================================================
-
-and the absorber's lowest realisable fractions ``K_frac_min``, ``C_frac_min`` in (0, 1].
+Validation (:func:`check_fields`, with :func:`drill_env.sim.options.check_real`, the
+package's one check of a real-valued option): every ``float`` field is a real number
+(``int``, ``float`` or a numpy real scalar; not ``bool``, strings or complex numbers),
+finite, positive or non-negative as its subsystem requires, and the fields the scenarios
+vary lie in the physical ranges :data:`drill_env.sim.options.PARAM_RANGES` (the rock and
+bit options of :data:`drill_env.sim.options.OPTIONS`: ``eps``, ``sigma``, ``k_c``,
+``l_n``, ``L_p``); the absorber's lowest realisable fractions ``K_frac_min``,
+``C_frac_min`` lie in (0, 1].  An :class:`~drill_env.sim.options.OptionError` (a
+``ValueError``) names the field, its unit and its range in one line.
 
 Examples
 --------
@@ -60,127 +51,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
-import warnings
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .options import PARAM_RANGES, OptionError, check_real
+
 G_ACCEL = 9.81  # m/s^2, the paper's value
-
-
-class OptionError(ValueError):
-    """An invalid option, argument or parameter value.  The message is one line naming
-    the option, its unit and its valid range (``check_real``, ``check_int``)."""
-
-
-#: Physical ranges [SI] of the rig parameters the scenarios vary (module docstring).
-PARAM_RANGES = {"eps": (1e6, 1e9), "sigma": (1e6, 1e9), "k_c": (1e5, 1e10),
-                "l_n": (1e-5, 2e-2), "L_p": (10.0, 1e4)}
-
-
-def _short(value) -> str:
-    r = repr(value).replace("\n", " ")
-    return r if len(r) <= 60 else r[:57] + "..."
-
-
-def _num(x: float) -> str:
-    return "inf" if x == math.inf else ("-inf" if x == -math.inf else f"{x:g}")
-
-
-def range_text(lo=None, hi=None, unit: str = "", lo_open: bool = False,
-               hi_open: bool = False) -> str:
-    """``"in [lo, hi] unit"`` (open ends as parentheses; ``None``: unbounded)."""
-    lo = -math.inf if lo is None else lo
-    hi = math.inf if hi is None else hi
-    text = (f"in {'(' if lo_open or lo == -math.inf else '['}{_num(lo)}, {_num(hi)}"
-            f"{')' if hi_open or hi == math.inf else ']'}")
-    return f"{text} {unit}" if unit else text
-
-
-def _real(name: str, value, what) -> float:
-    """``value`` as a float if it is a real number (int, float, numpy real scalar or
-    0-d array; not bool, str, complex, masked); ``OptionError`` naming ``name``
-    (``what``: the range text, or a callable making it)."""
-    if type(value) is float or (type(value) is int and -2**1023 < value < 2**1023):
-        v = float(value)  # the common case, fast
-        if math.isfinite(v):
-            return v
-    what = what() if callable(what) else what
-    if isinstance(value, np.ndarray) and value.ndim == 0 and not np.ma.isMaskedArray(value):
-        value = value[()]
-    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.integer,
-                                                                       np.floating))
-            or value is np.ma.masked):
-        raise OptionError(f"{name} must be a real number {what}, got {_short(value)} "
-                          f"({type(value).__name__})")
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise OptionError(f"{name} must be a real number {what}, got {_short(value)}") from None
-    if not math.isfinite(v):
-        raise OptionError(f"{name} must be a finite number {what}, got {_short(value)}")
-    return v
-
-
-def check_real(name: str, value, lo=None, hi=None, unit: str = "", *, lo_open: bool = False,
-               hi_open: bool = False) -> float:
-    """The one check of a real-valued option: ``value`` as a finite float within
-    ``[lo, hi]`` (``lo_open``/``hi_open``: excluded; ``None``: unbounded), else an
-    :class:`OptionError` (a ``ValueError``) naming ``name``, its ``unit`` and range in one
-    line.  Accepts ``int``, ``float`` and numpy real scalars; rejects ``bool``,
-    strings, complex numbers, masked values, NaN and inf."""
-    def what():
-        return range_text(lo, hi, unit, lo_open, hi_open)
-
-    v = _real(name, value, what)
-    if ((lo is not None and (v < lo or (lo_open and v == lo)))
-            or (hi is not None and (v > hi or (hi_open and v == hi)))):
-        raise OptionError(f"{name} must be {what()}, got {_short(value)}")
-    return v
-
-
-def check_int(name: str, value, lo=None, hi=None, unit: str = "") -> int:
-    """:func:`check_real` for a whole number (an ``int``, a numpy integer or an integral
-    float); returns an ``int``."""
-    def what():
-        return range_text(lo, hi, unit)
-
-    v = _real(name, value, what)
-    if v != int(v) or (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise OptionError(f"{name} must be a whole number {what()}, got {_short(value)}")
-    return int(v)
-
-
-def check_array(name: str, value, shape=None, what: str = "") -> np.ndarray:
-    """``value`` as a float64 array (of ``shape`` if given): real numbers of an integer
-    or float dtype (not bool, complex, strings, objects, a masked array), all finite;
-    :class:`OptionError` naming ``name`` otherwise (``what``: the expected value)."""
-    if (type(value) is np.ndarray and value.dtype.kind == "f"
-            and (shape is None or value.shape == tuple(shape))):
-        # the common case (an action from a policy), without the general path's
-        # conversions and warning filters: the same checks, the same result
-        a = value.astype(np.float64)
-        if np.isfinite(a).all():
-            return a
-    what = what or (f"a real-valued array of shape {shape}" if shape is not None
-                    else "real numbers")
-    if np.ma.isMaskedArray(value):
-        raise OptionError(f"{name} must be {what}, got a masked array")
-    try:
-        with warnings.catch_warnings():  # masked elements of a list: NaN, refused below
-            warnings.simplefilter("ignore")
-            raw = np.asarray(value)
-    except (TypeError, ValueError):
-        raise OptionError(f"{name} must be {what}, got {_short(value)}") from None
-    if raw.dtype.kind not in "iuf":
-        raise OptionError(f"{name} must be {what}, got dtype {raw.dtype} ({_short(value)})")
-    a = raw.astype(np.float64)
-    if shape is not None and a.shape != tuple(shape):
-        raise OptionError(f"{name} must have shape {tuple(shape)}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise OptionError(f"{name} must be finite (no NaN or inf), got {_short(value)}")
-    return a
 
 
 def _field_units(cls) -> dict:

@@ -30,12 +30,13 @@ import numpy as np
 from . import dynamics as dyn
 from .._support import fixedmath as fm
 from . import metrics
-from .params import OptionError, RigParams, check_int, check_real
+from .options import (RPM, OptionError, bounds_table, check_int, check_option,
+                      check_real, check_scenario, scenario_fields)
+from .params import RigParams
 from .bottomhole import DEFAULT_CELLS, new_profile
 
 DEFAULT_DT = 2e-3  #: default largest integrator step [s] (the step adapts below it)
 DEFAULT_TOL = dyn.DEFAULT_TOL  #: default local error tolerance (see drill_env.sim.dynamics)
-RPM = math.pi / 30.0  #: rad/s per rpm
 PAUSE_S = 1.0  #: simulated seconds between the kernel's returns to Python in advance()
 CACHE_VERSION = "1"
 
@@ -62,37 +63,11 @@ class SimulationDiverged(FloatingPointError):
         self.state = state
 
 
-def _finite(name: str, value, lo=None, hi=None, unit: str = "", **kw) -> float:
-    """:func:`drill_env.sim.params.check_real` (the one real-number check)."""
-    return check_real(name, value, lo, hi, unit, **kw)
-
-
-#: Bounds of the simulator's arguments and of the scenarios (checked up front, so no
-#: call runs unbounded work; :class:`drill_env.sim.params.OptionError` names the argument).
-#:
-#: ==================  ===============================  =====  ===============================
-#: argument            range                            unit   where
-#: ==================  ===============================  =====  ===============================
-#: ``wd_rpm``          10 .. 400                        rpm    ``Scenario.paper``, ``Scenario.wd``
-#: ``vd_mm_s``         0.5 .. 30                        mm/s   ``Scenario.paper``, ``Scenario.vd``
-#: ``kmr_pct``         ``100 K_frac_min`` .. 100        %      the device range (0.001 .. 100)
-#: ``cmr_pct``         ``100 C_frac_min`` .. 100        %      the device range (1 .. 100)
-#: ``rock_gap``        0 .. 10                          m      ``Scenario``
-#: ``dt``              (0, 0.01]                        s      ``Simulator``, ``steady_start``
-#: ``tol``             [1e-12, 0.1]                     -      ``Simulator``, ``steady_start``
-#: ``n_cells``         16 .. 100 000                    -      profile cells
-#: ``settle``          0 .. 3600                        s      ``steady_start``
-#: ``duration``        0 .. 86 400                      s      ``Simulator.advance`` (returns to
-#:                                                             Python every simulated second)
-#: ``sample_dt``       1e-5 .. the duration (or 1 s)    s      at most ``MAX_SAMPLES`` rows
-#: ==================  ===============================  =====  ===============================
-WD_RPM_RANGE = (10.0, 400.0)
-VD_MM_S_RANGE = (0.5, 30.0)
-ROCK_GAP_MAX = 10.0
+#: Bounds of the simulator's arguments (checked up front, so no call runs unbounded work;
+#: tabled in :class:`Simulator`); the scenario's are in :data:`drill_env.sim.options.OPTIONS`.
 DT_MAX = 0.01
 TOL_RANGE = (1e-12, 0.1)
 N_CELLS_RANGE = (16, 100_000)
-SETTLE_MAX_S = 3600.0
 DURATION_MAX_S = 86_400.0
 SAMPLE_DT_MIN = 1e-5
 MAX_SAMPLES = 2_000_000  #: recorded rows of one advance() (~0.6 GB)
@@ -113,11 +88,6 @@ def check_cells(n_cells) -> int:
     return check_int("n_cells", n_cells, *N_CELLS_RANGE)
 
 
-def check_settle(name: str, settle) -> float:
-    """A settling time [s], in [0, :data:`SETTLE_MAX_S`]."""
-    return check_real(name, settle, 0.0, SETTLE_MAX_S, "s")
-
-
 def check_sampling(duration, sample_dt, limit: float = DURATION_MAX_S,
                    name: str = "duration") -> tuple[float, float]:
     """``(duration, sample_dt)`` checked: ``0 <= duration <= limit``, ``sample_dt`` (None:
@@ -134,23 +104,6 @@ def check_sampling(duration, sample_dt, limit: float = DURATION_MAX_S,
     return duration, sdt
 
 
-def check_scenario_option(name: str, value, params: RigParams) -> float:
-    """One operating-point value in the paper's units (``wd_rpm``, ``vd_mm_s``,
-    ``kmr_pct``, ``cmr_pct``) checked against its range (see :class:`Scenario`)."""
-    if name == "wd_rpm":
-        return check_real(name, value, *WD_RPM_RANGE, "rpm")
-    if name == "vd_mm_s":
-        return check_real(name, value, *VD_MM_S_RANGE, "mm/s")
-    if name in ("kmr_pct", "cmr_pct"):
-        frac = params.absorber.K_frac_min if name == "kmr_pct" else params.absorber.C_frac_min
-        v = check_real(name, value, unit="%")
-        lo = 100.0 * frac
-        if v >= lo * (1 - 1e-12):  # the device minimum, to rounding
-            v = max(v, lo)
-        return check_real(name, v if v >= lo else value, lo, 100.0, "%")
-    raise OptionError(f"unknown scenario option {name!r}")
-
-
 @dataclass(frozen=True)
 class Inputs:
     """Actuator inputs held over an interval: voltages [V], absorber K [N/m], C [N s/m]."""
@@ -162,7 +115,7 @@ class Inputs:
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _finite(f"Inputs.{f.name}", getattr(self, f.name)))
+            object.__setattr__(self, f.name, check_real(f"Inputs.{f.name}", getattr(self, f.name)))
         if self.k_mr < 0 or self.c_mr < 0:
             raise ValueError(f"absorber coefficients must be >= 0, got K_mr={self.k_mr}, "
                              f"C_mr={self.c_mr}")
@@ -176,18 +129,12 @@ class Scenario:
     """An operating point: table speed ``wd`` [rad/s], top feed ``vd`` [m/s], the
     absorber setting as fractions of its 100 % values, and the rig parameters.
 
-    Ranges (checked at construction, :data:`WD_RPM_RANGE` ...; the values are real
-    numbers, not bools or strings):
+    Ranges (checked at construction by :func:`drill_env.sim.options.check_scenario`
+    against :data:`drill_env.sim.options.OPTIONS`, in SI; the values are real numbers,
+    not bools or strings): the paper-unit options below, ``k_frac``, ``c_frac`` from
+    ``Absorber.K_frac_min``, ``C_frac_min`` to 1.
 
-    ==========  ================================  ======  ===========================
-    field       range                             unit    paper units
-    ==========  ================================  ======  ===========================
-    ``wd``      10 .. 400 rpm                     rad/s   ``wd_rpm``
-    ``vd``      0.5 .. 30 mm/s                    m/s     ``vd_mm_s``
-    ``k_frac``  ``Absorber.K_frac_min`` .. 1      -       ``kmr_pct`` 0.001 .. 100 %
-    ``c_frac``  ``Absorber.C_frac_min`` .. 1      -       ``cmr_pct`` 1 .. 100 %
-    ``rock_gap``  0 .. 10                         m
-    ==========  ================================  ======  ===========================
+    {bounds}
     """
 
     wd: float = 120 * RPM
@@ -197,21 +144,7 @@ class Scenario:
     params: RigParams = field(default_factory=RigParams)
     rock_gap: float = 0.0  #: initial distance bit-to-rock when hanging [m]
 
-    def __post_init__(self):
-        if not isinstance(self.params, RigParams):
-            raise OptionError(f"Scenario.params must be a RigParams, got "
-                              f"{type(self.params).__name__}")
-        a = self.params.absorber
-        tight = 1.0 + 1e-12  # rounding of the unit conversions
-        lo, hi = WD_RPM_RANGE
-        checks = (("wd", lo * RPM / tight, hi * RPM * tight, "rad/s"),
-                  ("vd", VD_MM_S_RANGE[0] * 1e-3 / tight, VD_MM_S_RANGE[1] * 1e-3 * tight, "m/s"),
-                  ("k_frac", a.K_frac_min / tight, 1.0, ""),
-                  ("c_frac", a.C_frac_min / tight, 1.0, ""),
-                  ("rock_gap", 0.0, ROCK_GAP_MAX, "m"))
-        for name, lo, hi, unit in checks:
-            object.__setattr__(self, name, check_real(f"Scenario.{name}", getattr(self, name),
-                                                      lo, hi, unit))
+    __post_init__ = check_scenario
 
     @classmethod
     def paper(cls, wd_rpm: float = 120.0, vd_mm_s: float = 7.0, kmr_pct: float = 100.0,
@@ -224,10 +157,8 @@ class Scenario:
         p = params or RigParams()
         if param_changes:
             p = p.replace(**param_changes)
-        return cls(wd=check_scenario_option("wd_rpm", wd_rpm, p) * RPM,
-                   vd=check_scenario_option("vd_mm_s", vd_mm_s, p) * 1e-3,
-                   k_frac=check_scenario_option("kmr_pct", kmr_pct, p) / 100.0,
-                   c_frac=check_scenario_option("cmr_pct", cmr_pct, p) / 100.0, params=p)
+        return cls(**scenario_fields({"wd_rpm": wd_rpm, "vd_mm_s": vd_mm_s, "kmr_pct": kmr_pct,
+                                      "cmr_pct": cmr_pct}, p))
 
     def replace(self, **changes) -> "Scenario":
         return dataclasses.replace(self, **changes)
@@ -260,6 +191,11 @@ class Scenario:
         h.update(self.params.to_array().tobytes())
         h.update(np.array([self.wd, self.vd, self.k_frac, self.c_frac, self.rock_gap]).tobytes())
         return h.hexdigest()[:16]
+
+
+if Scenario.__doc__:  # the bounds generated from the option table (None under python -OO)
+    Scenario.__doc__ = Scenario.__doc__.replace("{bounds}", bounds_table(
+        ("wd_rpm", "vd_mm_s", "kmr_pct", "cmr_pct", "rock_gap")).replace("\n", "\n    "))
 
 
 @dataclass
@@ -501,7 +437,7 @@ class Simulator:
     n_cells : int
         Cells of the bottom-hole profile over one blade spacing.
 
-    Bounds, checked up front (:class:`drill_env.sim.params.OptionError` names the argument,
+    Bounds, checked up front (:class:`drill_env.sim.options.OptionError` names the argument,
     its unit and range; the scenario's own ranges are in :class:`Scenario`):
 
     =============  ===================================  =====================================
@@ -757,7 +693,7 @@ def _steady_key(scenario, settle, dt, tol, n_cells) -> tuple:
 
     if not isinstance(scenario, Scenario):
         raise OptionError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-    settle = check_settle("settle", settle)
+    settle = check_option("settle_s", settle, label="settle")
     dt, tol, n_cells = check_dt(dt), check_tol(tol), check_cells(n_cells)
     key = f"steady-{cache.code_tag()}-{scenario.key()}-{dt:.3e}-{tol:.2e}-{n_cells}-{settle:g}"
     return key, settle, dt, tol, n_cells

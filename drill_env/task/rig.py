@@ -44,17 +44,18 @@ from ..sim import dynamics as dyn
 from ..sim.dynamics import apply_inputs
 from .._support import fixedmath as fm
 from . import stepkernel as sk
-from ..sim.params import (PARAM_RANGES, OptionError, RigParams, _short, check_array, check_int,
-                          check_real)
+from ..sim.options import (SCENARIO_OPTIONS, OptionError, _short, check_array, check_int,
+                           check_option, check_real, scenario_fields)
+from ..sim.params import RigParams
 from ..sim.bottomhole import DEFAULT_CELLS
 from .sensing import ClippedBox, SensingLayer, resolve_sensing
 from ..sim.simulator import (DEFAULT_DT, DEFAULT_TOL, PAUSE_S, RPM, Scenario, SimState,
-                             check_cells, check_dt, check_scenario_option, check_settle,
-                             check_tol, equilibrium_state, operating_point, steady_start)
+                             check_cells, check_dt, check_tol, equilibrium_state, operating_point,
+                             steady_start)
 
 __all__ = ["RigBatch", "ActionMap", "Observer", "SmoothnessReward", "Termination", "DrillCore",
            "TWIST_OFF_TORQUE", "ACTION_SETS", "OBS_SETS", "OBS_SPEC", "INPUT_NAMES",
-           "SCENARIO_OPTIONS", "RESET_OPTIONS", "INFO_KEYS", "INPUT_INFO_KEYS", "PAPER_WD",
+           "RESET_OPTIONS", "INFO_KEYS", "INPUT_INFO_KEYS", "PAPER_WD",
            "PAPER_VD", "piecewise_action", "piecewise_inverse", "ACTION_ZERO"]
 
 PAPER_WD = 120.0 * RPM  #: the paper's table-speed set-point [rad/s] (observation reference)
@@ -104,18 +105,8 @@ OBS_SETS = {"full": tuple(range(len(OBS_SPEC))),
 _BLOCK_SCALE_S = 10.0  # block-position error unit: seconds of feed
 
 # -- reset options ------------------------------------------------------------------
-#: scenario options: name -> (rig parameter or None, factor to SI, description)
-SCENARIO_OPTIONS = {
-    "wd_rpm": (None, 1.0, "table-speed set-point [rpm]"),
-    "vd_mm_s": (None, 1.0, "feed set-point [mm/s]"),
-    "kmr_pct": (None, 1.0, "absorber stiffness at the start [% of 7.54e9 N/m]"),
-    "cmr_pct": (None, 1.0, "absorber damping at the start [% of 5.13e4 N s/m]"),
-    "eps_mpa": ("eps", 1e6, "rock intrinsic specific energy [MPa]"),
-    "sigma_mpa": ("sigma", 1e6, "rock contact stress [MPa]"),
-    "kc_mn_m": ("k_c", 1e6, "rock contact stiffness [MN/m]"),
-    "ln_mm": ("l_n", 1e-3, "bit wear-flat length per blade [mm]"),
-    "lp_m": ("L_p", 1.0, "drill-pipe length [m]"),
-}
+#: the reset's options: the scenario options (:data:`drill_env.sim.options.SCENARIO_OPTIONS`,
+#: checked by :func:`drill_env.sim.options.check_option`) and the start's
 RESET_OPTIONS = tuple(SCENARIO_OPTIONS) + ("randomize", "start", "settle_s")
 START_MODES = ("steady", "equilibrium")
 #: seed of the start library (``randomize_points``): point ``j`` of a box draws its
@@ -144,19 +135,6 @@ def check_reset_options(options, known) -> dict:
         raise OptionError(f"unknown reset option(s) {sorted(unknown, key=str)}; known: "
                           f"{list(known)}")
     return options
-
-
-def check_option(name: str, value, params: RigParams) -> float:
-    """Validate one scenario option value (a real number within its range, see the
-    ``DrillStringEnv`` docstring); return it as float.  The operating point's ranges
-    are :func:`drill_env.sim.simulator.check_scenario_option`'s, the rig parameters'
-    :data:`drill_env.sim.params.PARAM_RANGES` in the option's unit."""
-    pname, fac, desc = SCENARIO_OPTIONS[name]
-    if pname is None:
-        return check_scenario_option(name, value, params)
-    lo, hi = PARAM_RANGES[pname]
-    unit = desc[desc.rindex("[") + 1:desc.rindex("]")]
-    return check_real(name, value, lo / fac, hi / fac, unit)
 
 
 #: Bounds of the environment's arguments (also tabled in the DrillStringEnv docstring).
@@ -771,7 +749,7 @@ class DrillCore:
         self.randomize_points = (None if randomize_points is None else
                                  check_int("randomize_points", randomize_points, 1, MAX_POINTS))
         self.default_start = self._check_start(start)
-        self.default_settle = self._check_settle(settle_s)
+        self.default_settle = check_option("settle_s", settle_s)
         # per-row episode bookkeeping
         self.episodes: list[Episode | None] = [None] * self.n
         self.steps = np.zeros(self.n, dtype=np.int64)
@@ -857,10 +835,6 @@ class DrillCore:
             raise ValueError(f"start must be one of {START_MODES}, got {start!r}")
         return start
 
-    @staticmethod
-    def _check_settle(settle_s) -> float:
-        return check_settle("settle_s", settle_s)
-
     def resolve(self, options: dict | None, rng: np.random.Generator) -> Episode:
         """Validate ``options`` and draw the randomised values from ``rng``.
 
@@ -877,7 +851,7 @@ class DrillCore:
         rnd = (self._check_randomize(options["randomize"]) if "randomize" in options
                else self.default_randomize)
         start = self._check_start(options.get("start", self.default_start))
-        settle = self._check_settle(options.get("settle_s", self.default_settle))
+        settle = check_option("settle_s", options.get("settle_s", self.default_settle))
         point = None
         if rnd and self.randomize_points is not None:
             point = int(rng.integers(self.randomize_points))
@@ -908,14 +882,7 @@ class DrillCore:
                 for j in range(self.randomize_points)]
 
     def _scenario(self, values: dict) -> Scenario:
-        changes = {}
-        for k, v in values.items():
-            pname, fac, _ = SCENARIO_OPTIONS[k]
-            if pname is not None:
-                changes[pname] = v * fac
-        params = self.params.replace(**changes) if changes else self.params
-        return Scenario.paper(values["wd_rpm"], values["vd_mm_s"], values["kmr_pct"],
-                              values["cmr_pct"], params=params)
+        return Scenario(**scenario_fields(values, self.params))
 
     # -- episodes -------------------------------------------------------------------
     def reset_rows(self, rows, episodes: list[Episode]) -> None:

@@ -152,7 +152,7 @@ import numpy as np
 
 from ..sim import dynamics as dyn
 from .._support.fixedmath import log10_each
-from ..sim.params import OptionError, check_int, check_real
+from ..sim.options import OptionError, check_int, check_real
 
 __all__ = ["SENSING_PRESETS", "FieldSensing", "SensingLayer", "LOCAL_SPEC", "LOCAL_NAMES",
            "LOCAL_SIGNALS", "SURFACE_SIGNALS", "MWD_SIGNALS", "FIELD_INFO_KEYS", "local_signals",
@@ -231,7 +231,8 @@ class FieldSensing:
         return dataclasses.replace(self, **changes)
 
     def checked(self) -> "FieldSensing":
-        """Validated copy (one-line :class:`~drill_env.sim.params.OptionError` naming the field)."""
+        """Validated copy (a one-line :class:`~drill_env.sim.options.OptionError` names a bad
+        field)."""
         lo = check_real("sensing.lo", self.lo, -1e6, 1e6)
         hi = check_real("sensing.hi", self.hi, -1e6, 1e6)
         if not hi > lo:
