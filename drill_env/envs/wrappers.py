@@ -14,14 +14,13 @@ order -- noise at the sensor, then telemetry -- wrap as
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 import gymnasium as gym
 from gymnasium.utils import seeding
 
-from ..sim.options import check_array, check_real
+from ..sim.options import check_array
+from ..task.sensing import Telemetry, check_telemetry_times
 
 __all__ = ["MWDTelemetry", "SensorNoise"]
 
@@ -32,6 +31,9 @@ def _base_attr(env: gym.Env, name: str):
         raise TypeError(f"{type(base).__name__} has no {name!r}: these wrappers need a "
                         f"drill_env environment underneath")
     return getattr(base, name)
+
+
+_ROW = np.zeros(1, dtype=np.int64)  # the one row of a scalar env's telemetry
 
 
 def _control_dt(env: gym.Env) -> float:
@@ -52,7 +54,8 @@ class MWDTelemetry(gym.Wrapper):
     seconds -- defaults ``delay_s = 5``, ``update_s = 2``.
 
     Both times are rounded to whole control periods (``update_s`` at least one).
-    ``delay_s = 0, update_s = control_dt`` is the identity.
+    ``delay_s = 0, update_s = control_dt`` is the identity.  The frames are those of
+    the ``field`` preset (:class:`drill_env.task.sensing.Telemetry`), exact and none lost.
 
     Parameters
     ----------
@@ -66,34 +69,26 @@ class MWDTelemetry(gym.Wrapper):
 
     def __init__(self, env: gym.Env, delay_s: float = 5.0, update_s: float = 2.0):
         super().__init__(env)
-        dt = _control_dt(env)
-        # bounded: the delay queue holds delay_s / control_dt observations
-        delay_s = check_real("delay_s", delay_s, 0.0, 3600.0, "s")
-        update_s = check_real("update_s", update_s, 0.0, 3600.0, "s", lo_open=True)
+        # bounded: the ring holds delay_s / update_s frames
+        update_s, delay_s = check_telemetry_times(update_s, delay_s)
         self.mask = np.asarray(_base_attr(env, "downhole_mask"), dtype=bool).copy()
-        self.delay_steps = int(round(delay_s / dt))
-        self.update_steps = max(1, int(round(update_s / dt)))
-        self.delay_s = self.delay_steps * dt
-        self.update_s = self.update_steps * dt
+        self.mwd = Telemetry(1, int(self.mask.sum()), update_s, delay_s, _control_dt(env))
+        self.delay_steps, self.update_steps = self.mwd.D, self.mwd.U
+        self.delay_s, self.update_s = self.mwd.delay_s, self.mwd.update_s
         self._k = 0
-        self._queue: deque = deque()
-        self._held = np.zeros(int(self.mask.sum()), dtype=np.float32)
 
     def _deliver(self, obs: np.ndarray) -> np.ndarray:
-        k = self._k
-        if k % self.update_steps == 0:
-            self._queue.append((k, obs[self.mask].copy()))
-        while self._queue and self._queue[0][0] + self.delay_steps <= k:
-            self._held = self._queue.popleft()[1]
         out = np.array(obs, dtype=np.float32, copy=True)
-        out[self.mask] = self._held
+        k = np.array([self._k])
+        sample = self.mwd.sampling(k)
+        values = out[self.mask][None].astype(np.float64)[sample]
+        self.mwd.update(_ROW, k, sample, values, False)
+        out[self.mask] = self.mwd.held[0]
         return out
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
         self._k = 0
-        self._queue.clear()
-        self._held = np.asarray(obs, dtype=np.float32)[self.mask].copy()
         return self._deliver(obs), info
 
     def step(self, action):

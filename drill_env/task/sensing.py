@@ -156,7 +156,7 @@ from ..sim.options import OptionError, check_int, check_real
 
 __all__ = ["SENSING_PRESETS", "FieldSensing", "SensingLayer", "LOCAL_SPEC", "LOCAL_NAMES",
            "LOCAL_SIGNALS", "SURFACE_SIGNALS", "MWD_SIGNALS", "FIELD_INFO_KEYS", "local_signals",
-           "check_sensing", "resolve_sensing", "AGE_SCALE_S"]
+           "check_sensing", "resolve_sensing", "AGE_SCALE_S", "Telemetry", "check_telemetry_times"]
 
 class ClippedBox:
     """``low``/``high`` of an observation of ``dim`` entries clipped to ``+-clip``."""
@@ -211,6 +211,68 @@ def local_signals(info: dict) -> dict:
     return {k: info[k] for k in LOCAL_SIGNALS}
 
 
+def check_telemetry_times(update_s, delay_s, prefix: str = "") -> tuple[float, float]:
+    """``(update_s, delay_s)`` of a telemetry checked: the sample interval in (0, 3600] s,
+    the latency in [0, 3600] s (a one-line :class:`~drill_env.sim.options.OptionError`
+    naming ``prefix + "update_s"`` or ``prefix + "delay_s"``)."""
+    return (check_real(prefix + "update_s", update_s, 0.0, 3600.0, "s", lo_open=True),
+            check_real(prefix + "delay_s", delay_s, 0.0, 3600.0, "s"))
+
+
+class Telemetry:
+    """Mud-pulse MWD frames of ``m`` downhole values over ``n`` rows.
+
+    At the control steps ``k = 0, U, 2U, ...`` of a row (counted from its reset) a
+    frame is sampled; frame ``j`` arrives at step ``j U + D`` and, unless lost, replaces
+    the held values (:attr:`held`, sampled at step :attr:`held_k`).  Frame 0 is held
+    from the reset on.  ``U = max(1, round(update_s / control_dt))``, ``D =
+    round(delay_s / control_dt)`` (the times rounded to whole control periods:
+    :attr:`update_s`, :attr:`delay_s`); the frames in flight live in a ring of ``D // U
+    + 2`` slots.  Used by the ``field`` preset (with noise, quantisation and lost frames)
+    and by :class:`drill_env.envs.wrappers.MWDTelemetry` (exact values, none lost).
+    """
+
+    def __init__(self, n: int, m: int, update_s: float, delay_s: float, control_dt: float):
+        self.U = max(1, int(round(update_s / control_dt)))
+        self.D = int(round(delay_s / control_dt))
+        self.update_s, self.delay_s = self.U * control_dt, self.D * control_dt
+        self.R = self.D // self.U + 2  # frames in flight (ring buffer)
+        self.frames = np.zeros((n, self.R, m))
+        self.lost = np.zeros((n, self.R), dtype=bool)
+        self.held = np.zeros((n, m))
+        self.held_k = np.zeros(n, dtype=np.int64)
+
+    def sampling(self, k: np.ndarray) -> np.ndarray:
+        """Whether a frame is sampled at steps ``k`` (bool array)."""
+        return (k % self.U) == 0
+
+    def update(self, rows: np.ndarray, k: np.ndarray, sample: np.ndarray, values: np.ndarray,
+               lost) -> None:
+        """Step ``k`` of ``rows``: store the frames ``values`` (one per row where
+        ``sample``, :meth:`sampling`; lost where ``lost``), then deliver the frames that
+        arrive now."""
+        U, D, R = self.U, self.D, self.R
+        srows = rows[sample]
+        if len(srows):
+            slot = (k[sample] // U) % R
+            self.frames[srows, slot] = values
+            self.lost[srows, slot] = lost
+            first = k[sample] == 0
+            if first.any():  # frame 0 is shown from the reset on
+                f = srows[first]
+                self.held[f] = values[first]
+                self.held_k[f] = 0
+        # the frames arriving now (frame j at step j U + D), unless lost
+        arrive = (k >= D) & ((k - D) % U == 0) & (k > 0)
+        if arrive.any():
+            j = (k[arrive] - D) // U
+            arows = rows[arrive]
+            slot = j % R
+            ok = ~self.lost[arows, slot]
+            self.held[arows[ok]] = self.frames[arows[ok], slot[ok]]
+            self.held_k[arows[ok]] = j[ok] * U
+
+
 @dataclass(frozen=True)
 class FieldSensing:
     """The ``field`` preset's parameters (module docstring: defaults and sources)."""
@@ -237,10 +299,9 @@ class FieldSensing:
         hi = check_real("sensing.hi", self.hi, -1e6, 1e6)
         if not hi > lo:
             raise OptionError(f"sensing.hi ({hi}) must exceed sensing.lo ({lo})")
+        update_s, delay_s = check_telemetry_times(self.update_s, self.delay_s, "sensing.")
         return FieldSensing(
-            update_s=check_real("sensing.update_s", self.update_s, 0.0, 3600.0, "s",
-                                lo_open=True),
-            delay_s=check_real("sensing.delay_s", self.delay_s, 0.0, 3600.0, "s"),
+            update_s=update_s, delay_s=delay_s,
             bits=check_int("sensing.bits", self.bits, 1, 32),
             lo=lo, hi=hi,
             dropout=check_real("sensing.dropout", self.dropout, 0.0, 1.0, hi_open=True),
@@ -329,16 +390,10 @@ class SensingLayer(ClippedBox):
             g = np.array(base.groups)
             self.surf = np.flatnonzero(g == "surface")
             self.down = np.flatnonzero(g == "downhole")
-            self.U = max(1, int(round(spec.update_s / self.dt)))
-            self.D = int(round(spec.delay_s / self.dt))
-            self.update_s, self.delay_s = self.U * self.dt, self.D * self.dt
-            self.R = self.D // self.U + 2  # frames in flight (ring buffer)
+            self.mwd = Telemetry(self.n, len(self.down), spec.update_s, spec.delay_s, self.dt)
+            self.U, self.D = self.mwd.U, self.mwd.D  # steps per frame, steps of latency
+            self.update_s, self.delay_s = self.mwd.update_s, self.mwd.delay_s
             self.q = (spec.hi - spec.lo) / (2.0 ** spec.bits - 1.0)
-            m = len(self.down)
-            self.frames = np.zeros((self.n, self.R, m))
-            self.lost = np.zeros((self.n, self.R), dtype=bool)
-            self.held = np.zeros((self.n, m))
-            self.held_k = np.zeros(self.n, dtype=np.int64)
             self.last = np.zeros((self.n, len(names)), dtype=np.float32)
         self.names, self.groups = names, groups
         self.downhole_mask = np.array([gr == "downhole" for gr in groups])
@@ -398,8 +453,9 @@ class SensingLayer(ClippedBox):
         ns, nd = len(self.surf), len(self.down)
         if len(rows) == 0:
             return
+        mwd = self.mwd
         k = self.k[rows]
-        sample = (k % self.U) == 0
+        sample = mwd.sampling(k)
         z_s = np.empty((len(rows), ns))
         z_d = np.zeros((len(rows), nd))
         u = np.ones(len(rows))
@@ -414,29 +470,11 @@ class SensingLayer(ClippedBox):
         out[:, self.surf] = np.clip(x[:, self.surf] + sp.noise_surface * z_s,
                                     -self.clip, self.clip)
         # the frames sampled now: noisy, quantised on [lo, hi], lost with prob. dropout
-        srows = rows[sample]
-        if len(srows):
-            d = x[sample][:, self.down] + sp.noise_downhole * z_d[sample]
-            d = sp.lo + np.round((np.clip(d, sp.lo, sp.hi) - sp.lo) / self.q) * self.q
-            slot = (k[sample] // self.U) % self.R
-            self.frames[srows, slot] = d
-            self.lost[srows, slot] = u[sample] < sp.dropout
-            first = k[sample] == 0
-            if first.any():  # frame 0 is shown from the reset on
-                f = srows[first]
-                self.held[f] = d[first]
-                self.held_k[f] = 0
-        # the frames arriving now (frame j at step j U + D), unless lost
-        arrive = (k >= self.D) & ((k - self.D) % self.U == 0) & (k > 0)
-        if arrive.any():
-            j = (k[arrive] - self.D) // self.U
-            arows = rows[arrive]
-            slot = j % self.R
-            ok = ~self.lost[arows, slot]
-            self.held[arows[ok]] = self.frames[arows[ok], slot[ok]]
-            self.held_k[arows[ok]] = j[ok] * self.U
-        out[:, self.down] = np.clip(self.held[rows], -self.clip, self.clip)
-        age = (k - self.held_k[rows]) * self.dt / AGE_SCALE_S
+        d = x[sample][:, self.down] + sp.noise_downhole * z_d[sample]
+        d = sp.lo + np.round((np.clip(d, sp.lo, sp.hi) - sp.lo) / self.q) * self.q
+        mwd.update(rows, k, sample, d, u[sample] < sp.dropout)
+        out[:, self.down] = np.clip(mwd.held[rows], -self.clip, self.clip)
+        age = (k - mwd.held_k[rows]) * self.dt / AGE_SCALE_S
         self.last[rows, :-1] = out.astype(np.float32)
         self.last[rows, -1] = np.clip(age, -self.clip, self.clip).astype(np.float32)
 
@@ -470,9 +508,9 @@ class SensingLayer(ClippedBox):
                    "v_top": O[:, dyn.O_VTOP] + sp.noise_surface * ob.v_op[rows] * self.z_meas[rows, 0],
                    "I": O[:, dyn.O_I] + sp.noise_surface * ob.i_op[rows] * self.z_meas[rows, 1]}
         out.update(("meas_" + k, surface[k]) for k in SURFACE_SIGNALS[1:])
-        held = c[:, self.down] + s[:, self.down] * self.held[rows]
+        held = c[:, self.down] + s[:, self.down] * self.mwd.held[rows]
         out.update(("mwd_" + k, held[:, j]) for j, k in enumerate(MWD_SIGNALS))
-        out["mwd_age"] = (self.k[rows] - self.held_k[rows]) * self.dt
+        out["mwd_age"] = (self.k[rows] - self.mwd.held_k[rows]) * self.dt
         zl = sp.noise_downhole * self.z_local[rows] if sp.noise_downhole > 0 else \
             np.zeros((len(rows), _LOCAL_MEASURED))
         v_a = O[:, dyn.O_VA] + zl[:, 1] * s[:, 8]
