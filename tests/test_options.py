@@ -59,7 +59,7 @@ def test_rig_options_set_the_rig_parameters():
     f = scenario_fields({"eps_mpa": 60.0, "ln_mm": 2.0, "lp_m": 2000.0, "wd_rpm": 90.0},
                         RigParams())
     p = f["params"]
-    assert (p.rock.eps, p.bit.l_n, p.pipe.L_p) == (60.0 * 1e6, 2.0 * 1e-3, 2000.0)
+    assert (p.eps, p.l_n, p.L_p) == (60.0 * 1e6, 2.0 * 1e-3, 2000.0)
     assert f["wd"] == 90.0 * RPM and "vd" not in f
     for k, o in SCENARIO_OPTIONS.items():
         if o.param is not None:
