@@ -111,7 +111,7 @@ def parse_scenario(text: str) -> dict:
             raise argparse.ArgumentTypeError(f"{key}: the {what} must be > 0, got {val}")
         out[key] = v
     # the env's own checks (absorber range K >= 0.001 %, C >= 1 %, ...)
-    from drill_env.task.rig import check_option
+    from drill_env.sim.options import check_option
     from drill_env.sim.params import RigParams
 
     for k, v in out.items():

@@ -38,7 +38,7 @@ RUN_COLUMNS = ("controller", "kind", "scenario", "held_out", *METRICS, "obs", "s
 
 def _scenario_values(env) -> dict:
     """All scenario values of the env's current episode (rock and bit from the params)."""
-    from drill_env.task.rig import SCENARIO_OPTIONS
+    from drill_env.sim.options import SCENARIO_OPTIONS
 
     u = env.unwrapped
     ep = u.core.episodes[0]
@@ -48,8 +48,8 @@ def _scenario_values(env) -> dict:
         if k in ep.values:
             out[k] = float(ep.values[k])
         else:
-            pname, fac, _ = SCENARIO_OPTIONS[k]
-            out[k] = float(getattr(p, pname)) / fac
+            opt = SCENARIO_OPTIONS[k]
+            out[k] = float(opt.from_si(getattr(p, opt.param)))
     return out
 
 

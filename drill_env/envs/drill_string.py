@@ -45,7 +45,7 @@ import gymnasium as gym
 from gymnasium import spaces
 
 from ..task.rig import CONTROL_DT_RANGE, TWIST_OFF_TORQUE, DrillCore
-from ..sim.params import check_real
+from ..sim.options import SCENARIO_OPTIONS, bounds_table, check_real
 from .._support.pickling import OwnsArrays
 from ..sim.bottomhole import DEFAULT_CELLS
 from ..sim.simulator import DEFAULT_DT, DEFAULT_TOL
@@ -327,7 +327,31 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
     ``obs_clip``, ``dt``, ``tol``, ``n_cells``, ``history_s``, ``action_zero``,
     ``model``; ``render_mode`` ``"rgb_array"`` (a strip chart) or ``"human"``.  Every
     value is checked: a one-line :class:`~drill_env.sim.params.OptionError` names the
-    argument, its unit and range (:data:`drill_env.sim.params.PARAM_RANGES`).
+    argument, its unit and range (below).
+
+    ## Bounds
+
+    | argument / option | range | unit |
+    |---|---|---|
+    {option_bounds}
+    | `start_gap_mm`, `start_gap_mm_max` | 0 .. 100 | mm |
+    | `start_extra_s`, `start_extra_s_max` | 0 .. 60 | s |
+    | `control_dt` | 0.001 .. 10 | s |
+    | `episode_s` | (0, 86 400] (at most 1e7 control steps) | s |
+    | `history_s` | 0 .. 3600 | s |
+    | `dt` | (0, 0.01] | s |
+    | `tol` | 1e-12 .. 0.1 | - |
+    | `n_cells` | 16 .. 100 000 | - |
+    | `num_envs` (vector env) | 1 .. 4096 | - |
+    | `alpha` | 0 .. 1 | - |
+    | `obs_clip` | (0, 1e6] | - |
+    | `charge_remaining` | 0 .. 1e6 | per step |
+    | `actuator_tau` | 0 .. 3600 | s |
+    | `actuator_rate` | (0, 1e9] or inf | units/s |
+    | `twist_off_torque` | (0, 1e9] or None | N m |
+
+    The reset options' rows are generated from :data:`drill_env.sim.options.OPTIONS`.
+    Actions must be real-valued arrays (integer or float dtype).
 
     ## Version History
 
@@ -434,6 +458,11 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
             self._chart.close()
             self._chart = None
         super().close()
+
+
+if DrillStringEnv.__doc__:  # the reset options' bounds, generated from the option table
+    DrillStringEnv.__doc__ = DrillStringEnv.__doc__.replace("{option_bounds}", bounds_table(
+        (*SCENARIO_OPTIONS, "settle_s"), header=False, what=False).replace("\n", "\n    "))
 
 
 def draw_row(chart, core, i: int, started: bool, label: str = "") -> np.ndarray:

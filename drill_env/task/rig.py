@@ -45,18 +45,19 @@ from ..sim import dynamics as dyn
 from ..sim.dynamics import apply_inputs
 from .._support import fixedmath as fm
 from . import stepkernel as sk
-from ..sim.params import (PARAM_RANGES, OptionError, RigParams, _short, check_array, check_int,
-                          check_real)
+from ..sim.options import (SCENARIO_OPTIONS, OptionError, _short, check_array, check_int,
+                           check_option, check_real, scenario_fields)
+from ..sim.params import RigParams
 from ..sim.bottomhole import DEFAULT_CELLS
 from .sensing import ClippedBox, SensingLayer, resolve_sensing
 from ..sim.simulator import (DEFAULT_DT, DEFAULT_TOL, PAUSE_S, RPM, Scenario, SimState,
-                             Simulator, check_cells, check_dt, check_scenario_option,
-                             check_settle, check_tol, equilibrium_state, operating_point,
+                             Simulator, check_cells, check_dt, check_tol, equilibrium_state,
+                             operating_point,
                              steady_start)
 
 __all__ = ["RigBatch", "ActionMap", "Observer", "SmoothnessReward", "Termination", "DrillCore",
            "TWIST_OFF_TORQUE", "ACTION_SETS", "OBS_SETS", "OBS_SPEC", "INPUT_NAMES",
-           "SCENARIO_OPTIONS", "RESET_OPTIONS", "INFO_KEYS", "INPUT_INFO_KEYS", "PAPER_WD",
+           "RESET_OPTIONS", "INFO_KEYS", "INPUT_INFO_KEYS", "PAPER_WD",
            "PAPER_VD", "piecewise_action", "piecewise_inverse", "ACTION_ZERO", "START_OPTIONS",
            "seeded_start"]
 
@@ -107,18 +108,8 @@ OBS_SETS = {"full": tuple(range(len(OBS_SPEC))),
 _BLOCK_SCALE_S = 10.0  # block-position error unit: seconds of feed
 
 # -- reset options ------------------------------------------------------------------
-#: scenario options: name -> (rig parameter or None, factor to SI, description)
-SCENARIO_OPTIONS = {
-    "wd_rpm": (None, 1.0, "table-speed set-point [rpm]"),
-    "vd_mm_s": (None, 1.0, "feed set-point [mm/s]"),
-    "kmr_pct": (None, 1.0, "absorber stiffness at the start [% of 7.54e9 N/m]"),
-    "cmr_pct": (None, 1.0, "absorber damping at the start [% of 5.13e4 N s/m]"),
-    "eps_mpa": ("eps", 1e6, "rock intrinsic specific energy [MPa]"),
-    "sigma_mpa": ("sigma", 1e6, "rock contact stress [MPa]"),
-    "kc_mn_m": ("k_c", 1e6, "rock contact stiffness [MN/m]"),
-    "ln_mm": ("l_n", 1e-3, "bit wear-flat length per blade [mm]"),
-    "lp_m": ("L_p", 1.0, "drill-pipe length [m]"),
-}
+#: the reset's options: the scenario options (:data:`drill_env.sim.options.SCENARIO_OPTIONS`,
+#: checked by :func:`drill_env.sim.options.check_option`) and the start's
 #: the seeded start's options (:func:`seeded_start`): name -> (largest value, unit,
 #: resolution); reset options pin a value, the constructor's ``<name>_max`` arguments
 #: set the range ``[0, max]`` a reset draws it from (whole resolution steps, uniformly)
@@ -151,19 +142,6 @@ def check_reset_options(options, known) -> dict:
         raise OptionError(f"unknown reset option(s) {sorted(unknown, key=str)}; known: "
                           f"{list(known)}")
     return options
-
-
-def check_option(name: str, value, params: RigParams) -> float:
-    """Validate one scenario option value (a real number within its range, see the
-    ``DrillStringEnv`` docstring); return it as float.  The operating point's ranges
-    are :func:`drill_env.sim.simulator.check_scenario_option`'s, the rig parameters'
-    :data:`drill_env.sim.params.PARAM_RANGES` in the option's unit."""
-    pname, fac, desc = SCENARIO_OPTIONS[name]
-    if pname is None:
-        return check_scenario_option(name, value, params)
-    lo, hi = PARAM_RANGES[pname]
-    unit = desc[desc.rindex("[") + 1:desc.rindex("]")]
-    return check_real(name, value, lo / fac, hi / fac, unit)
 
 
 #: Bounds of the environment's arguments (also tabled in the DrillStringEnv docstring).
@@ -812,7 +790,7 @@ class DrillCore:
         self.start_steps = {k: self._start_steps(k + "_max", v) for k, v in
                             (("start_gap_mm", start_gap_mm_max),
                              ("start_extra_s", start_extra_s_max))}
-        self.default_settle = self._check_settle(settle_s)
+        self.default_settle = check_option("settle_s", settle_s)
         # per-row episode bookkeeping
         self.episodes: list[Episode | None] = [None] * self.n
         self.steps = np.zeros(self.n, dtype=np.int64)
@@ -899,10 +877,6 @@ class DrillCore:
         return start
 
     @staticmethod
-    def _check_settle(settle_s) -> float:
-        return check_settle("settle_s", settle_s)
-
-    @staticmethod
     def _start_steps(name: str, value) -> int:
         """A seeded-start option value (``name``, or its ``_max`` argument) checked
         against :data:`START_OPTIONS`, in whole resolution steps."""
@@ -941,7 +915,7 @@ class DrillCore:
         rnd = (self._check_randomize(options["randomize"]) if "randomize" in options
                else self.default_randomize)
         start = self._check_start(options.get("start", self.default_start))
-        settle = self._check_settle(options.get("settle_s", self.default_settle))
+        settle = check_option("settle_s", options.get("settle_s", self.default_settle))
         point = None
         if self._library(rnd):
             point = int(rng.integers(self.randomize_points))
@@ -993,14 +967,7 @@ class DrillCore:
         return out
 
     def _scenario(self, values: dict) -> Scenario:
-        changes = {}
-        for k, v in values.items():
-            pname, fac, _ = SCENARIO_OPTIONS[k]
-            if pname is not None:
-                changes[pname] = v * fac
-        params = self.params.replace(**changes) if changes else self.params
-        return Scenario.paper(values["wd_rpm"], values["vd_mm_s"], values["kmr_pct"],
-                              values["cmr_pct"], params=params)
+        return Scenario(**scenario_fields(values, self.params))
 
     # -- episodes -------------------------------------------------------------------
     def reset_rows(self, rows, episodes: list[Episode]) -> None:
