@@ -1,4 +1,4 @@
-"""The Besselink model's key plots (seed 000): the axial stability chart (its Fig. 3)
+"""The Besselink model's key plots (Besselink et al. 2011): the axial stability chart (its Fig. 3)
 checked by simulation, and the axial stick-slip limit cycle (its Fig. 4).
 
 The command lives in :mod:`agents.cli.fig_besselink` (installed as ``drill-env-fig-besselink``);

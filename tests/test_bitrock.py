@@ -11,7 +11,7 @@ P_PRINTED = RigParams().replace(gate_cutting=0.0).to_array()
 
 
 def test_operating_point_forces():
-    # MODEL.md: 120 rpm / 7 mm/s -> d = 3.5 mm/rev, WOB ~ 63.4 kN, TOB ~ 5.34 kN m
+    # docs/model.md: 120 rpm / 7 mm/s -> d = 3.5 mm/rev, WOB ~ 63.4 kN, TOB ~ 5.34 kN m
     f = bit_forces_py(3.5e-3, 7e-3, 4 * np.pi, P)
     assert f["phase"] == PHASE_II
     assert f["wob"] == pytest.approx(63.36e3, rel=1e-3)

@@ -1,5 +1,5 @@
-"""Besselink, van de Wouw & Nijmeijer 2011 (seed 000) on the shared machinery: the axial
-stability chart (the seed's Fig. 3, Eq. 21) against the kernel's linearisation and the
+"""Besselink, van de Wouw & Nijmeijer 2011 on the shared machinery: the axial
+stability chart (the paper's Fig. 3, Eq. 21) against the kernel's linearisation and the
 simulated growth/decay of small perturbations, and the axial stick-slip limit cycle
 whose period is slightly above the delay."""
 
@@ -19,7 +19,7 @@ D0 = 2 * math.pi * 3.09 / 4.77  # the default depth of cut (phase II), kept at e
 
 def _model(xi_bar, kappa2_bar, tau_bar, **kw):
     """A frozen-rotation model at a chart point: the bit speed sets tau_bar, the feed
-    keeps the stationary depth of cut (phase II, full contact: the seed's Eq. 21)."""
+    keeps the stationary depth of cut (phase II, full contact: the paper's Eq. 21)."""
     stretch = math.sqrt(3 * 200.0)
     w0 = stretch * 2 * math.pi / (3 * tau_bar)
     return BesselinkModel(xi_bar=xi_bar, kappa2_bar=kappa2_bar, w0=w0,
@@ -27,7 +27,7 @@ def _model(xi_bar, kappa2_bar, tau_bar, **kw):
 
 
 def test_chart_regions_of_the_seed():
-    """The seed's Fig. 3: without damping stability only for small delays, the range
+    """The paper's Fig. 3: without damping stability only for small delays, the range
     shrinking with the stiffness, several regions at high stiffness; damping 0.5 widens
     it (stable at any delay for a stiff string); the realistic point is unstable."""
     k2 = np.geomspace(1e-2, 1e2, 9)
@@ -57,7 +57,7 @@ def test_eq21_roots_are_the_kernel_linearisation_roots(point):
 
 
 def test_coupled_torsion_barely_moves_the_axial_root():
-    """Fast axial, slow torsional dynamics: at the seed's example the coupled model's
+    """Fast axial, slow torsional dynamics: at the paper's example the coupled model's
     axial root is Eq. 21's to < 1 %."""
     point = (0.1, 0.1, 10.755)
     r = axial_roots(*point, k=1)[0]
@@ -101,7 +101,7 @@ def _limit_cycle(model, t_end=40.0, t0=20.0):
 
 
 def test_axial_stick_slip_limit_cycle_period_slightly_above_the_delay():
-    """The seed's Sec. 3.2: the unstable equilibrium (xi_bar = kappa_bar^2 = 0.1,
+    """The paper's Sec. 3.2: the unstable equilibrium (xi_bar = kappa_bar^2 = 0.1,
     tau_bar_n = 10.75) falls into an axial stick-slip cycle -- a long stick (the bit
     standing axially, the wear flats carrying the force) and a short slip -- of period
     tau_bar_n + tau_b, slightly above the delay."""

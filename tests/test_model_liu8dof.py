@@ -1,5 +1,5 @@
 """The Liu, Vlajic, Long, Meng & Balachandran 2013 8-DOF model (drill_env.models.liu8dof):
-the seed's stiffnesses, the analytic Jacobian, equilibria, energy, the synchronous whirl
+the paper's stiffnesses, the analytic Jacobian, equilibria, energy, the synchronous whirl
 against its linear response, the kernel against scipy's Radau with an independent delay,
 stick-slip at low and not at high drive speed, wall contact and backward whirl, and
 both environment checkers."""
@@ -33,7 +33,7 @@ def _run(model, state, duration, sample_dt=0.01, **kw):
     return sim, sim.advance(duration, sample_dt=sample_dt)
 
 
-# -- the seed's quantities and the parameters ------------------------------------------
+# -- the paper's quantities and the parameters ------------------------------------------
 def test_seed_stiffnesses_sections_and_masses():
     P = L.Liu8DOFParams()
     D1, D2 = P.pipe.D_p1, P.pipe.D_p2

@@ -1,7 +1,7 @@
-"""Richard-Germay-Detournay (seed 002) on the shared machinery: the seed's characteristic
+"""Richard-Germay-Detournay (Germay, Detournay et al.) on the shared machinery: the paper's characteristic
 equation P(s) against the kernel's linearisation and against simulated growth/decay of
 small perturbations on both sides of the stability boundary; the slow quasi-periodic
-transient and the coexistence of regimes (the seed's Fig. 3)."""
+transient and the coexistence of regimes (the paper's Fig. 3)."""
 
 import math
 import warnings
@@ -25,7 +25,7 @@ def _roots(m, k=3):
 @pytest.mark.parametrize("changes", [{}, {"beta": 3.0}, {"delta_star": 8.0},
                                      {"alpha_star": 1e-3, "theta_wf": -1e-3}])
 def test_seed_P_vanishes_at_the_kernel_linearisation_roots(changes):
-    """P(s) of the seed (Eq. 1), with the kappa, v, chi of the implemented law, is the
+    """P(s) of the paper (Eq. 1), with the kappa, v, chi of the implemented law, is the
     characteristic function of the kernel's own Jacobian + delay: every rightmost root
     of the latter is a root of P (phase II, phase I, another contact transition)."""
     m = RGDModel(**changes)
@@ -39,7 +39,7 @@ def test_seed_coefficients_of_the_mapping():
     c = seed_coefficients(RGDModel())
     assert c["chi"] == 0.0  # phase II at the stationary depth of cut (4.07 > delta* 1.1)
     assert c["kappa"] == pytest.approx(0.2676, rel=1e-3)
-    # the trajectory-slope argument gives the seed's geometric v = (v0/omega0) kappa
+    # the trajectory-slope argument gives the paper's geometric v = (v0/omega0) kappa
     assert c["v"] == pytest.approx(c["kappa"] * 3.09 / 4.77, rel=1e-4)
     c1 = seed_coefficients(RGDModel(delta_star=8.0))  # phase I: chi = n lambda / delta*
     assert c1["chi"] == pytest.approx(3 * 1.74 / 8.0, rel=1e-12) and c1["kappa"] == 0.0

@@ -19,7 +19,7 @@ def test_table_values_and_derived():
     assert p.T_fr == pytest.approx(40.95e3, rel=1e-9)
     assert p.d_star == pytest.approx(0.9504e-3, rel=1e-3)
     assert p.v_cd_for(120 * math.pi / 30) == pytest.approx(542.9, abs=0.05)
-    # MODEL.md: the drawworks formula gives 8.01 V at 7 mm/s (not the table's 7.42 V)
+    # docs/model.md: the drawworks formula gives 8.01 V at 7 mm/s (not the table's 7.42 V)
     assert p.v_c_for(7e-3) == pytest.approx(8.01, abs=0.005)
     assert p.k_line() == pytest.approx(14 * 200e9 * math.pi * 0.025**2 / 4 / 20.0)
     assert p.k_line(40.0) == pytest.approx(p.k_line() / 2)

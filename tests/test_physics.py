@@ -30,7 +30,7 @@ def test_steady_drilling_reaches_the_analytic_operating_point():
     op = operating_point(sc)
     for name, ref in (("doc", op.doc), ("wob", op.wob), ("tob", op.tob)):
         assert np.mean(getattr(w, name)) == pytest.approx(ref, rel=0.01), name
-    # and the analytic point is MODEL.md's: 3.5 mm/rev, 63.4 kN, 5.34 kN m
+    # and the analytic point is the model page's (docs/model.md): 3.5 mm/rev, 63.4 kN, 5.34 kN m
     assert np.mean(w.doc) == pytest.approx(3.5e-3, rel=0.01)
     assert np.mean(w.wob) == pytest.approx(63.4e3, rel=0.01)
     assert np.mean(w.tob) == pytest.approx(5.34e3, rel=0.01)

@@ -3,7 +3,7 @@
 The bit rigid on the BHA is a configuration of the main model (``Absorber.rigid``);
 these tests validate it against the main model with a very stiff, damped absorber
 (``K_mr`` and ``C_mr`` at 100 %, 1 000 %, 10 000 % of the device's maxima), whose
-results must converge to it, and against what the 2016 thesis (seed 003) reports
+results must converge to it, and against what the 2016 thesis (Eliyathamby 2016) reports
 for its rig.
 """
 
@@ -61,7 +61,7 @@ def test_configuration_flag_and_thesis_table():
     with pytest.raises(ValueError, match="rigid"):
         Absorber(rigid=1)
     th = RigParams.thesis()
-    # every value of the thesis's Table 4 (seed 003) that the model uses
+    # every value of the thesis's Table 4 (Eliyathamby 2016) that the model uses
     table = {"C_v": 3.75, "C_ds": 18753.0, "D_line": 0.025, "E_s": 200e9, "E_p": 200e9,
              "F_brake": 130e3, "g": 9.81, "J_dw": 930.0, "J_ms": 23.0, "J_rt": 930.0,
              "J_m": 23.0, "J_bha": 102.5, "J_pipe": 97.5, "J": 135.0, "K_m": 6.0, "K_mo": 6.0,
@@ -242,7 +242,7 @@ def test_bit_follows_the_bha_exactly(critical_runs):
 
 @pytest.mark.chaos
 def test_stick_slip_and_bit_bounce_at_the_critical_point_as_the_thesis_reports(critical_runs):
-    """Thesis (seed 003), Figs 6-11: at 120 the bit first bounces on the formation,
+    """Thesis (Eliyathamby 2016), Figs 6-11: at 120 the bit first bounces on the formation,
     then sticks and slips; at 180 the vibration is reduced.  Both the Kamel values
     (rig4dof) and the thesis's own table (thesis) do that at 7 mm/s."""
     sim, rec, m = critical_runs["rigid"]

@@ -118,7 +118,7 @@ def test_steady_start_cached_in_memory_and_on_disk(rigid):
 
 def test_operating_point_matches_model_md(rigid):
     op = operating_point(rigid)
-    # MODEL.md: d = 3.5 mm/rev, WOB ~ 63.4 kN, TOB ~ 5.34 kN m at 120 rpm / 7 mm/s
+    # docs/model.md: d = 3.5 mm/rev, WOB ~ 63.4 kN, TOB ~ 5.34 kN m at 120 rpm / 7 mm/s
     # (the drawworks feed at the formula's 8.01 V is 7.06 mm/s: the brake-balancing
     # current drops R_m I across the armature)
     assert op.v == pytest.approx(7.06e-3, rel=2e-3)

@@ -36,7 +36,7 @@ Examples (from the repository root)::
 
 The paper finds the lowest SI at K_mr = 0.4 %, C_mr = 50 % (alpha = 0.5).  Our model
 takes the depth of cut from the bit position (the paper prints the BHA position, see
-``MODEL.md``), so the optimum need not fall on the same cell.
+the documentation page docs/model.md), so the optimum need not fall on the same cell.
 """
 
 from __future__ import annotations

@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""The Besselink model's key plots (seed 000): the axial stability chart (its Fig. 3)
+"""The Besselink model's key plots (Besselink et al. 2011): the axial stability chart (its Fig. 3)
 checked by simulation, and the axial stick-slip limit cycle (its Fig. 4).
 
 * Two charts over ``(kappa_bar^2, tau_bar_n)`` (log axes, ``1e-2 .. 1e2``) for ``xi_bar =
-  0`` and ``0.5``: gray where the seed's Eq. 21, ``s^2 + xi_bar s + kappa_bar^2 + (1 -
+  0`` and ``0.5``: gray where the paper's Eq. 21, ``s^2 + xi_bar s + kappa_bar^2 + (1 -
   e^{-s tau_bar_n}) = 0``, has no root right of the imaginary axis
   (:func:`drill_env.models.besselink.axial_chart`).  On each, markers at points where the
   model (:mod:`drill_env.models.besselink`, rotation held) was simulated from a 1 %
   velocity kick: filled where the kick grew, open where it decayed.
-* The limit cycle at the seed's example (``xi_bar = kappa_bar^2 = 0.1``, ``tau_bar_n =
+* The limit cycle at the paper's example (``xi_bar = kappa_bar^2 = 0.1``, ``tau_bar_n =
   10.75``): the bit velocity and the depth of cut over stretched time, its period
   against the delay.
 
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
     ax.set_title(f"axial stick-slip: period {period:.2f} = {period / tau:.3f} x delay "
                  f"{tau:.2f}", fontsize=10)
     ax.legend(fontsize=8)
-    fig.suptitle("Besselink, van de Wouw & Nijmeijer 2011 (seed 000): axial stability chart "
+    fig.suptitle("Besselink, van de Wouw & Nijmeijer 2011: axial stability chart "
                  "(markers: simulation, filled = grew) and the axial limit cycle", fontsize=11)
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)

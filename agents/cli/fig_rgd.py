@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The RGD model's key plot (seed 002, Fig. 3): response to an angular perturbation.
+"""The RGD model's key plot (Germay et al., Fig. 3): response to an angular perturbation.
 
 The stationary solution of the Richard-Germay-Detournay model
 (:mod:`drill_env.models.rgd`, default parameters) has two weakly unstable roots near
@@ -7,7 +7,7 @@ The stationary solution of the Richard-Germay-Detournay model
 for three starts: unperturbed (it stays on the stationary solution), a small angular
 perturbation (a slow quasi-periodic transient that eventually converges to the
 stick-slip limit cycle) and a large one (the limit cycle at once), and, beside them, the
-rightmost characteristic roots (the seed's ``P(s)``) with the growth rate measured on
+rightmost characteristic roots (the paper's ``P(s)``) with the growth rate measured on
 the small-perturbation transient.
 
 Example (from the repository root)::
@@ -111,7 +111,7 @@ def main(argv=None) -> int:
     ax.set_xscale("symlog", linthresh=1e-3)
     ax.legend(fontsize=8, loc="lower left")
     ax.set_title(f"rightmost roots: {roots[0].real:+.2e} {roots[0].imag:+.4f}i", fontsize=9)
-    fig.suptitle(f"RGD model (seed 002, Fig. 3): response to an angular perturbation "
+    fig.suptitle(f"RGD model (Germay et al., Fig. 3): response to an angular perturbation "
                  f"(beta = {model.params.beta:g}, psi = {model.params.psi:g})", fontsize=11)
     fig.tight_layout()
     import os

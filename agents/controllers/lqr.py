@@ -86,7 +86,7 @@ on the full lifted model the torsional root goes from ``-0.008 + 2.593i`` to
 ``-0.82 + 3.07i`` (LQR) / ``-0.77 + 3.09i`` (LQG) while ``+3.863 + 24.85i`` stays.
 
 What it does on the nonlinear rig (seed 0, ``agents.controllers.runner``)
--------------------------------------------------------------
+--------------------------------------------------------------------------
 * critical scenario (120 rpm, 7 mm/s, 100 %/100 %, steady start = fully developed
   stick-slip), 60 s (``scripts/benchmark.py``): SI_bha LQR 0.758, LQG 0.758, no
   stick, on bottom, vs open loop 0.838 (stick 7.2 %); z_torque 0.746.  25 s:

@@ -1,116 +1,17 @@
 """The linearised rig: steady drilling (phase II) as a linear delay system, its
 delay-free representations and its characteristic roots.
 
-The model
----------
-Around the steady drilling motion of :func:`drill_env.sim.simulator.operating_point`
-(every mass moving down at the feed ``V`` [m/s], bit and table turning at ``Omega``
-[rad/s], depth of cut ``d = 2 pi V / Omega``) the 14 states of
-:mod:`drill_env.sim.dynamics` are written in a **co-moving frame**: ``x = y - y_eq(t)``
-where ``y_eq(t)`` is the steady motion (positions advance by ``V t``, the angles by
-``Omega t``, the drum angle by ``w_dw t``).  To first order the regenerative depth of
-cut is (MODEL.md, "Linearisation")::
+:func:`linearize` gives a :class:`LinearModel` ``dx/dt = A0 x + A1 x(t - tau) + B u`` in
+a co-moving frame (only ``z = delta x_bit - (V/Omega) delta th`` is delayed);
+:meth:`LinearModel.pade` and :meth:`LinearModel.lifted` are ``control.StateSpace``
+representations; :func:`rightmost_roots`, :func:`stability_map` and :func:`absorber_map`
+find the characteristic roots.  The derivation, the choices and what the analysis
+finds are on the documentation page "Linear analysis" (``docs/linear-analysis.md``,
+``docs/notes/linear.rst``).
 
-    delta d(t) = n [z(t) - z(t - tau)],   z = delta x_bit - (V / Omega) delta th,
-    tau = 2 pi / (n Omega)
-
-(the blade meets the helix the previous blade cut ``tau`` earlier; to first order the
-state dependence of the delay only enters through the ``(V/Omega) th`` term), so the
-model is the linear retarded delay-differential system::
-
-    dx/dt = A0 x(t) + A1 x(t - tau) + B u(t)
-    y     = C  x(t) + C1 x(t - tau) + D u(t)
-
-with the **rank-one** delayed part ``A1 = b1 c^T`` (``c^T x = z``; ``b1 = -n df/dd``:
-the bit forces' slopes acting on ``v_bit'`` and ``w'``) and ``C1 = cd c^T``.  Only the
-scalar ``z`` is delayed; every representation below exploits it.
-
-``A0`` is the analytic Jacobian of :func:`drill_env.sim.dynamics.rhs_core` at the
-equilibrium with the surface slope ``Sp = V / Omega`` (the helix), i.e. with the
-surface under the bit frozen: it contains the undelayed half ``+ n df/dd c^T`` of the
-regenerative term, ``A1`` the delayed half.
-
-Choices (each is an argument of :func:`linearize`):
-
-* ``freeze_line=True``: the drill line's stiffness ``K_s = N E A / L`` is frozen at
-  the equilibrium line length ``L_o`` (the drum angle at 0).  The steady motion pays
-  out line at ``V`` (``L`` grows 7 mm/s, ``K_s`` falls 0.035 %/s): that is a slow
-  secular drift of the operating point, not a vibration.  Freezing it drops the
-  single term ``-stretch K_s R/(N L)`` of ``dF_hook/dth_dw`` (a relative change of
-  4.6e-4 at the paper's point).  With ``False`` ``A0`` is ``rhs_core``'s Jacobian
-  entry for entry; nothing else changes (the translation symmetry below then turns
-  the drum by ``1/(R/N (1 + stretch/L))`` per metre instead of ``N/R``).
-* ``kmr_law``: how ``delta K_mr`` acts.  ``"semi_active"`` (default, the simulator's
-  law, :func:`drill_env.sim.dynamics.apply_inputs`): a change of ``K_mr`` re-anchors the
-  spring so its force is continuous, ``dF_k/dt = K_mr (v_a - v_bit)``; since
-  ``v_a = v_bit`` at equilibrium, ``delta K_mr`` has **no** first-order authority
-  (zero column).  ``"anchored"``: ``rhs_core`` differentiated at a held anchor
-  ``z0`` (the paper's ``F = K_mr (x_a - x_bit)``): ``delta K_mr`` acts through the
-  static compression ``(WOB - m_bit g) / K_mr`` (a force ``delta K_mr`` times it).
-  ``delta C_mr`` multiplies ``v_a - v_bit = 0``: zero column under either law.
-
-Symmetries: the angles are cyclic (turning bit and table by a constant angle moves
-along the helix without changing any force), and so is lowering the whole string
-(top, BHA and bit together, the drum turned to keep the hook load).  Both are exact
-null vectors of ``A0 + A1`` that no output sees but ``x_top`` (the block position
-sees the translation), so the delay system has a double characteristic root at
-``s = 0`` that is no vibration mode: the phase of the rotation and the depth along
-the hole are arbitrary.  The stability analysis removes it (``model.n_sym``,
-``model.sym_vectors``) and the delay-free representations can quotient it out
-(``reduced=True``, which is what LQR/observer design needs).
-
-Bit rigid on the BHA (``Absorber.rigid``, :meth:`drill_env.sim.params.RigParams.rig4dof`):
-the model is that of the two-mass rig without absorber force, projected onto the
-constraint (:func:`_rigid_projection`): the lump ``m_a + m_bit`` carries the string
-and the rock forces, and the bit-on-absorber chain disappears.  The 14-state layout
-stays; the bit's states are copies of the BHA's that nothing reads, two more
-structural roots at 0 (``n_sym = 4``), removed like the others.  The absorber
-inputs have zero columns.  At 120 rpm / 7 mm/s the rightmost root is ``3.887 +
-24.87i`` (the absorber at 100 %: ``3.864 + 24.85i``, converging as ``1/K_mr``).
-
-States (SI, co-moving deviations): see :data:`drill_env.sim.dynamics.STATE_NAMES`.
+States (SI, co-moving deviations): :data:`drill_env.sim.dynamics.STATE_NAMES`.
 Inputs ``u = (delta V_CD [V], delta V_c [V], delta K_mr [N/m], delta C_mr [N s/m])``.
 Outputs: :data:`OUTPUT_NAMES` (rad/s, m/s, N, N m, m, A).
-
-Delay-free representations
---------------------------
-* :meth:`LinearModel.pade`: the delay ``e^{-s tau}`` on the scalar channel ``z`` by
-  ``control.pade`` (optionally as a cascade of ``sections`` Padé blocks of
-  ``tau/sections``).  Good for the slow (torsional, axial, motor) roots; a bit
-  chatter at ``omega tau ~ 100 .. 1300`` needs a far higher order than any usable
-  Padé.
-* :meth:`LinearModel.lifted`: a discrete-time model at sample time ``Ts`` whose state
-  carries the past samples of ``z``: exact ZOH discretisation of everything except the
-  delayed signal, which is linearly interpolated between its samples.
-
-Stability
----------
-:func:`rightmost_roots` finds the rightmost roots of ``det(s I - A0 - A1 e^{-s tau})``
-by a pseudospectral (Chebyshev collocation, Breda-Maset-Vermiglio) discretisation of
-the infinitesimal generator -- of the **scalar** delay line only (size ``14 + N``) --
-plus frequency-shifted collocations around the high-frequency loop resonances found
-by a rigorous localisation, every root refined by Newton's method on the exact
-characteristic equation and the result checked by an argument-principle count
-(:func:`count_roots`).  See :func:`rightmost_roots` for why this finds every root
-that matters.  :func:`stability_map` and :func:`absorber_map` map the rightmost
-root's real part (``scripts/stability_map.py`` plots them).
-
-What it finds (default parameters; ``tests/test_linear.py`` checks each against the
-nonlinear simulator, whose small-perturbation growth rates agree to ~20 %):
-
-* 120 rpm, 7 mm/s, absorber 100 %/100 %: unstable, ``s = 3.864 + 24.85i`` 1/s -- the
-  BHA and bit bouncing on the regenerative cutting stiffness at 3.95 Hz (doubling
-  in 0.18 s); the nonlinear motion then falls into the 0.4 Hz torsional stick-slip.
-  The torsional root itself is stable (``-0.008 + 2.593i``).
-* At 120 rpm / 7 mm/s and ``C_mr`` 100 % only ``0.099 % < K_mr < 0.449 %`` is stable
-  (below: bit chatter on the absorber at 60-65 Hz; above: the axial 3.3 Hz mode);
-  at ``K_mr`` 0.4 % the damping must exceed ``C_mr`` 70.7 %: the paper's optimum
-  0.4 %/50 % chatters at 106 Hz (``+1.83 1/s``; it is the bit chatter the paper's
-  ``v_bit``-based SI sees).  Stable settings leave the lightly damped torsional root
-  ``-0.0081 + 2.594i`` (the ~120 s decay of MODEL.md's numerical notes).
-* The rigid absorber at 7 mm/s is stable above 193.3 rpm.
-* ``K_mr`` 100 %, ``C_mr`` 1 %: the 1.26 kHz bit-on-absorber mode chatters too
-  (``3.816 + 7945.9i``; ``omega tau = 1325``).
 """
 
 from __future__ import annotations

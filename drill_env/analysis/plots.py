@@ -32,7 +32,7 @@ def plot_fig4(rec: Recording, scenario: Scenario, path=None, window=None, title=
               ) -> Figure:
     """Six time-series panels (3 x 2) like the paper's Fig. 4.
 
-    (a) bit and BHA axial velocity [mm/s] with the feed set-point ``V_d``;
+    Panels: (a) bit and BHA axial velocity [mm/s] with the feed set-point ``V_d``;
     (b) rotary-table and bit speed [rpm] with ``w_d``; (c) WOB [kN];
     (d) TOB and surface torque [kN m]; (e) depth of cut [mm] with ``d*``;
     (f) top-mass velocity and drum line speed ``w_dw R_dw / N`` [mm/s] with ``V_d``.

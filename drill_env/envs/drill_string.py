@@ -20,8 +20,8 @@ member                                     meaning
 ``obs_groups``, ``downhole_mask``          entries
 ``resolve(options, rng)``                  reset options to an episode (draws from ``rng``)
 ``reset_rows(rows, episodes)``             start episodes in rows
-``step(actions, active) -> (obs, reward,   one control period of the active rows
-terminated, reasons)``
+``step(actions, active)``                  one control period of the active rows:
+                                           ``(obs, reward, terminated, reasons)``
 ``observe()``, ``info_row(i)``,            observations ``(N, m)`` float32; flat ``info``
 ``info_arrays()``                          of a row (Python scalars) or of all (arrays)
 ``action_to_physical(a)``                  the physical inputs an action commands

@@ -1,26 +1,26 @@
 """Gymnasium registration of the drilling environments (run on ``import drill_env``).
 
-=========================  =================================================================
-id                         configuration
-=========================  =================================================================
-``DrillString-v0``         the Kamel 2025 rig, all four actions (V_CD, V_c, K_mr, C_mr),
-                           full observation; keyword options select the rest, e.g.
-                           ``gym.make("DrillString-v0", action_set="absorber", obs="surface")``
-``DrillString-Absorber-v0``  ``action_set="absorber"``: K_mr, C_mr at the nominal voltages
-``DrillString-Surface-v0``   ``action_set="surface"``: V_CD, V_c with the absorber held
-                             (rigid 100 %/100 % unless ``kmr_pct``/``cmr_pct`` say otherwise)
-``DrillString-Rig4DOF-v0``   the 4-DOF rig without absorber (Eliyathamby 2016): the main rig
-                             with the bit rigid on the BHA (``params=RigParams.rig4dof()``),
-                             ``action_set="surface"`` (V_CD, V_c).  ``action_set="full"``
-                             is accepted with the absorber channels ignored (no absorber:
-                             their actions have no effect; the observation's ``k_mr``,
-                             ``c_mr`` entries show the held commands);
-                             ``params=RigParams.thesis()`` is the thesis's parameter set
-``DrillString-RGD-v0``       ``model="rgd"``: Richard-Germay-Detournay (seed 002)
-``DrillString-Besselink-v0``  ``model="besselink"``: Besselink et al. 2011 (seed 000)
-``DrillString-Liu8DOF-v0``   ``model="liu8dof"``: Liu et al. 2013 (seed 001), when its
-                             module exists
-=========================  =================================================================
+=============================  =================================================================
+id                             configuration
+=============================  =================================================================
+``DrillString-v0``             the Kamel 2025 rig, all four actions (V_CD, V_c, K_mr, C_mr),
+                               full observation; keyword options select the rest, e.g.
+                               ``gym.make("DrillString-v0", action_set="absorber", obs="surface")``
+``DrillString-Absorber-v0``    ``action_set="absorber"``: K_mr, C_mr at the nominal voltages
+``DrillString-Surface-v0``     ``action_set="surface"``: V_CD, V_c with the absorber held
+                               (rigid 100 %/100 % unless ``kmr_pct``/``cmr_pct`` say otherwise)
+``DrillString-Rig4DOF-v0``     the 4-DOF rig without absorber (Eliyathamby 2016): the main rig
+                               with the bit rigid on the BHA (``params=RigParams.rig4dof()``),
+                               ``action_set="surface"`` (V_CD, V_c).  ``action_set="full"``
+                               is accepted with the absorber channels ignored (no absorber:
+                               their actions have no effect; the observation's ``k_mr``,
+                               ``c_mr`` entries show the held commands);
+                               ``params=RigParams.thesis()`` is the thesis's parameter set
+``DrillString-RGD-v0``         ``model="rgd"``: Richard-Germay-Detournay
+``DrillString-Besselink-v0``   ``model="besselink"``: Besselink et al. 2011
+``DrillString-Liu8DOF-v0``     ``model="liu8dof"``: Liu et al. 2013, when its
+                               module exists
+=============================  =================================================================
 
 Every id is the one environment layer, :class:`~drill_env.envs.drill_string.DrillStringEnv`
 (``entry_point``), and has a ``vector_entry_point``, so ``gym.make_vec(id, num_envs=N)``

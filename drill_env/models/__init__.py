@@ -12,11 +12,10 @@ parameters (the contract: :mod:`drill_env.models.base`).  The ids are registered
 ==============  ==========================================  ===============================
 key             model                                       Gymnasium id
 ==============  ==========================================  ===============================
-``rgd``         Richard-Germay-Detournay, seed 002           ``DrillString-RGD-v0``
-``besselink``   Besselink, van de Wouw & Nijmeijer 2011,     ``DrillString-Besselink-v0``
-                seed 000
-``liu8dof``     Liu, Vlajic, Long & Balachandran 2013,       ``DrillString-Liu8DOF-v0``
-                seed 001 (registered when its module exists)
+``rgd``         Richard-Germay-Detournay (Germay et al.)     ``DrillString-RGD-v0``
+``besselink``   Besselink, van de Wouw & Nijmeijer 2011      ``DrillString-Besselink-v0``
+``liu8dof``     Liu, Vlajic, Long & Balachandran 2013        ``DrillString-Liu8DOF-v0``
+                (registered when its module exists)
 ==============  ==========================================  ===============================
 """
 

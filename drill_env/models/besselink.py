@@ -1,53 +1,12 @@
-"""Besselink, van de Wouw & Nijmeijer 2011 (seed 000): RGD with axial stiffness and damping.
+"""Besselink, van de Wouw & Nijmeijer 2011: RGD with axial stiffness and damping.
 
-The seed's model (its Eqs. 1-10): the BHA (mass ``M``, inertia ``I``) hangs on a string of
-axial stiffness ``K`` and torsional stiffness ``C`` whose top is **prescribed**, moving
-down at ``V_0`` and turning at ``Omega_0``; viscous friction ``D`` along the BHA::
-
-    M U'' + D U' + K (U - V_0 t) = -W,      I Phi'' + C (Phi - Omega_0 t) = -T
-
-with the RGD bit-rock law (cutting ``W^c = n a zeta eps d``, ``T^c = n a^2 eps d / 2``;
-wear flats ``W^f = n a l sigma (1 + sgn U') / 2``, ``T^f = mu gamma a W^f / 2``) and the
-regenerative delay ``d = U(t) - U(t - t_n)``, ``Phi(t) - Phi(t - t_n) = 2 pi / n``.  In the
-RGD scaling (``t* = sqrt(I/C)``, ``L* = 2 C / (eps a^2)``; :mod:`drill_env.models.rgd`)
-this is the family right-hand side :func:`drill_env.models.rgd.family_rhs` with
-
-    kappa^2 = K t*^2 / M  (axial stiffness),   xi = D t* / M  (axial damping),
-    W_hook = 0 (the string's compression carries the weight on bit),
-    inputs: top speed ``w_top = omega_0`` and top feed ``v_top = v_0`` (``x_top`` moves).
-
-The seed's axial analysis uses the *stretched* time ``s = sqrt(n psi) t`` (the fast axial
-time scale), in which ``xi_bar = xi / sqrt(n psi)``, ``kappa_bar^2 = kappa^2 / (n psi)``,
-``tau_bar_n = sqrt(n psi) t_n`` and, about the stationary motion with the rotation held
-(phase II, full contact: the wear-flat force does not vary), the characteristic
-equation is (seed Eq. 21)::
-
-    s^2 + xi_bar s + kappa_bar^2 + (1 - e^{-s tau_bar_n}) = 0
-
-(:func:`axial_P`, roots :func:`axial_roots`).  This module's parameters are those
-stretched numbers (:class:`BesselinkParams`), converted by :meth:`BesselinkParams.kappa2`
-and :meth:`BesselinkParams.xi`.
-
-Modelling choices and values the seed does not give
----------------------------------------------------
-* The wear-flat step ``(1 + sgn U')/2`` (the seed's set-valued ``1 - g``) is the
-  contact step of the RGD law in its Filippov limit: ``bit_forces``' logistic of the
-  trajectory slope ``q = v_bit / sqrt(w^2 + w_eps^2)``, ``f = logistic(k_q q)``, with a
-  steep ``k_q = 1600 rad/L*`` (``alpha* = 2 / (a k_q) = 4.9e-6 rad``): at the stationary
-  speed the step is ``3e-3 L*/t*`` wide (1e-3 of the feed), so ``f = 1`` to 1e-9 at the
-  stationary motion and the law is the seed's ``sgn U'`` for any bit speed; when the bit
-  stops turning it stands axially too (the seed's "the rock cannot be indented").
-  Doubling ``k_q`` moves the axial limit cycle's period by < 0.5 %
-  (``tests/test_model_besselink.py``).  Phase I/II, ``beta``, ``k_w``, ``w_eps``: as RGD.
-* ``n, lambda, beta, delta*, v0, omega0``: RGD's (the main rig in the seed's scaling);
-  ``psi = 200`` (the seed: "typically O(10^2 - 10^3)"); ``xi_bar = kappa_bar^2 = 0.1``,
-  the seed's example (its Figs. 4, 6, 7).  Then ``tau_bar_n = sqrt(n psi) 2 pi / (n
-  omega0) = 10.75``, between the seed's Fig. 6 delays 6 and 12: the axial equilibrium is
-  unstable and the bit falls into the axial stick-slip limit cycle whose period is
-  slightly above the delay.
-* ``torsion=False`` holds the bit speed at its initial value (the torsional equation
-  frozen): the seed's Sec. 3 analysis of the fast axial dynamics at a constant
-  rotation.  The environment uses the coupled model (``torsion=True``).
+The BHA hangs on a string of axial stiffness ``K`` and torsional stiffness ``C`` whose top
+moves down at ``V_0`` and turns at ``Omega_0``; the right-hand side is
+:func:`drill_env.models.rgd.family_rhs` with ``kappa^2``, ``xi`` from
+:class:`BesselinkParams` (the stretched-time numbers of the paper's axial analysis).
+:func:`axial_P` and :func:`axial_roots` are its axial characteristic equation (the
+paper's Eq. 21).  The derivation and the values the paper does not give are on the
+documentation page "The Besselink model" (``docs/notes/besselink.rst``).
 """
 
 from __future__ import annotations
@@ -66,7 +25,7 @@ __all__ = ["BesselinkParams", "BesselinkModel", "axial_P", "axial_roots", "axial
 
 @dataclass(frozen=True)
 class BesselinkParams:
-    """Parameters of the Besselink model: the seed's stretched axial numbers plus the
+    """Parameters of the Besselink model: the paper's stretched axial numbers plus the
     RGD ones (dimensionless; origin of each value in the module docstring)."""
 
     n_blades: int = 3  #: blades ``n``
@@ -81,8 +40,8 @@ class BesselinkParams:
     k_q: float = 1600.0  #: steepness of the contact step in the trajectory slope [rad/L*]
     k_w: float = 1e4  #: steepness of the rotation sign ``tanh(k_w w)`` [t*]
     w_eps: float = 1e-2  #: regularisation speed of the trajectory slope [1/t*]
-    eta: float = 0.0  #: torsional viscous damping (the seed has none)
-    torsion: bool = True  #: False: the bit speed is held (the seed's axial analysis)
+    eta: float = 0.0  #: torsional viscous damping (the paper has none)
+    torsion: bool = True  #: False: the bit speed is held (the paper's axial analysis)
 
     def __post_init__(self):
         _check(self, ("psi", "kappa2_bar", "lam", "delta_star", "w0", "v0", "k_q", "k_w",
@@ -142,7 +101,7 @@ class BesselinkModel(FamilyModel):
 
 
 def axial_P(s, xi_bar: float, kappa2_bar: float, tau_bar: float):
-    """The seed's axial characteristic function (Eq. 21) at stretched ``s``."""
+    """The paper's axial characteristic function (Eq. 21) at stretched ``s``."""
     s = np.asarray(s, dtype=complex)
     return s * s + xi_bar * s + kappa2_bar + 1.0 - np.exp(-s * tau_bar)
 
@@ -186,7 +145,7 @@ def axial_unstable_count(xi_bar: float, kappa2_bar: float, tau_bar: float) -> in
 
 def axial_chart(kappa2_bar_grid, tau_bar_grid, xi_bar: float) -> np.ndarray:
     """Number of unstable roots of :func:`axial_P` over ``kappa_bar^2 x tau_bar_n`` (the
-    seed's Fig. 3; 0: the axial equilibrium is stable), shape ``(len(tau), len(kappa2))``."""
+    paper's Fig. 3; 0: the axial equilibrium is stable), shape ``(len(tau), len(kappa2))``."""
     out = np.empty((len(tau_bar_grid), len(kappa2_bar_grid)), dtype=np.int64)
     for i, tb in enumerate(tau_bar_grid):
         for j, k2 in enumerate(kappa2_bar_grid):

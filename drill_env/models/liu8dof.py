@@ -1,235 +1,25 @@
 r"""Liu, Vlajic, Long, Meng & Balachandran 2013: the 8-DOF axial-torsional-lateral model.
 
-Seed 001 (*Nonlinear motions of a flexible rotor with a drill bit: stick-slip and delay
-effects*, Nonlinear Dyn 72:61-77) gives only its appendix: the energies (Eqs. 26-28,
-not printed), the cross-section (Eq. 30), the piecewise shape functions and boundary
-conditions of the drill pipe (Eqs. 31-40), Lagrange's equations (Eq. 42) and the
-stiffnesses ``k_a = 2EA/L_p``, ``k_t = 2GI_0/L_p``, ``k_b = 48EI_x/L_p^3`` (Eq. 43).  Its
-Eq. 1 (the equations of motion) and its parameter values are not in the seed: the
-equations below are derived here from the appendix's construction, and every value
-the seed does not give is listed, with its source, in the table at the end.
+Two disks (the pipe lumped at ``L_p/2``, the BHA with the bit at ``L_p``) move laterally,
+axially and in rotation under a prescribed top speed ``Omega_0`` and hook load ``H_0``.
+The derivation, the choices beyond the paper and the parameter table are on the
+documentation page "The Liu 8-DOF model" (``docs/notes/liu8dof.rst``).
 
-The model
----------
-A drill pipe of length ``L_p`` hangs from the top drive.  Disk 1 (the pipe's mass
-lumped at ``L_p/2``) and disk 2 (the BHA with the bit, at ``L_p``) each have a lateral
-position ``(x_i, y_i)`` of their centre from the hole axis, an axial position ``z_i``
-(positive down, from the unstretched reference) and a rotation angle ``phi_i``
-(unwrapped): eight degrees of freedom.  The top is held by the hook load ``H_0``
-(axially: ``EA u'(0) = H_0``, seed Eq. 32) and turned at ``Omega_0`` (torsionally:
-``theta(0, t) = Omega_0 t``, Eq. 35).  State (19, SI) and inputs::
+State (19, SI) and inputs::
 
     0-7   x1 y1 z1 phi1 x2 y2 z2 phi2      positions [m], angles [rad]
-    8-15  their rates (v.., w1, w2)        [m/s], [rad/s]
-    16    th0   top-drive angle [rad], th0' = Omega_0 (a state, so Omega_0 may change)
-    17-18 xw yw the side wall the previous blade left at the bit (lateral cutting memory)
+    8-15  their rates                       [m/s], [rad/s]
+    16    th0   top-drive angle [rad]
+    17-18 xw yw the side wall the previous blade left at the bit
     u = (Omega_0 [rad/s], H_0 [N])
-
-Derivation (Lagrange, seed Eq. 42)
-----------------------------------
-*Kinetic energy* (Eq. 26).  Disk ``i`` has mass ``m_i``, polar inertia ``J_i`` about its
-mass centre and a mass eccentricity ``e_i``: the mass centre is at ``(x_i + e_i cos
-phi_i, y_i + e_i sin phi_i, z_i)``, so::
-
-    T = sum_i 1/2 m_i [(x_i' - e_i phi_i' sin phi_i)^2 + (y_i' + e_i phi_i' cos phi_i)^2
-                       + z_i'^2] + 1/2 J_i phi_i'^2
-
-*Strain energy* (Eq. 27, 41) with the seed's shape functions.  Axial (Eq. 31-33): the
-strain of the upper half is fixed by the hook, ``u' = H_0/EA``, that of the lower half is
-``(z2 - z1)/(L_p/2)``: one spring ``k_a = 2EA/L_p`` between the disks, and the hook's
-force ``H_0`` on disk 1 (potential ``H_0 z1``).  Torsion (Eq. 34-36): two springs
-``k_t = 2GI_0/L_p``, top to disk 1 and disk 1 to disk 2.  Bending (Eq. 37-40): the seed's
-cubic (pinned at the top, ``v'' = 0`` at both ends, ``v(L_p/2) = x1``, ``v(L_p) = x2``) is
-``v = x2 z/L_p + delta psi(z)`` with ``delta = x1 - x2/2`` and ``psi = 3s - 4s^3`` (``s =
-z/L_p <= 1/2``, symmetric), the static shape of a pinned beam under a central load, so
-``1/2 int EI v''^2 dz = 1/2 k_b delta^2`` with ``k_b = 48EI_x/L_p^3`` (Eq. 43).
-
-*Geometric stiffness* (beyond the seed, needed): the seed's bending matrix ``k_b [[1,
--1/2], [-1/2, 1/4]]`` is singular -- the string pinned at the top swings as a pendulum
-(``x1 = x2/2``) with no restoring force -- and at ``L_p = 1000 m`` ``k_b = 0.059 N/m``:
-laterally a long drill string is a tensioned string, held by its axial load.  The
-second-order axial strain ``u' + v'^2/2`` of the same shape functions adds ``1/2 N
-int v'^2 dz`` per half, with the tensions ``N_a = H_0`` (upper half) and ``N_b = k_a (z2 -
-z1)`` (lower half, the elastic force itself)::
-
-    int_0^{L/2} v'^2 = (x2^2/2 + 2 x2 delta + 2.4 delta^2) / L_p   (lower half: -2 x2 delta)
-
-so, per lateral direction ``q = (q1, q2)`` (x or y), ``V_lat = 1/2 q^T K q`` with::
-
-    K11 = k_b + 2.4 (H_0 + N_b)/L_p,  K12 = -k_b/2 - (0.2 H_0 + 2.2 N_b)/L_p,
-    K22 = k_b/4 + (0.1 H_0 + 2.1 N_b)/L_p
-
-(for ``x1 = x2/2`` it is the pendulum ``(H_0 + N_b) x2^2 / (4 L_p)``).  ``N_b`` depends on
-``z``: the bending also pulls the disks together axially, ``-dV_lat/dz2 = -1/2 k_a
-G_b`` with ``G_b = sum_q (2.4 q1^2 - 4.4 q1 q2 + 2.1 q2^2)/L_p`` (and ``+`` on disk 1).
-``geometric_stiffness=False`` drops these terms (the seed's bare ``k_b``).
-
-*Gravity* (Eq. 27, ``g = 9.8 m/s^2``, buoyancy neglected as in the seed): ``-m_i g (z_i
-cos alpha_i + x_i sin alpha_i)``, with a hole inclination ``alpha_i`` at each disk (beyond
-the seed, which is vertical: ``alpha_1 = alpha_2 = 0`` recovers it; +x is the low side).
-
-*Dissipation* (Eq. 28): ``D = sum_i 1/2 [c_b (x_i'^2 + y_i'^2) + c_a z_i'^2 + c_t phi_i'^2]``
-(mud; one coefficient per motion for both disks, as in the seed).
-
-*Equations of motion.*  With ``F_x, F_y, F_z, T`` the generalised forces of a disk
-(``-dV/dq - dD/dq'`` and the contact, cutting and bit forces below), Lagrange's equations
-for the eccentric disk are ``m (x'' - e sin(phi) phi'' - e cos(phi) phi'^2) = F_x``,
-``m (y'' + e cos(phi) phi'' - e sin(phi) phi'^2) = F_y``, ``m z'' = F_z``, ``m e (-sin(phi)
-x'' + cos(phi) y'') + (J + m e^2) phi'' = T``; solved for the accelerations::
-
-    J phi''  = T + e (sin(phi) F_x - cos(phi) F_y)
-    m x''    = F_x + m e (sin(phi) phi'' + cos(phi) phi'^2)
-    m y''    = F_y + m e (-cos(phi) phi'' + sin(phi) phi'^2)
-    m z''    = F_z
-
-with, for the two disks (``k = K`` of the current tensions, ``F^w`` the wall, ``F^c`` the
-side cutting, ``W``, ``T_b`` weight and torque on bit)::
-
-    F_x1 = m1 g sin(a1) - K11 x1 - K12 x2 - c_b x1' + F^w_x1        (y: no gravity)
-    F_x2 = m2 g sin(a2) - K12 x1 - K22 x2 - c_b x2' + F^w_x2 - k_lc (x2 - xw)
-    F_z1 = m1 g cos(a1) - H_0 + k_a (z2 - z1) + k_a G_b / 2 - c_a z1' + F^w_z1
-    F_z2 = m2 g cos(a2) - k_a (z2 - z1) - k_a G_b / 2 - c_a z2' + F^w_z2 - W
-    T_1  = -k_t (phi1 - th0) + k_t (phi2 - phi1) - c_t phi1' + T^w_1
-    T_2  = -k_t (phi2 - phi1) - c_t phi2' + T^w_2 - T_b
-
-*The centrifugal and gyroscopic terms of Q.*  The seed puts "centrifugal forces" into
-the generalised forces ``Q``.  Derived from ``T`` instead, they are the ``m e phi'^2``
-terms above together with the Euler terms ``m e phi''`` and the torque ``e (sin(phi)
-F_x - cos(phi) F_y)`` they exert back on the rotation -- a centrifugal force put into
-``Q`` alone would do work that no torque pays for (the energy test below would fail).
-There is no gyroscopic moment: the shape functions give the disks translations only (no
-tilt), and the coordinates are inertial (no Coriolis terms).
-
-*Wall contact* (Fig. 2 of the paper: clearance, contact, dry friction).  Disk ``i``
-touches the wall when ``r_i = |(x_i, y_i)| > c_i`` (clearance ``c_1 = R_w1 - R_tj``: tool
-joint in the casing; ``c_2 = R_b - D_c1/2``: collars in the hole the bit cuts).  Normal
-force ``F_n = max(k_w (r - c) + c_w r', 0)`` along ``-n`` (``n = (x, y)/r``); dry friction
-at the contact point against its slip velocity ``(v_t + R phi', z')`` (``v_t = (x y' -
-y x')/r`` the centre's tangential speed, ``R`` the contact radius): ``F_f = -mu(nu) F_n
-(v_s, z')/nu`` with ``nu = sqrt(v_s^2 + z'^2 + v_f^2)`` and the static-to-kinetic
-(Stribeck) coefficient ``mu(nu) = mu_k + (mu_s - mu_k) exp(-nu/v_st)``; its tangential
-part also acts on the rotation, ``T^w = R F_ft``, its axial part is drag.  The wall
-springs are conservative, the wall damping and friction only dissipate.
-
-*Axial cutting and the regenerative delay*: the shared law and profile (no copied
-physics).  ``d = n (z2 - S(phi2))`` with ``S`` the surface the previous blade left at the
-same angle (:mod:`drill_env.sim.bottomhole`, read by the kernel under ``phi2``, written with the
-path of ``z2``); ``W, T_b`` from :func:`drill_env.sim.bitrock.bit_forces` (its phase I/II
-law, bit bounce, the gate on backward cutting) with the main rig's bit, rock and
-smoothing parameters.
-
-*Lateral cutting delay* (a documented simplification).  The bit cuts the side wall
-with its gauge: the lateral depth of cut is the bit's lateral position ``r2`` minus the
-wall ``r_w`` the previous blade left at the same bit angle, ``r_w(phi2) = r2(phi2 - P)``
-(``P = 2 pi/n``, the same blade passage as the axial delay), and the side force
-``-k_lc (r2 - r_w)`` with ``k_lc = eps h_g`` (the axial cutting's specific energy over
-an effective gauge height).  The kernel keeps one profile (the axial one), so the
-lateral delay is its first-order (Pade-0) approximation in the **angle domain**::
-
-    d r_w / d phi2 = (r2 - r_w) / P,   i.e.  r_w' = |phi2'| (r2 - r_w) / P
-
-exact in a steady whirl at low lateral frequency (``e^{-sP} ~ 1/(1 + sP)``), frozen while
-the bit sticks (no rotation, no new wall: like the axial profile) and swept backward by
-a backward-turning bit (``|phi2'|``, the profile's rule).  It is dissipative for every
-whirl (the exact delay can also pump lateral chatter, which this model cannot show),
-and it makes the bit's lateral position a slow mode: the hole "walks" back to the
-axis over ``k_lc P / (omega K22)`` (~1000 s at 60 rpm).  It acts whenever the bit turns, on or off
-bottom (the gauge stays in the hole).
-
-Choices beyond the seed (each tested in ``tests/test_model_liu8dof.py``)
------------------------------------------------------------------------
-* the eccentric-mass kinetic energy instead of centrifugal forces in ``Q`` (above);
-* the geometric (tension) stiffness (above) -- without it the lateral problem is
-  singular;
-* a J-shaped well: disk 1 in a vertical cased section, disk 2 in a 30 deg tangent
-  section, so the BHA rests on the low side and its static wall friction (``mu_s >
-  mu_k``) is the stick-slip mechanism at low drive speed; the contact point slides at
-  ``R_2 phi2'`` and the Stribeck decay removes it at high speed (the bit law alone,
-  rate independent, does not give the low/high-speed contrast the paper reports);
-* the lateral cutting memory (above); lumped masses (Eq. 29 not in the seed): each pipe
-  half gives half its mass and inertia to each end, the top quarter to the hook/drive.
-
-What it shows (measured, ``scripts/fig_liu8dof.py`` and the tests): stick-slip of the
-bit at low drive speed (stick fraction 0.40 at 20 rpm, 0.43 at 40, 0.28 at 60, 0.25 at
-90, 0.19 at 120, 0.17 at 150 rpm over the second half of 100 s from the stationary
-motion with a 5 % speed kick) and none from 180 rpm up;
-the BHA resting on the low side in contact at every speed and bouncing off it at 400
-rpm (its imbalance, ``m_2 e_2 w^2``, near its lateral weight); the pipe (free in the
-vertical casing) in backward whirl, rolling round the casing at ``-R_tj/c_1 phi1'``,
-once thrown against the wall, at drive speeds above the dry-whip threshold ``|whirl
-rate| > c_b / (mu m_1)`` (77-108 rpm for ``mu_s .. mu_k``; measured: sustained from 120
-rpm, dies at 60-90 rpm); synchronous forward whirl of the eccentric disks off the wall.
-
-Parameters (SI; the seed gives only the formulas marked *seed*)
----------------------------------------------------------------
-=====================  ==============  ====================================================
-quantity               value           source / justification
-=====================  ==============  ====================================================
-``k_a, k_t, k_b``      2EA/L, 2GI_0/L,  *seed* Eq. 43: 1.41 MN/m, 1885 N m/rad, 0.059 N/m
-                       48EI_x/L^3
-``A, I_0, I_x``        Eq. 30          *seed*: 3.405e-3 m^2, 1.188e-5 m^4, 5.94e-6 m^4
-``g``                  9.8 m/s^2       *seed*
-``L_p``                1000 m          the main rig's pipe length (Kamel et al. 2025)
-``D_p1, D_p2``         127.0, 108.6 mm 5 in drill pipe, 19.5 lb/ft (4.276 in ID); A, I_0
-                                       within 3 % of the main rig's A_p, I_p
-``E, G, rho``          207 GPa,        steel (nu = 0.305)
-                       79.3 GPa, 7850
-``R_tj``               84.1 mm         6 5/8 in tool joint (disk 1's contact radius)
-``L_b, D_c1, D_c2``    100 m, 241.3,   9 1/2 x 3 in drill collars for a 17 1/2 in hole:
-                       76.2 mm         m_BHA = 32.3 t (the main rig's 30.2 t),
-                                       J_BHA = 258.7 kg m^2
-``m_1, m_2``           13 364, 39 000  lumping (Eq. 29 not in the seed): rho A L/2;
-                       kg              m_BHA + rho A L/4
-``J_1, J_2``           46.6, 282.0     rho I_0 L/2; J_BHA + rho I_0 L/4
-                       kg m^2
-``e_1, e_2``           5, 2 mm         mass eccentricity (pipe bow, BHA/MWD imbalance):
-                                       small against the clearances (chosen)
-``c_a``                2e4 N s/m       axial mud damping: the order of the main rig's
-                                       C_ds (18 753 N s/m)
-``c_t``                20 N m s        torsional mud damping: above the laminar Couette
-                                       estimate (~2.4 N m s for the pipe and collars in
-                                       30 cP mud), the main rig's C_v is 3.75 (chosen)
-``c_b``                2e4 N s/m       lateral mud damping (chosen): the pipe's lateral
-                                       pendulum decays at c_b/2m_1 = 0.75 1/s; sets the
-                                       backward-whirl threshold c_b/(mu m_1)
-``R_w1``               242.9 mm        20 in, 94 lb/ft casing (19.124 in ID) above the
-                                       17 1/2 in hole: c_1 = 158.8 mm
-``R_b`` (hole)         0.22 m          the main rig's bit radius = hole radius at disk 2:
-                                       c_2 = 99.4 mm
-``incl_1, incl_2``     0, 30 deg       J-well: vertical cased section, BHA in a 30 deg
-                                       tangent (the seed's string is vertical: 0, 0)
-``k_w, c_w``           1e8 N/m,        lumped wall stiffness (the resting BHA penetrates
-                       3e5 N s/m       1.9 mm) and damping (ratio 0.13 / 0.08 on disks
-                                       1 / 2: inelastic impacts) (chosen)
-``mu_k1, mu_s1``       0.25, 0.35      pipe on casing: kinetic in the range of cased-hole
-                                       torque-and-drag friction factors; static/kinetic
-                                       1.4 (chosen)
-``mu_k2, mu_s2``       0.30, 0.45      collars on open hole (same reasoning; 1.5)
-``v_st``               0.3 m/s         Stribeck velocity (chosen): sets the drive speed
-                                       above which stick-slip vanishes (150-180 rpm)
-``v_f``                1e-3 m/s        friction direction regularisation (numerical)
-``h_g``                0.05 m          effective gauge height: k_lc = eps h_g = 2.25 MN/m
-``n, R_b, eps, sigma,  3, 0.22 m,      the main rig's bit and rock (Kamel et al. 2025,
-zeta, gamma, mu, l_n,  45, 45 MPa,     Tables 1-2) and smoothing constants, read by
-k_c, kv, kw``          0.8, 1.3, 0.3,  :func:`drill_env.sim.bitrock.bit_forces`
-                       1.2 mm, 37.5
-                       MN/m
-``omega_0, wob_0``     60 rpm, 60 kN   operating point (stick-slip); the main rig's
-                                       stationary WOB is 63.6 kN; v_0 = 3.08 mm/s
-=====================  ==============  ====================================================
-
-Modes at these values: torsion 0.28 and 1.46 Hz, axial (disk on disk) 1.89 Hz,
-lateral pendulum ~0.06 Hz (tension-dominated).
 
 Use
 ---
 ``Liu8DOFModel(**changes)`` takes any field of any group (:meth:`Liu8DOFParams.replace`);
 ``ModelSimulator(model)`` integrates it on the shared kernel; ``DrillString-Liu8DOF-v0``
-(:class:`drill_env.envs.drill_string.DrillStringEnv` with ``model="liu8dof"``, actions: ``Omega_0`` 0..4 ``omega_0`` and the
-hook load ``H_0`` from twice the WOB set-point to the whole weight) observes, beside the
-default entries, the pipe speed, the whirl radii over the clearances (> 1: contact) and
-the whirl rates; :meth:`Liu8DOFModel.whirl_state` (contact flag, whirl radius, rate,
-direction forward/backward per disk) reads any state (e.g. the flat ``info``),
+(:class:`drill_env.envs.drill_string.DrillStringEnv` with ``model="liu8dof"``) observes,
+beside the default entries, the pipe speed, the whirl radii over the clearances (> 1:
+contact) and the whirl rates.  :meth:`Liu8DOFModel.whirl_state` reads any state,
 :meth:`Liu8DOFModel.signals` a recording, :func:`whirl_summary` counts contact events and
 whirl turns over a record.
 
@@ -387,7 +177,7 @@ def rhs(y, t, u, S, Sp, p, f, jac, frc, want_jac):
     vx2, vy2, vz2, w2 = y[VX2], y[VY2], y[VZ2], y[W2]
     th0, xw, yw = y[TH0], y[XW], y[YW]
 
-    # lateral stiffness: bending (seed Eq. 39-41) + geometric stiffness of the axial
+    # lateral stiffness: bending (the paper's Eq. 39-41) + geometric stiffness of the axial
     # tension (H_0 above disk 1, N_b = k_a (z2 - z1) below it), V = 1/2 q^T K q
     Nb = geo * ka * (z2 - z1)
     Hg = geo * H0
@@ -401,10 +191,10 @@ def rhs(y, t, u, S, Sp, p, f, jac, frc, want_jac):
     Fy1 = -K11 * y1 - K12 * y2 - cb * vy1
     Fx2 = m2 * g * sa2 - K12 * x1 - K22 * x2 - cb * vx2 - klc * (x2 - xw)
     Fy2 = -K12 * y1 - K22 * y2 - cb * vy2 - klc * (y2 - yw)
-    # axial (the hook load H_0 holds the top: seed Eq. 32-33)
+    # axial (the hook load H_0 holds the top: the paper's Eq. 32-33)
     Fz1 = m1 * g * ca1 - H0 + ka * (z2 - z1) + fgeo - ca * vz1
     Fz2 = m2 * g * ca2 - ka * (z2 - z1) - fgeo - ca * vz2
-    # torsion (the top turns at Omega_0: seed Eq. 35-36)
+    # torsion (the top turns at Omega_0: the paper's Eq. 35-36)
     T1 = -kt * (p1 - th0) + kt * (p2 - p1) - ct * w1
     T2 = -kt * (p2 - p1) - ct * w2
     # bit-rock (shared law, shared profile)
@@ -589,7 +379,7 @@ def energy(y, u, p) -> float:
 # ----------------------------------------------------------------------------- parameters
 @dataclass(frozen=True)
 class Pipe:
-    """Drill pipe between the top drive and the BHA (seed Eq. 30, 43)."""
+    """Drill pipe between the top drive and the BHA (the paper's Eq. 30, 43)."""
 
     L_p: float = 1000.0  #: drill-pipe length [m]
     D_p1: float = 0.127  #: outer diameter [m] (5 in drill pipe)
@@ -608,17 +398,17 @@ class Pipe:
 
     @property
     def A(self) -> float:
-        """Cross-section ``pi/4 (D_p1^2 - D_p2^2)`` [m^2] (seed Eq. 30)."""
+        """Cross-section ``pi/4 (D_p1^2 - D_p2^2)`` [m^2] (the paper's Eq. 30)."""
         return math.pi / 4.0 * (self.D_p1**2 - self.D_p2**2)
 
     @property
     def I_0(self) -> float:
-        """Polar moment of area ``pi/32 (D_p1^4 - D_p2^4)`` [m^4] (seed Eq. 30)."""
+        """Polar moment of area ``pi/32 (D_p1^4 - D_p2^4)`` [m^4] (the paper's Eq. 30)."""
         return math.pi / 32.0 * (self.D_p1**4 - self.D_p2**4)
 
     @property
     def I_x(self) -> float:
-        """Second moment of area ``pi/64 (D_p1^4 - D_p2^4)`` [m^4] (seed Eq. 30)."""
+        """Second moment of area ``pi/64 (D_p1^4 - D_p2^4)`` [m^4] (the paper's Eq. 30)."""
         return math.pi / 64.0 * (self.D_p1**4 - self.D_p2**4)
 
 
@@ -640,7 +430,7 @@ class BHA:
 
 @dataclass(frozen=True)
 class Damping:
-    """Viscous mud damping on each disk (seed Eq. 28: one coefficient per motion)."""
+    """Viscous mud damping on each disk (the paper's Eq. 28: one coefficient per motion)."""
 
     c_a: float = 2.0e4  #: axial [N s/m]
     c_t: float = 20.0  #: torsional [N m s]
@@ -702,7 +492,7 @@ _GROUPS = ("pipe", "bha", "damping", "borehole", "lateral", "operation", "bit", 
 
 @dataclass(frozen=True)
 class Liu8DOFParams:
-    """All parameters of the 8-DOF model, with the seed's derived quantities.
+    """All parameters of the 8-DOF model, with the paper's derived quantities.
 
     ``replace(**changes)`` takes any field name of any group, e.g.
     ``Liu8DOFParams().replace(L_p=2000.0, e_2=0.05, mu_k2=0.2)``.
@@ -717,7 +507,7 @@ class Liu8DOFParams:
     bit: Bit = field(default_factory=Bit)
     rock: Rock = field(default_factory=Rock)
     friction: Friction = field(default_factory=Friction)
-    g: float = 9.8  #: gravity [m/s^2] (the seed's value)
+    g: float = 9.8  #: gravity [m/s^2] (the paper's value)
     geometric_stiffness: bool = True  #: the axial-tension (geometric) lateral stiffness
 
     def __post_init__(self):
@@ -756,17 +546,17 @@ class Liu8DOFParams:
     # -- seed quantities (Eq. 29, 30, 43) -----------------------------------------------
     @property
     def k_a(self) -> float:
-        """Axial stiffness of each pipe half ``2 E A / L_p`` [N/m] (seed Eq. 43)."""
+        """Axial stiffness of each pipe half ``2 E A / L_p`` [N/m] (the paper's Eq. 43)."""
         return 2.0 * self.pipe.E * self.pipe.A / self.pipe.L_p
 
     @property
     def k_t(self) -> float:
-        """Torsional stiffness of each pipe half ``2 G I_0 / L_p`` [N m/rad] (seed Eq. 43)."""
+        """Torsional stiffness of each pipe half ``2 G I_0 / L_p`` [N m/rad] (the paper's Eq. 43)."""
         return 2.0 * self.pipe.G * self.pipe.I_0 / self.pipe.L_p
 
     @property
     def k_b(self) -> float:
-        """Bending stiffness ``48 E I_x / L_p^3`` [N/m] (seed Eq. 43)."""
+        """Bending stiffness ``48 E I_x / L_p^3`` [N/m] (the paper's Eq. 43)."""
         return 48.0 * self.pipe.E * self.pipe.I_x / self.pipe.L_p**3
 
     @property

@@ -1,19 +1,11 @@
-"""Richard-Germay-Detournay: the dimensionless 2-DOF axial-torsional model (seed 002).
+"""Richard-Germay-Detournay: the dimensionless 2-DOF axial-torsional model
+(Germay, Detournay et al.).
 
-The model (seed 002, after Richard, Germay & Detournay 2007)::
-
-    u'' = psi (W_0 - W),        phi'' + phi = T_0 - T
-
-for the bit's axial and angular perturbations ``u``, ``phi`` of the steady motion, with
-a rate-independent bit-rock law and the regenerative, state-dependent delay ``t_n``
-(the time the bit took to turn the last blade spacing ``2 pi / n``).
-
-Scaling (the seed's): time ``t* = sqrt(I/C)`` (``I`` polar inertia, ``C`` torsional
-stiffness of the string), length ``L* = 2 C / (eps a^2)`` (``eps`` intrinsic specific
-energy, ``a`` bit radius); forces in units of ``zeta eps a L*``, torques in units of
-``C``, so that the cutting parts are ``W^c = T^c = d`` with ``d = n delta_n`` the depth
-of cut of all blades (``L*``).  All quantities of this module are in these units
-(time ``t*``, length ``L*``, angles rad).
+The bit's axial and angular perturbations of the steady motion, with a rate-independent
+bit-rock law and the regenerative, state-dependent delay.  All quantities are in the
+model's scaling (time ``t*``, length ``L*``, angles rad).  The scaling, the mapping onto
+:func:`drill_env.sim.bitrock.bit_forces`, the regularisation and the parameter values are
+on the documentation page "The RGD model" (``docs/notes/rgd.rst``).
 
 State and inputs (one right-hand side, :func:`family_rhs`, serves this model and
 :mod:`drill_env.models.besselink`)::
@@ -21,76 +13,7 @@ State and inputs (one right-hand side, :func:`family_rhs`, serves this model and
     0 x_bit    bit axial position (down) [L*]     3 w          bit speed [1/t*]
     1 v_bit    bit axial velocity [L*/t*]         4 x_top      top axial position [L*]
     2 theta    bit angle (unwrapped) [rad]        5 theta_top  top angle [rad]
-
-    x_bit'' = psi (W_hook - W) + kappa^2 (x_top - x_bit) - xi v_bit
-    w'      = (theta_top - theta) - T - eta w
-    x_top'  = v_top,   theta_top' = w_top           u = (w_top, v_top, W_hook)
-
-RGD is ``kappa^2 = xi = 0`` (the weight on bit is the hook's ``W_hook = W_0``; ``x_top``
-is then decoupled: it integrates the feed set-point ``v_top`` as a reference) and
-``eta = 0``; the top turns at ``w_top = omega_0``.
-
-Bit-rock law: :func:`drill_env.sim.bitrock.bit_forces`, parameter mapping
-----------------------------------------------------------------------
-The seed's law is ``W = n (delta_n + W^f_n)``, ``T = n (delta_n + beta W^f_n)``,
-``W^f_n = lambda sat((alpha + Theta + alpha*) / (2 alpha*)) sat(n delta_n / delta*)``.
-``bit_forces`` (``WOB = zeta eps R_b d + WOB_f``, ``TOB = eps R_b^2 d / 2 + gamma mu R_b
-WOB_f f_w / 2``; ``WOB_f = k_c d`` in phase I, ``R_b sigma l f(q)`` in phase II) gives
-it with the packed values (:func:`pack_family`)::
-
-    R_b = 1, eps = 2, zeta = 1/2     -> W^c = T^c = d
-    l = 1, sigma = n lambda          -> phase-II contact n lambda f(q)
-    k_c = n lambda / delta*          -> d* = R_b sigma l / k_c = delta*:
-                                        phase I/II is the seed's sat(n delta_n / delta*)
-    gamma = 2 beta, mu = 1           -> T^f = beta W^f f_w(w)
-    f(q) = logistic(k_q q + b_q)     -> the direction sat (below)
-    f_w(w) = tanh(k_w w)  (b_w = 0)  -> the sign of the rotation (stick)
-    gate = 1                         -> a blade turning backward does not cut
-
-*The direction sat.*  ``alpha`` is the inclination of the cutter trajectory on the rock,
-``tan alpha = V / (a Omega)``; ``Theta`` the wear-flat inclination, ``alpha*`` the rock's
-angle of the contact transition.  The argument passed to ``bit_forces`` as its "bit
-velocity" is the **trajectory slope** ``q = v_bit / sqrt(w^2 + w_eps^2)`` (axial advance
-per radian, ``L*/rad``; ``alpha ~ q / a`` with ``a = R_b / L*`` the bit radius in ``L*``),
-and the sat is replaced by the logistic of the same centre and the same slope at the
-centre, ``sat(x) ~ logistic(4 (x - 1/2))``::
-
-    k_q = 2 / (a alpha*),     b_q = 2 Theta / alpha*
-
-(:meth:`RGDParams.k_q`, :meth:`RGDParams.b_q`).  So the contact force depends on both
-velocities as the seed's does: in the seed's characteristic equation ``v = (v0 / omega0)
-kappa`` (see :func:`seed_coefficients`).  When the bit stops turning, ``q`` runs to
-``+-v_bit / w_eps`` and the law becomes a steep step in the axial velocity: the
-Filippov stick of the seed (the bit stands axially and torsionally, the contact force
-anywhere in ``[0, n lambda]``), regularised by ``w_eps``.
-
-Regularisation choices (documented and tested, ``tests/test_model_rgd.py``): the
-logistic for the direction sat (tails: 0.12 where the sat is 0 or 1), ``k_w = 1e4 t*``
-(a stuck bit creeps below ~1e-4 of ``omega_0``), ``w_eps = 1e-2 / t*`` (the axial
-Filippov step has a width ``w_eps / k_q ~ 3e-3 L*/t*``, 1e-3 of the feed).  Halving
-``w_eps`` and doubling ``k_w`` change the stick-slip period and the peak bit speed by
-less than 2 %.  The phase-I/II switch is the seed's sat exactly (``bit_forces`` keeps
-the direction factor in phase II only: in phase I the contact ``k_c d`` does not depend
-on the direction, a difference only where ``d < delta*`` and ``f < 1``).
-
-Parameter values (the seed gives none)
---------------------------------------
-``n, psi, lambda, v0, omega0, delta*, a`` are the main rig's (Kamel et al. 2025, Tables
-1-2: ``I = J = 135 kg m^2``, ``C = K = 937.2 N m/rad``, ``M = m_a = 50 142 kg``, ``a =
-R_b = 0.22 m``, ``eps = sigma = 45 MPa``, ``zeta = 0.8``, ``l = 3.6 mm``, ``d* = 0.95 mm``,
-120 rpm, 7 mm/s) in the seed's scaling: ``t* = 0.380 s``, ``L* = 0.861 mm``, ``psi =
-22.7``, ``lambda = 1.74``, ``v0 = 3.09``, ``omega0 = 4.77``, ``delta* = 1.10``, ``a = 256``.
-``beta = mu gamma zeta = 0.31`` likewise.  The contact transition (not in the rig's law,
-which is the steep Filippov limit): ``alpha* = 2.5e-3 rad`` (the helix inclination at the
-stationary motion, ``v0/(a omega0) = 2.53e-3``) and ``Theta = 0``, which puts the
-stationary contact at ``f = 0.88`` on the transition: the seed's regime of two weakly
-unstable roots near ``+-i`` (``+7e-4 +- 1.01 i``, all others stable).
-
-Validation (``tests/test_model_rgd.py``): the seed's characteristic function ``P(s)``
-(:func:`seed_P`, with :func:`seed_coefficients`) vanishes at the roots of the kernel's
-own linearisation; its rightmost roots predict the growth/decay of small perturbations
-on both sides of the stability boundary (``beta``); the slow quasi-periodic transient
-of the seed's Fig. 3 (``scripts/fig_rgd.py``).
+    u = (w_top, v_top, W_hook)
 """
 
 from __future__ import annotations
@@ -227,7 +150,7 @@ def _check(obj, positive=(), nonnegative=()):
 
 @dataclass(frozen=True)
 class RGDParams:
-    """Parameters of the RGD model (dimensionless, the seed's scaling; values and
+    """Parameters of the RGD model (dimensionless, the paper's scaling; values and
     their origin in the module docstring)."""
 
     n_blades: int = 3  #: blades ``n``
@@ -242,7 +165,7 @@ class RGDParams:
     v0: float = 3.09  #: stationary feed (rate of penetration) set-point
     k_w: float = 1e4  #: steepness of the rotation sign ``tanh(k_w w)`` [t*]
     w_eps: float = 1e-2  #: regularisation speed of the trajectory slope [1/t*]
-    eta: float = 0.0  #: torsional viscous damping (the seed has none)
+    eta: float = 0.0  #: torsional viscous damping (the paper has none)
 
     def __post_init__(self):
         _check(self, ("psi", "lam", "delta_star", "alpha_star", "a", "w0", "v0", "k_w",
@@ -371,10 +294,10 @@ class RGDModel(FamilyModel):
 
 
 def seed_coefficients(model: FamilyModel) -> dict:
-    """The seed's ``kappa, v, chi`` (and ``n, tau, psi, beta, v0, omega0``) of the law
+    """The paper's ``kappa, v, chi`` (and ``n, tau, psi, beta, v0, omega0``) of the law
     ``bit_forces`` implements, at the stationary motion of ``model``.
 
-    The seed's contact force per blade is linearised as ``delta W^f_n = chi
+    The paper's contact force per blade is linearised as ``delta W^f_n = chi
     delta(delta_n) + t_n0 (kappa u' - v phi')``, so ``chi = dWOB_f/dd`` (the depth slope;
     > 0 in phase I), ``kappa = (dWOB/dq) (dq/dv) / (n t_n0)``, ``v = -(dWOB/dq) (dq/dw) /
     (n t_n0)`` (``= (v0/omega0) kappa`` for the trajectory-slope argument).  The
@@ -396,7 +319,7 @@ def seed_coefficients(model: FamilyModel) -> dict:
 
 
 def seed_P(s, n, tau, psi, beta, kappa, v, chi, v0, w0):
-    """The seed's characteristic function ``P(s)`` (its Eq. 1), for complex ``s``."""
+    """The paper's characteristic function ``P(s)`` (its Eq. 1), for complex ``s``."""
     s = np.asarray(s, dtype=complex)
     E = 1.0 - np.exp(-s * tau)
     r = v0 / w0

@@ -1,5 +1,10 @@
 """Right-hand side and integrator of the 14-state rig model (numba kernels).
 
+:func:`rhs_core` and its analytic banded Jacobian, :func:`apply_inputs` (the semi-active
+absorber law) and :func:`advance` (adaptive ROS34PW2 steps).  The equations, the choices
+beyond the paper and the integrator's design are on the documentation pages "The model"
+and "Numerics" (``docs/model.md``, ``docs/notes/dynamics.rst``).
+
 State vector ``y`` (SI; axial positions positive down, ordered so that the
 Jacobian is banded with 3 sub- and 2 super-diagonals)::
 
@@ -12,69 +17,7 @@ Jacobian is banded with 3 sub- and 2 super-diagonals)::
     6 v_a    BHA velocity [m/s]                  13 I_m    table armature current [A]
 
 plus the bottom-hole profile (:mod:`drill_env.sim.bottomhole`).  Inputs
-``u = (V_CD [V], V_c [V], K_mr [N/m], C_mr [N s/m])``.  The equations are those
-of ``MODEL.md`` (positions measured from the unstretched reference, so every
-spring force is stiffness times relative position)::
-
-    L_c I' = V_c - R_m I - K_m n_dw w_dw
-    J_dw,eff w_dw' = F_hook R_dw/N + n_dw K_m I - T_fr tanh(w_dw / w_brake)
-    F_hook = K_s max(x_top - th_dw R_dw/N, 0),  K_s = N E_s A / (L_o + th_dw R_dw/N)
-    m_top v_top' = m_top g - F_hook - C_ds (v_top - v_a) - k_ds (x_top - x_a)
-    m_a v_a' = m_a g - C_ds (v_a - v_top) - k_ds (x_a - x_top) - F_mr
-    m_bit v_bit' = m_bit g + F_mr - WOB,   F_mr = C_mr (v_a - v_bit) + K_mr (x_a - x_bit)
-    L_i I_m' = V_CD - R_mo I_m - K_mo n_o w_rt
-    J_rt,eff w_rt' = n_o K_mo I_m - K (th_rt - th) - C_rt w_rt
-    J w' = -C_v w - K (th - th_rt) - TOB
-    d = n (x_bit - S(th))       (WOB, TOB from :mod:`drill_env.sim.bitrock`)
-
-Choices beyond the paper: the drill line cannot push (slack line carries no
-force); the drum brake is Coulomb friction regularised with ``w_brake``; each drive
-may limit its armature current (``Drawworks.I_max_dw``, ``RotaryTable.I_max_rt``; none
-by default, 1.5 kA under the ``field`` preset): where the voltage would push ``|I|``
-past ``I_max`` faster than the drive's current loop closes the gap (``tau_i``), the
-loop applies the voltage of ``I' = (+-I_max - I) / tau_i`` instead
-(:func:`current_limit`), so the motor torque stays within
-``K n I_max``; and the MRE-F spring is *semi-active*: a change of ``K_mr`` never raises the energy
-stored in the spring, ``F_mr = C_mr (v_a - v_bit) + K_mr (x_a - x_bit - z0)``
-with the anchor ``z0`` moved at every *stiffening* so that the spring force is
-continuous (the incremental law ``dF_k/dt = K_mr(t) (v_a - v_bit)``), while a
-*softening* keeps the elastic deflection, so the force drops with ``K_mr``
-(:func:`apply_inputs`).  (With ``F = K(t) x`` throughout, a jump from 0.001 % --
-0.84 m of static compression under the WOB -- to 100 % would create 6e9 N out of
-nothing; with force-continuous softening, soften-under-load/stiffen-unloaded
-switching pumps energy into the bit.)  With ``K_mr`` held, as in the paper,
-``z0 = 0`` and the law is the paper's.
-
-Without absorber (``Absorber.rigid``, the 4-DOF rig of ``RigParams.rig4dof``) the
-bit is rigid on the BHA: ``(m_a + m_bit) v_a' = (m_a + m_bit) g - C_ds (v_a - v_top)
-- k_ds (x_a - x_top) - WOB`` and ``v_bit' = v_a'``; ``K_mr``, ``C_mr`` are ignored
-(:func:`rhs_core`).
-
-Integrator
-----------
-ROS34PW2, the four-stage Rosenbrock-W method of Rang & Angermann (BIT 45, 2005):
-third order with an embedded second-order solution, L-stable and stiffly
-accurate, and a W-method (its order does not depend on the Jacobian being
-exact).  Each step solves four linear systems with the one matrix
-``I - gamma h J`` (``gamma = 0.4359``), ``J`` being the analytic Jacobian at the
-step start (the bit-rock slopes included), so the stiff local terms -- the
-paper's friction smoothing (local eigenvalues down to about -1e7 1/s), the
-absorber's bit-on-absorber mode (1.3 kHz at 100 %) and the regularised drum
-brake -- are treated implicitly and the step follows the slow dynamics, not
-them; modes far above ``1/h`` are damped (L-stability) instead of being
-resolved.  The tests show the metrics converge under step halving and the
-trajectories agree with scipy's Radau.  (The two-stage ROS2 of Verwer et al.,
-tried first, needs about twice the steps for the same accuracy: its error
-estimate is first order.)
-
-One step costs four right-hand sides, one Jacobian and one 8x8 tridiagonal
-factorisation: the six position states obey ``x' = v`` exactly and are
-eliminated from the stage equations, which leaves the chain ``I - w_dw - v_top -
-v_a - v_bit - w - w_rt - I_m`` (no pivoting: the matrix has the mechanical
-``M + gamma h C + (gamma h)^2 K`` pattern; a vanishing pivot is reported as
-divergence).  The step adapts to the embedded error estimate (see
-:func:`advance`).  Inputs are held within a step; the drawworks start-up ramp is
-evaluated at each stage time with its time derivative in the stage equations.
+``u = (V_CD [V], V_c [V], K_mr [N/m], C_mr [N s/m])``.
 """
 
 from __future__ import annotations

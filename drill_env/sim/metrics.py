@@ -29,8 +29,7 @@ RMS deviation (``rms_deviation``)
     ``sqrt( (1/T) * int (1 - x/ref)^2 dt )``: one term of the SI alone, used to
     report the torsional or axial % reductions.  By construction
     ``SI^2 = alpha * rms_w^2 + (1 - alpha) * rms_v^2``.
-Stick detection (``stick_mask``, ``stick_fraction``, ``stick_onsets``,
-``stick_slip_period``)
+Stick detection (``stick_mask``, ``stick_fraction``, ``stick_onsets``, ``stick_slip_period``)
     The bit is *stuck* where ``w < threshold * wd`` (default 1 % of the
     set-point).  An exact ``w == 0`` test is wrong because the smoothed
     (regularised) friction law lets the bit creep at about 1e-5 rad/s during

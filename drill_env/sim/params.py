@@ -426,7 +426,7 @@ class RigParams:
 
     @classmethod
     def thesis(cls, **changes) -> "RigParams":
-        """The 4-DOF rig with the parameters of Eliyathamby's 2016 thesis (seed 003).
+        """The 4-DOF rig with the parameters of Eliyathamby's 2016 thesis (Eliyathamby 2016).
 
         The thesis ("Dynamic analysis of stick-slip and bit bounce in oilwell
         drillstring") models the Kamel rig without absorber; this is

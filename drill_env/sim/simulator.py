@@ -179,15 +179,15 @@ class Scenario:
     Ranges (checked at construction, :data:`WD_RPM_RANGE` ...; the values are real
     numbers, not bools or strings):
 
-    ==========  ================================  ======  ===========================
-    field       range                             unit    paper units
-    ==========  ================================  ======  ===========================
-    ``wd``      10 .. 400 rpm                     rad/s   ``wd_rpm``
-    ``vd``      0.5 .. 30 mm/s                    m/s     ``vd_mm_s``
-    ``k_frac``  ``Absorber.K_frac_min`` .. 1      -       ``kmr_pct`` 0.001 .. 100 %
-    ``c_frac``  ``Absorber.C_frac_min`` .. 1      -       ``cmr_pct`` 1 .. 100 %
-    ``rock_gap``  0 .. 10                         m
-    ==========  ================================  ======  ===========================
+    ============  ================================  ======  ===========================
+    field         range                             unit    paper units
+    ============  ================================  ======  ===========================
+    ``wd``        10 .. 400 rpm                     rad/s   ``wd_rpm``
+    ``vd``        0.5 .. 30 mm/s                    m/s     ``vd_mm_s``
+    ``k_frac``    ``Absorber.K_frac_min`` .. 1      -       ``kmr_pct`` 0.001 .. 100 %
+    ``c_frac``    ``Absorber.C_frac_min`` .. 1      -       ``cmr_pct`` 1 .. 100 %
+    ``rock_gap``  0 .. 10                           m       -
+    ============  ================================  ======  ===========================
     """
 
     wd: float = 120 * RPM

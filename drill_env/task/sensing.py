@@ -2,19 +2,19 @@
 "field"`` (an argument of :class:`~drill_env.envs.drill_string.DrillStringEnv` and of the native vector
 env, implemented here over the ``N`` rows of a :class:`~drill_env.task.rig.DrillCore`).
 
-=========  ===========================================================================
-preset     what the controller observes (and how the actuators respond)
-=========  ===========================================================================
-``full``   every entry of :data:`drill_env.task.rig.OBS_SPEC`, exact, at the control rate
-           (the default; today's ``obs="full"``, bit for bit)
-``surface`` the entries a rig measures or knows at the surface, exact (today's
-           ``obs="surface"``, bit for bit)
-``field``  the surface entries at the control rate with sensor noise; the downhole
-           entries only through mud-pulse MWD telemetry (sampled once per frame with
-           sensor noise, quantised, late, frames lost at random: the last frame that
-           arrived is held); one extra entry ``mwd_age``; actuator dynamics on
-           (:class:`FieldSensing`)
-=========  ===========================================================================
+===========  ===========================================================================
+preset       what the controller observes (and how the actuators respond)
+===========  ===========================================================================
+``full``     every entry of :data:`drill_env.task.rig.OBS_SPEC`, exact, at the control rate
+             (the default; today's ``obs="full"``, bit for bit)
+``surface``  the entries a rig measures or knows at the surface, exact (today's
+             ``obs="surface"``, bit for bit)
+``field``    the surface entries at the control rate with sensor noise; the downhole
+             entries only through mud-pulse MWD telemetry (sampled once per frame with
+             sensor noise, quantised, late, frames lost at random: the last frame that
+             arrived is held); one extra entry ``mwd_age``; actuator dynamics on
+             (:class:`FieldSensing`)
+===========  ===========================================================================
 
 The ``field`` defaults (:class:`FieldSensing`; every field can be changed by passing
 ``sensing=FieldSensing(...)`` or ``FieldSensing().replace(...)``):
@@ -51,8 +51,8 @@ field                  default     source / derivation
                                    sub, magnetometer, accelerometer) per sample, 2 %
                                    of the operating value (assumption)
 ``actuator_tau``       (0, 0,      first-order lag [s] of ``V_CD, V_c, K_mr, C_mr``:
-                       0.03, 0.03) the MR fluid itself responds in about a millisecond,
-                                   a large MR device's field in tens of ms (coil
+                       0.03,       the MR fluid itself responds in about a millisecond,
+                       0.03)       a large MR device's field in tens of ms (coil
                                    inductance and eddy currents; Yang, Spencer, Carlson
                                    & Sain 2002, "Large-scale MR fluid dampers: modeling
                                    and dynamic performance considerations", Eng.
@@ -114,7 +114,7 @@ physical signals (``agents.controllers.base.Measurements`` in mode ``"field"`` r
 keys                    value
 ======================  ==============================================================
 ``meas_<k>``, ``k`` in  the surface measurement: ``w_rt``, ``surface_torque``, ``I_m``,
-:data:`SURFACE_SIGNALS` ``hook_load``, ``w_dw``, ``x_top`` are the noisy observation
+``SURFACE_SIGNALS``     ``hook_load``, ``w_dw``, ``x_top`` are the noisy observation
 (but ``t``)             entries in SI (``centre + scale * entry``, so exactly what the
                         observation shows); ``motor_torque = K_mo n_o I_m`` from the
                         measured current (a drive computes its torque so); ``v_top``
