@@ -28,6 +28,10 @@ API_DIR = "api"
 API_PACKAGES = ("drill_env", "agents")
 API_SKIP = ("agents.cli",)
 
+#: the main rig's id, whose page also carries the notes moved out of the env's docstring
+MAIN_ID = "DrillString-v0"
+MOVED_ENV_NOTES = "_moved/env_docstring.md"
+
 _ROLE = re.compile(r"(?<![`\w]):(\w+(?::\w+)?):`")
 
 
@@ -55,6 +59,12 @@ def _demote(text: str, levels: int = 1) -> str:
     """Markdown headings one level down (the page's title is the only ``#``)."""
     return re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + levels) + " ", text,
                   flags=re.M)
+
+
+def _under(text: str, top: int) -> str:
+    """Markdown headings shifted so that the highest one is at level ``top``."""
+    levels = [len(m) for m in re.findall(r"^(#+) ", text, flags=re.M)]
+    return _demote(text, top - min(levels)) if levels and min(levels) < top else text
 
 
 def _rst_block(text: str) -> str:
@@ -119,6 +129,9 @@ def env_page(env_id: str) -> str:
         from drill_env.envs.drill_string import DrillStringEnv
 
         lines += [_docstring_block(DrillStringEnv)]
+        moved = DOCS / MOVED_ENV_NOTES
+        if env_id == MAIN_ID and moved.exists():  # the env docstring's former paragraphs
+            lines += ["## Notes", "", _under(_myst(moved.read_text()), 3), ""]
     lines += ["", "```{note}", "This page is generated from the registry and the docstrings "
               "by `docs/gen_env_pages.py`; edit the docstrings, not the page.", "```", ""]
     return "\n".join(lines)

@@ -92,3 +92,17 @@ def test_cli_reference_covers_every_command():
     page = gen.cli_page()
     for name in modules:
         assert f":module: agents.cli.{name}\n   :func: build_parser" in page
+
+
+def test_main_env_page_carries_the_moved_docstring_notes(tmp_path, monkeypatch):
+    """The paragraphs moved out of the env's docstring (docs/_moved/env_docstring.md) are
+    placed on the main rig's page, under its headings; the other pages do not repeat them."""
+    gen = _gen_env_pages()
+    monkeypatch.setattr(gen, "DOCS", tmp_path)
+    (tmp_path / "_moved").mkdir()
+    (tmp_path / "_moved" / "env_docstring.md").write_text(
+        "# Why the absorber law\n\nSee :class:`drill_env.sim.params.Absorber`.\n")
+    page = gen.env_page(gen.MAIN_ID)
+    assert "## Notes\n\n### Why the absorber law" in page
+    assert "{class}`drill_env.sim.params.Absorber`" in page
+    assert "Why the absorber law" not in gen.env_page("DrillString-Absorber-v0")
