@@ -1,18 +1,9 @@
 """LQR and LQG baselines: a discrete LQR on the **torsional subsystem** of the
 linearised rig, acting through a motor-torque command on the rotary table.
 
-Why a torsional design
-----------------------
-The previous design (``control.dlqr`` on the full 66-state delay-lifted model of
-:meth:`drill_env.analysis.linear.LinearModel.lifted`, both surface voltages as inputs) had
-to stabilise the unstable 3.95 Hz BHA/bit axial mode (``+3.864 + 24.85i`` 1/s at
-120 rpm, 7 mm/s, absorber 100 %/100 %) through the surface voltages.  That needs
-gains of 1e6-1e7 V per metre of axial state; from fully developed stick-slip the
-commands saturate and the bit bounces (60 s SI_bha 11.1, off bottom 20 %, vs 0.838
-open loop).  The surface actuators cannot sensibly act on that mode; they can act
-on the torsional (stick-slip) motion.  So both controllers are designed on the
-part of the plant the rotary table reaches and leave the drawworks at its nominal
-voltage.
+Why the design is torsional, the closed-loop eigenvalues and what the controllers do on
+the nonlinear rig: the documentation page "The LQR and LQG baselines"
+(``docs/notes/lqr.rst``).
 
 Design model (:func:`design_lqr`)
 ---------------------------------
@@ -64,41 +55,6 @@ control sample, tuning): process noise on ``dTOB`` (white) std ``force_frac`` =
 ``drift_frac`` = 5 % of ``TOB_op``; measurement noise std 0.5 % of ``w_op`` on
 ``w_rt`` and 1 % of ``TOB_op`` on the surface torque.  The table-motor current is
 not used by the filter (it only enters the torque drive).
-
-Eigenvalues (:func:`closed_loop_eigenvalues`)
----------------------------------------------
-``model="design"``: ``eig(A - B K)`` on the 4-state torsional model (and, for the
-LQG, the estimator's ``eig(A_a - L C_a)``): all inside the unit circle.
-``model="full"``: the same controller (the torque drive written as its linear
-map on ``I_m``, ``w_rt``, motor and surface torque) closed around the full
-reduced delay-lifted model (:meth:`LinearModel.lifted`, ``substeps=16``, the
-``V_CD`` column), for the LQG with the filter's states: this closed loop is
-**unstable** -- it keeps the BHA/bit axial root (``|lam|`` ~ 1.21, ``s`` ~ +3.86 1/s),
-which no surface torsional controller moves (its row of the bit torque is the
-only coupling, and the table cannot reach the axial mode).  The torsional roots are
-damped.  Said plainly: neither controller stabilises the linearised steady
-drilling at the default point; they damp the torsional motion, which is what
-keeps the nonlinear rig out of stick-slip.
-
-Default scenario: LQR design ``|lam|`` 0.984 (``s`` = -0.33, -0.73 +- 3.00i,
--1.42 1/s), the LQG's estimator 0.980 (``-0.40``, ``-5.4 +- 8.0i``, ``-7.4`` 1/s);
-on the full lifted model the torsional root goes from ``-0.008 + 2.593i`` to
-``-0.82 + 3.07i`` (LQR) / ``-0.77 + 3.09i`` (LQG) while ``+3.863 + 24.85i`` stays.
-
-What it does on the nonlinear rig (seed 0, ``agents.controllers.runner``)
---------------------------------------------------------------------------
-* critical scenario (120 rpm, 7 mm/s, 100 %/100 %, steady start = fully developed
-  stick-slip), 60 s (``scripts/benchmark.py``): SI_bha LQR 0.758, LQG 0.758, no
-  stick, on bottom, vs open loop 0.838 (stick 7.2 %); z_torque 0.746.  25 s:
-  0.767 / 0.768 vs 0.827.  The remaining SI is the axial bit bounce, which the
-  torsional loop cannot reach.  Over the benchmark suite the SI_bha is below open
-  loop everywhere except ``high_speed`` (0.650 vs 0.609, where open loop does not
-  stick either).
-* started **on the equilibrium** of the critical scenario: neither holds it (SI
-  0.717 vs 0.728 open loop, SSI 0.14 vs 0.53): the axial root is unstable on the
-  linear closed loop too.  (The former full-model LQR held it, SI 0.006, but failed
-  from stick-slip, SI 11.)
-* a stable point (0.4 %/100 %, 10 s): SI 0.0069 for both vs 0.0102 open loop.
 """
 
 from __future__ import annotations

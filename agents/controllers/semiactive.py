@@ -38,6 +38,9 @@ constants tuned once on the training box, :func:`tune`):
   on-off rule ``C = C_max`` if ``(f_des - f) f > 0`` else ``C_min`` with ``f = C s``
   the damper's present force (``mode="dyke"``).
 
+The tuning run and the benchmark results: the documentation page "The semi-active
+classics" (``docs/notes/semiactive.rst``).
+
 Downhole-local measurements (:data:`DOWNHOLE_SIGNALS`)
 ------------------------------------------------------
 The absorber's controller runs in the tool at the absorber; it reads, through
@@ -92,36 +95,6 @@ arithmetic mean alone; a terminated episode counts as SI 1000).  Command (about 
 on one core of a loaded machine)::
 
     NUMBA_NUM_THREADS=1 python -m agents.controllers.semiactive --tune
-
-which prints the grids and the winners; the winners are the dataclass defaults.  The
-run (score; per-scenario SIs in the log):
-
-==================  =========================================  ======  ==============
-law                 grid (``c_max`` 100 % throughout)          best    score (others)
-==================  =========================================  ======  ==============
-fixed (reference)   K {0.2, 0.3} % at C 100 %                  0.2     4.84 (6.28)
-skyhook             K {0.2, 0.3} % x C_min {1, 25} %           0.2/25  5.32 (6.55-12.2)
-groundhook          K {0.2, 0.3} % x C_min {1, 25} %           0.2/25  5.39 (5.44-7.1)
-onoff               K {0.2, 0.3} x C_min {1, 25}; K 0.6/0.2    0.2/25  5.47 (6.8-8.2)
-clipped_optimal     K 0.3 % x r {0.01, 1, 100}; K 0.2 % x r 1  0.2/1   5.81 (6.5-10.2)
-==================  =========================================  ======  ==============
-
-(An earlier pass of the skyhook grid at K 0.1 % scored 6.1-9.2; clipped-optimal at
-K 0.2 % / r 100 scored 9.2, one episode terminated.)  The stiffness decides most of
-it: K 0.2 % beats K 0.3 % under every law, and on the box the held K 0.2 % / C 100 %
-absorber (4.84) beats every switching law at the same stiffness (5.3-5.8): the
-classic laws, designed for a sprung mass on a road, add nothing to a soft, fully
-damped absorber here.  Everything is chaotic: one episode per scenario and point, so
-differences of ~10 % in the score are within the noise.
-
-On the benchmark suite (``scripts/benchmark.py``, 60 s, K = 5 starts, at 165f4ed) the
-laws tie with the held absorber and with each other: SI (BHA) suite mean
-``soft_torque_fixed`` 0.417 [0.401, 0.433], skyhook 0.419 [0.404, 0.435],
-clipped-optimal 0.423 [0.407, 0.438], on-off 0.447 [0.424, 0.469], groundhook 0.452
-[0.429, 0.476], against ``fixed_absorber`` (nominal voltages) 0.566 [0.558, 0.575] and
-the oracle ``soft_torque_absorber`` 0.333 [0.304, 0.366]; the switching laws raise the
-bit's SI (skyhook 0.72, clipped-optimal 0.86, on-off 0.81, groundhook 0.48, held 0.34):
-switching the damper of a soft spring shakes the 120 kg bit.
 
 Per-step code is Python float arithmetic and :mod:`drill_env._support.fixedla` fixed-order
 products (no BLAS/LAPACK): the same action bits on every CPU.  The clipped-optimal
