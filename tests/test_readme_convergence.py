@@ -1,5 +1,5 @@
 """The README's convergence block is generated (``python scripts/convergence.py
---update-readme README.md``): its default-rung figures must be what the simulator
+--update-readme docs/numerics.md``): its default-rung figures must be what the simulator
 computes now.  A converged cell must agree within a third of its tolerance (it does on
 any machine: that is what converged means); a chaotic cell (the median of the default's
 four starts, printed with the spread of the tight rungs and their perturbed starts) must
@@ -34,7 +34,7 @@ def _parse(cell: str):
 
 @pytest.fixture(scope="module")
 def block_rows():
-    text = docblocks.read_block((ROOT / "README.md").read_text(), "convergence")
+    text = docblocks.read_block((ROOT / "docs/numerics.md").read_text(), "convergence")
     rows = {}
     for line in text.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]

@@ -14,9 +14,9 @@ NUM = re.compile(r"[-+−]?\d+(?:\.\d+)?")
 
 def test_readme_results_block_is_current():
     mod = importlib.import_module('agents.cli.results')
-    readme = docblocks.read_block((ROOT / "README.md").read_text(), mod.BLOCK)
+    readme = docblocks.read_block((ROOT / "docs/results.md").read_text(), mod.BLOCK)
     fresh = mod.block(mod.rows())
-    hint = "README results block is stale: python scripts/results.py --update-readme README.md"
+    hint = "README results block is stale: python scripts/results.py --update-readme docs/results.md"
     assert NUM.sub("#", readme) == NUM.sub("#", fresh), hint
     for a, b in zip(NUM.findall(readme), NUM.findall(fresh)):
         x, y = (float(v.replace("−", "-")) for v in (a, b))

@@ -39,9 +39,17 @@ import shutil
 import re
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
+import gymnasium  # noqa: F401  (its logger sets the warning filter that the next line refines)
+
 from drill_env.sim.options import OptionError, check_int, check_real
+
+#: the benchmark and its tools run the ``-v0`` ids on purpose (the shipped policies and the
+#: leaderboard's episodes are theirs): Gymnasium's "out of date, consider v1" note is noise here
+warnings.filterwarnings("ignore", message=r".*DrillString\S*-v0 is out of date",
+                        category=DeprecationWarning)
 
 __all__ = ["check_outputs", "check_number", "check_count", "check_range", "writing",
            "write_text", "RowWriter", "OutputError", "run", "fail", "HelpFormatter",

@@ -3,7 +3,7 @@ integrator settings (hanging start, 150 s, window [60, 150] s), written as the r
 the ``results`` block of the README.
 
     python scripts/results.py                          # print the rows
-    python scripts/results.py --update-readme README.md
+    python scripts/results.py --update-readme docs/results.md
 
 ``tests/test_readme_results.py`` recomputes the rows and compares them with the README.
 """

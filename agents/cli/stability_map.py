@@ -136,7 +136,9 @@ def main(argv=None) -> int:
         if not 2 <= getattr(args, name) <= MAX_GRID:
             ap.error(f"--{name.replace('_', '-')} must be in [2, {MAX_GRID}], got "
                      f"{getattr(args, name)}")
-    from drill_env.sim.simulator import VD_MM_S_RANGE, WD_RPM_RANGE
+    from drill_env.sim.options import OPTIONS
+
+    WD_RPM_RANGE, VD_MM_S_RANGE = OPTIONS["wd_rpm"].range, OPTIONS["vd_mm_s"].range
 
     args.wd_range = _cli.check_range(ap, "--wd-range", args.wd_range, *WD_RPM_RANGE, "rpm")
     args.vd_range = _cli.check_range(ap, "--vd-range", args.vd_range, *VD_MM_S_RANGE, "mm/s")
