@@ -1,5 +1,5 @@
 """Episode hashes of every registered env id, recorded before the env-layer redesign
-(issue 15) so that ``tests/test_env_layer.py`` can show the episodes did not change.
+(issue 15) so that ``tests/envs/test_env_layer.py`` can show the episodes did not change.
 
 Each run hashes, step by step, the observation (float32 bytes), the reward, the
 ``terminated``/``truncated`` flags and the numeric ``info`` entries that both the

@@ -1,4 +1,4 @@
-"""Worker of ``tests/test_reproducible.py``: short chaotic episodes of every registered
+"""Worker of ``tests/support/test_reproducible.py``: short chaotic episodes of every registered
 ``DrillString*`` env id and every classical controller, hashed.
 
 Run as a script in a subprocess (the test sets ``OPENBLAS_CORETYPE``,

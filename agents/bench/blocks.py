@@ -8,7 +8,7 @@ A page (``docs/benchmark/leaderboard.md``, ``docs/benchmark/field.md``,
 provenance line, the figure and the leaderboard.  The metadata sits beside the page in
 ``<page stem>.meta.json`` (:func:`meta_path`), one entry per block name: the SHA-256 of
 the body, the SHA-256 of every input file, the protocol and the full provenance -- what
-``tests/test_readme_generated.py`` recomputes.  A main-track run may also write the top
+``tests/bench/test_generated_pages.py`` recomputes.  A main-track run may also write the top
 rows into another page's ``<!-- leaderboard-top:start -->`` block (the README), its
 body's hash recorded in the same JSON under ``leaderboard-top``.
 """

@@ -24,7 +24,7 @@ track ``leaderboard-field``), the metadata (body hash, input files' hashes, prot
 provenance) into ``<PAGE stem>.meta.json`` beside it and the interval figure into
 ``<PAGE stem>.png``; ``--readme-top README`` also writes the top rows into README's
 ``<!-- leaderboard-top:start -->`` block (:mod:`agents.bench.blocks`;
-``tests/test_readme_generated.py`` checks them).
+``tests/bench/test_generated_pages.py`` checks them).
 
 Examples (from the repository root)::
 

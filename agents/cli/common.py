@@ -24,7 +24,7 @@ of a traceback for a user error.
 * :class:`HelpFormatter` / :class:`RawDescriptionHelpFormatter` -- every option's help
   states its default: a help that does not mention one gets ``(default: VALUE)``
   appended, or ``(off by default)`` for an on/off flag; an option whose default is
-  computed later (``None``) must say it in its own words (``tests/test_script_help.py``
+  computed later (``None``) must say it in its own words (``tests/cli/test_script_help.py``
   checks every script).
 
 The scripts import it as ``_cli`` (their own folder is ``sys.path[0]``).

@@ -5,7 +5,7 @@ the ``results`` block of the README.
     python scripts/results.py                          # print the rows
     python scripts/results.py --update-readme docs/results.md
 
-``tests/test_readme_results.py`` recomputes the rows and compares them with the README.
+``tests/cli/test_results_page.py`` recomputes the rows and compares them with the README.
 """
 
 from __future__ import annotations

@@ -76,7 +76,7 @@ no rock or bit-wear parameter is read.  The controllers run with ``obs="full"``
 because :class:`~agents.controllers.base.Measurements` has no downhole-only mode (``"surface"``
 hides exactly these signals); :meth:`SemiActiveAbsorber.local` then keeps only
 :data:`DOWNHOLE_SIGNALS` of what it returns, so a signal outside the set cannot be
-used by mistake (``tests/test_semiactive.py`` feeds a dict with only these signals).
+used by mistake (``tests/controllers/test_semiactive.py`` feeds a dict with only these signals).
 The clipped-optimal design uses the set-points ``w_d``, ``V_d`` (programmed) and the
 nominal rock and bit of :class:`~drill_env.sim.params.RigParams` (the tool does not know
 the formation), never the episode's rock.

@@ -4,7 +4,7 @@
 #       -conf agents/hyperparams/ppo.yml        (pip install -e ".[interop]"; or -v0)
 # The zoo keys hyperparameters by env id, so the DrillString-v1 mapping repeats the
 # DrillString-v0 one (the project reads files without YAML anchors/aliases;
-# tests/test_interop.py keeps the two equal); scripts/train.py reads the v0 mapping.
+# tests/envs/test_interop.py keeps the two equal); scripts/train.py reads the v0 mapping.
 # (--algo ppo_lstm in the zoo for the recurrent_ppo*.yml files).  The DrillString-v0
 # mapping holds only keys the zoo knows: the algorithm's keyword arguments, n_envs,
 # n_timesteps, policy, normalize (VecNormalize kwargs, saved with the model; the zoo sets

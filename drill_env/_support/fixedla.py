@@ -27,7 +27,7 @@ trajectory.  Everything that feeds a trajectory therefore uses the pieces here:
 
 Design-time scalar code (parameter derivations, the controllers' designs) still calls
 Python's ``math`` (the C library) in places; its results enter a trajectory only as
-start values and gains, and ``tests/test_reproducible.py`` checks the hashes with
+start values and gains, and ``tests/support/test_reproducible.py`` checks the hashes with
 glibc's FMA variants hidden.
 """
 

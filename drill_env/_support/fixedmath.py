@@ -17,7 +17,7 @@ a degree-5 rational approximation), ``log`` (e_log.c), the ``sin``/``cos`` kerne
 33-bit parts (exact for ``|x| < 2^20 pi/2``, beyond which the reduction loses accuracy
 gracefully), ``tanh`` from ``expm1`` (s_tanh.c); ``log10`` and ``10^x`` carry the
 product by ``ln 10`` in two parts (Dekker's exact product) and are exact at the powers of
-ten.  Accuracy against the C library (``tests/test_fixedmath.py``, ~3 x 10^4 arguments
+ten.  Accuracy against the C library (``tests/support/test_fixedmath.py``, ~3 x 10^4 arguments
 each): within 1 ulp for ``exp``, ``log``, ``exp10``; 2 ulp for ``sin``, ``cos``,
 ``cosh``, ``log10``, ``expm1``; 4 ulp for ``tanh`` (3 measured).
 

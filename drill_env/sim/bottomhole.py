@@ -12,7 +12,7 @@ end points, is written into the cells whose centres it swept.  The write of the
 last swept cell is held back ("pending") until the blade has passed the next
 centre, so that the interpolation always reads two values of the previous pass.
 
-Choices (documented, tested in ``tests/test_profile.py``):
+Choices (documented, tested in ``tests/sim/test_bottomhole.py``):
 
 * Bit bounce keeps the deepest cut: a cell becomes ``max(old, path)``, so while
   the bit is off bottom (above the rock) the surface is unchanged.

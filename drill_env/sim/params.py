@@ -6,7 +6,7 @@ Every quantity is SI.  Parameters are frozen dataclasses grouped by subsystem;
 the drill-line stiffness for a line length, the nominal motor voltages for a
 set-point, the critical depth of cut ``d*``).
 
-Choices the paper leaves open (documented here, tested in ``tests/test_params.py``):
+Choices the paper leaves open (documented here, tested in ``tests/sim/test_params.py``):
 
 * ``A_p`` and ``I_p`` are chosen so that the paper's formulas reproduce its own
   table: ``m_pipe = rho_b A_p L_p = 28 054.5 kg`` and ``k_ds = E_p A_p / L_p =
@@ -296,7 +296,7 @@ class RigParams:
         th_rt``, plus the hoisting and motor states).  Every other parameter is the
         Kamel 2025 table's; keywords change any of them (as :meth:`replace`).  It
         reproduces the main model with a very stiff, damped absorber
-        (``tests/test_rig4dof.py``).  :meth:`thesis` is the thesis's own
+        (``tests/envs/test_rig4dof.py``).  :meth:`thesis` is the thesis's own
         parameter set.
         """
         return cls().replace(rigid=True, **changes)
@@ -362,7 +362,7 @@ class RigParams:
           the lump); its runs start on bottom, the scenarios here the Kamel way
           (hanging, lowered by the ``tanh`` ramp).  It integrates by Runge-Kutta.
 
-        **Its findings** (``tests/test_rig4dof.py``): at 120 (rpm) the bit bounces
+        **Its findings** (``tests/envs/test_rig4dof.py``): at 120 (rpm) the bit bounces
         on the formation at first, then sticks and slips; at 180 the vibration is
         reduced.  Both parameter sets do that at 7 mm/s (the thesis's magnitudes --
         a steady bit velocity of 0.4 mm/s, a depth of cut up to 35 mm -- fit

@@ -11,8 +11,8 @@
   ``GymWrapper(<native vector env>)`` (made with ``autoreset_mode=DISABLED``, the mode
   TorchRL wants: see :data:`DISABLED`) for every registered id, and a TorchRL rollout
   across episode ends; ``make_vec(id, vectorization_mode="vector_entry_point")`` for
-  every id.  (Gymnasium's and SB3's ``check_env`` of every id are in tests/test_env.py,
-  tests/test_models_env.py and tests/test_model_liu8dof.py.)
+  every id.  (Gymnasium's and SB3's ``check_env`` of every id are in tests/envs/test_drill_string.py,
+  tests/models/test_model_envs.py and tests/models/test_liu8dof.py.)
 
 The zoo and TorchRL parts skip (with the reason) without ``rl_zoo3``/``torchrl``: they
 are the ``interop`` extra, ``pip install -e ".[test,interop]"``.
@@ -39,7 +39,7 @@ from agents.rl import train_config, training
 from drill_env.models import ENV_IDS as MODEL_IDS
 from drill_env.envs.registration import ENV_IDS as RIG_IDS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 HYPER = ROOT / "agents" / "hyperparams"
 FILES = sorted(HYPER.glob("*.yml"))
 ALL_IDS = list(RIG_IDS) + list(MODEL_IDS)

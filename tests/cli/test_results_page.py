@@ -8,7 +8,7 @@ from pathlib import Path
 
 from agents.cli import docblocks
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NUM = re.compile(r"[-+−]?\d+(?:\.\d+)?")
 
 

@@ -26,7 +26,7 @@ from agents.bench import runs as bench_runs
 from agents.controllers import registry
 from agents.controllers.base import Controller
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "benchmark.py"
 
 REQUIRED = ("controller", "kind", "scenario", "held_out", "si_bha", "si_bit", "ssi",
@@ -509,7 +509,7 @@ def test_register_policy_hook(tmp_path, monkeypatch):
     (tmp_path / "ppo_x.vecnormalize.pkl").write_bytes(b"")
     (tmp_path / "ppo_x.json").write_text('{"obs": "surface"}')
     reports = []
-    # not in a manifest: refused (policies are code, see tests/test_policy_trust.py)
+    # not in a manifest: refused (policies are code, see tests/rl/test_policy_trust.py)
     assert registry.discover_policies(tmp_path, report=reports.append) == []
     assert "ppo_x" not in registry.REGISTRY and "not listed" in reports[0]
     registry.update_manifest(tmp_path, sorted(tmp_path.iterdir()))

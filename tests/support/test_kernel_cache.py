@@ -11,7 +11,7 @@ import pytest
 
 from drill_env._support import kernel_cache as kc
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _tree(tmp_path):

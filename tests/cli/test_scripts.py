@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SIMULATE = ROOT / "scripts" / "simulate.py"
 
 METRIC_KEYS = ("si_bha", "si_bit", "ssi", "stick_fraction", "stick_period_s",

@@ -21,7 +21,7 @@ from drill_env.sim import cache, simulator
 from drill_env.sim import dynamics as dyn
 from drill_env.sim.simulator import Scenario, steady_start
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SETTLE = 0.4  #: a short start keeps the recomputations cheap (the checks do not care)
 SC = Scenario.paper(wd_rpm=117.0)  # a scenario no other test caches
 

@@ -28,7 +28,7 @@ import pytest
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.envs.registration import ENV_IDS_V1, SEEDED_START
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MAIN_V1 = tuple(ENV_IDS_V1)
 VARIANT_V1 = tuple(k for k in ("DrillString-RGD-v1", "DrillString-Besselink-v1",
                                "DrillString-Liu8DOF-v1") if k in gym.registry)

@@ -17,7 +17,7 @@ yaml = pytest.importorskip("yaml")
 from agents.rl import training, tuning  # noqa: E402
 from agents.sweep import init_ray  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 HYPER = ROOT / "agents" / "hyperparams"
 TIMESTEPS, EVAL_FREQ = 256, 128
 #: a PPO that updates within a few hundred env steps; the eval scenarios of test_sb3

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "absorber_grid.py"
 COLUMNS = ("kmr_pct", "cmr_pct", "si_bha", "si_bit", "rms_w", "rms_v_bha", "rms_v_bit", "ssi",
            "stick_fraction", "off_bottom_fraction", "rop_mm_s", "wall_s")

@@ -15,7 +15,7 @@ import pytest
 
 from agents.cli import docblocks
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NUM = r"[-+]?[0-9.]+(?:e[-+]?[0-9]+)?"
 
 

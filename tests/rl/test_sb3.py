@@ -26,7 +26,7 @@ from drill_env.envs.vector import DrillStringVectorEnv  # noqa: E402
 
 torch.set_num_threads(1)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TRAIN = ROOT / "scripts" / "train.py"
 EVALUATE = ROOT / "scripts" / "evaluate.py"
 HYPER = ROOT / "agents" / "hyperparams"

@@ -20,7 +20,7 @@ from agents import sweep
 from agents.sweep import table as sweep_table
 from agents.sweep import Spec, SpecError, SweepError, init_ray, read_table, run_sweep
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "sweep.py"
 
 #: small specs of every kind of point (short runs: the numbers, not the physics)

@@ -1,5 +1,5 @@
 """The fixed-arithmetic elementary functions (:mod:`drill_env._support.fixedmath`): accurate, and
-the only ones the kernels call (``tests/test_reproducible.py`` reads the kernels' IR)."""
+the only ones the kernels call (``tests/support/test_reproducible.py`` reads the kernels' IR)."""
 
 import math
 

@@ -278,7 +278,7 @@ def test_composite_beats_fixed_absorber_critical(name):
 
 def test_no_blas_on_the_per_step_paths():
     """The laws' per-step methods use no BLAS/LAPACK (numpy's ``@``/``dot``/``linalg``
-    pick a CPU-dependent kernel); the same pattern as tests/test_reproducible.py."""
+    pick a CPU-dependent kernel); the same pattern as tests/support/test_reproducible.py."""
     import inspect
     import re
 

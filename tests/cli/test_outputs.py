@@ -24,7 +24,7 @@ import pytest
 
 from agents.cli import common as _cli
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CLI = sorted(p.stem for p in (ROOT / "agents" / "cli").glob("*.py")
              if p.stem not in ("__init__", "common", "args", "docblocks"))
 #: the benchmark's own output handling belongs to agents/cli/benchmark.py's tests

@@ -47,7 +47,7 @@ import pytest
 from agents.bench import blocks
 from agents.bench.provenance import file_hashes, inputs_sha256
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "benchmark.py"
 README = ROOT / "README.md"
 PAGE = ROOT / "docs" / "benchmark" / "leaderboard.md"

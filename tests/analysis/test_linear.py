@@ -21,7 +21,7 @@ from drill_env.analysis.linear import (OUTPUT_NAMES, _generator, _newton, absorb
 from drill_env.sim.bottomhole import read_surface  # noqa: E402
 from drill_env.sim.simulator import Inputs, Scenario, Simulator, equilibrium_state, operating_point
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # the full (reduced=False) models below are used on purpose (physical states)
 pytestmark = pytest.mark.filterwarnings("ignore::drill_env.analysis.linear.StructuralModesWarning")

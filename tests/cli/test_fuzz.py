@@ -10,7 +10,7 @@ would be valid but expensive, such as a steady start or a long settle, are kept 
 the draws).  Bounded: ``max_examples`` per test, the whole file ~1 min on 2 cores.
 
 ``FUZZ_COUNTS`` tallies the campaign (inputs, refusals, tracebacks, hangs);
-``python -m pytest tests/test_fuzz.py -n 0 -s`` prints it at the end.
+``python -m pytest tests/cli/test_fuzz.py -n 0 -s`` prints it at the end.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from drill_env.envs.drill_string import DrillStringEnv
 from drill_env.sim.params import RigParams
 from drill_env.sim.simulator import Scenario
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = ROOT / "scripts"
 FUZZ_COUNTS = {"inputs": 0, "accepted": 0, "refused": 0, "tracebacks": 0, "hangs": 0}
 #: ``DRILL_FUZZ_SCALE=k`` multiplies every ``max_examples`` (a longer, random campaign)

@@ -27,7 +27,7 @@ import pytest
 from drill_env.sim import dynamics as dyn
 from drill_env.sim.simulator import Scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SEEDS, STEPS = 24, 10
 COMPARED = ("si_bit", "si_bha", "off_bottom_fraction")
 

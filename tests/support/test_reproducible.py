@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 WORKER = ROOT / "tests" / "repro_worker.py"
 #: the machine variants: name -> environment settings (None: unset)
 VARIANTS = {

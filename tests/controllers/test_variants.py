@@ -88,7 +88,7 @@ def test_benchmark_variants_table(tmp_path):
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "benchmark.py"
+    path = Path(__file__).resolve().parents[2] / "scripts" / "benchmark.py"
     bench = importlib.import_module("agents.cli.benchmark")
     out = tmp_path / "o"
     assert bench.main(["--quick", "--controllers", "open_loop", "--variants", "--out",

@@ -30,7 +30,7 @@ import pytest
 
 from agents.controllers import registry
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 BENCHMARK = ROOT / "scripts" / "benchmark.py"
 EVALUATE = ROOT / "scripts" / "evaluate.py"
 SHIPPED = ("ppo_residual_rock", "ppo_residual_rock_s1", "ppo_residual_rock_s2",

@@ -8,7 +8,7 @@ import drill_env  # noqa: F401  (registers the ids)
 from agents.controllers import registry
 from agents.controllers.mpc import DEFAULT_RATE, MPCController, MPCLQGController
 from chaos_util import clearly_below, kicked_metrics, mean_se
-from test_agents_lqr import OpenLoop, make  # the same env and open-loop reference
+from test_lqr import OpenLoop, make  # the same env and open-loop reference
 
 
 def _actions(env, ctrl, seed=0):
