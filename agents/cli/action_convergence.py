@@ -39,7 +39,6 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -103,17 +102,14 @@ def run_window(seed: int, n_steps: int, dt: float, tol: float, kick: bool = Fals
     return out
 
 
-def run_all(seeds: int, n_steps: int, rungs, workers: int = 1) -> dict:
+def run_all(seeds: int, n_steps: int, rungs, workers: int = 1, journal: Path | None = None) -> dict:
     """Every window at every rung and, at the last rung (the reference), from the
-    kicked start: ``{"rungs": [[window, ...] per rung], "kicked": [window, ...]}``."""
+    kicked start: ``{"rungs": [[window, ...] per rung], "kicked": [window, ...]}``; with
+    ``journal`` each window is kept as it completes (:func:`convergence.journalled_map`)."""
     cps = tuple(c for c in CHECKPOINTS if c < n_steps) + (n_steps,)
     jobs = [(s, n_steps, dt, tol, False, cps) for dt, tol in rungs for s in range(seeds)]
     jobs += [(s, n_steps, *rungs[-1], True, cps) for s in range(seeds)]
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as ex:
-            res = list(ex.map(run_window, *zip(*jobs)))
-    else:
-        res = [run_window(*j) for j in jobs]
+    res = convergence.journalled_map(run_window, jobs, workers, journal, pool=workers > 1)
     return {"rungs": [res[i * seeds:(i + 1) * seeds] for i in range(len(rungs))],
             "kicked": res[len(rungs) * seeds:], "checkpoints": cps,
             "ladder": [list(r) for r in rungs]}
@@ -170,17 +166,19 @@ def main(argv=None) -> int:
     seeds = _cli.check_count(ap, "--seeds", a.seeds, 2, 10_000)
     steps = _cli.check_count(ap, "--steps", a.steps, 1, 100_000)
     workers = _cli.check_count(ap, "--workers", a.workers, 1, 1024)
+    journal = a.out / "actions.journal.jsonl"  # the windows done so far (resumable)
     _cli.check_outputs(ap, ("--out", a.out, "dir"), ("--out", a.out / "actions.json", "file"),
-                       ("--out", a.out / "actions.md", "file"))
+                       ("--out", a.out / "actions.md", "file"), ("--out", journal, "file", "resume"))
     t0 = time.perf_counter()
     rungs = tuple(convergence.LADDER) + (REFERENCE,)
-    run = run_all(seeds, steps, rungs, workers)
+    run = run_all(seeds, steps, rungs, workers, journal)
     wall = time.perf_counter() - t0
     _cli.write_text("--out", a.out / "actions.json", json.dumps(run, indent=1, default=float))
     md = (f"{seeds} windows of {steps} uniform random actions against the reference "
           f"(dt {REFERENCE[0]:g}, tol {REFERENCE[1]:g}); errors "
           f"in units of each metric's tolerance\n\n" + table(run) + "\n")
     _cli.write_text("--out", a.out / "actions.md", md)
+    journal.unlink(missing_ok=True)  # the whole run is in actions.json now
     print(md)
     print(f"{seeds} windows x {len(rungs) + 1} runs in {wall:.0f} s; tables in "
           f"{a.out}")

@@ -56,7 +56,7 @@ import os
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from agents.cli import common as _cli
@@ -128,6 +128,88 @@ def _close(a: float, b: float, metric: str, frac: float = 1.0) -> bool:
     if metric == "stick" and abs(a - b) <= STICK_ABS * frac:
         return True
     return abs(a - b) <= tol * max(abs(b), 1e-12)
+
+
+# -- results kept as they complete ------------------------------------------------------
+def _encode(o):
+    """``o`` as plain JSON, losslessly: tuples and dicts with non-string keys tagged."""
+    if isinstance(o, dict):
+        if all(isinstance(k, str) for k in o):
+            return {k: _encode(v) for k, v in o.items()}
+        return {"__map__": [[_encode(k), _encode(v)] for k, v in o.items()]}
+    if isinstance(o, tuple):
+        return {"__tuple__": [_encode(v) for v in o]}
+    if isinstance(o, list):
+        return [_encode(v) for v in o]
+    return o.item() if hasattr(o, "item") and not isinstance(o, (str, bytes)) else o
+
+
+def _decode(o):
+    """The inverse of :func:`_encode`."""
+    if isinstance(o, dict):
+        if set(o) == {"__map__"}:
+            return {_decode(k): _decode(v) for k, v in o["__map__"]}
+        if set(o) == {"__tuple__"}:
+            return tuple(_decode(v) for v in o["__tuple__"])
+        return {k: _decode(v) for k, v in o.items()}
+    if isinstance(o, list):
+        return [_decode(v) for v in o]
+    return o
+
+
+def journalled_map(fn, jobs: list[tuple], workers: int, journal: Path | None = None,
+                   pool: bool = True) -> list:
+    """``[fn(*job) for job in jobs]``, on a pool of ``workers`` processes (``pool``) or in
+    this process.  With ``journal`` (a JSON-lines file, named ``--out`` in errors) each
+    result is appended as soon as it completes, and a run of the same jobs on the same
+    code (:func:`drill_env._support.kernel_cache.source_hash`) reuses the results the
+    file holds: an interrupted run keeps its work and the next one resumes it."""
+    from drill_env._support.kernel_cache import source_hash
+
+    code = source_hash()
+    keys = [json.dumps(_encode(tuple(j))) for j in jobs]
+    wanted, done = set(keys), {}
+    if journal is not None and journal.is_file():
+        for line in journal.read_text().splitlines():
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                continue  # a line cut short by a crash
+            if isinstance(rec, dict) and rec.get("code") == code and rec.get("job") in wanted:
+                done[rec["job"]] = _decode(rec["result"])
+        if done:
+            print(f"{journal}: {len(done)} of {len(jobs)} results kept from an earlier run",
+                  file=sys.stderr)
+    out = [done.get(k) for k in keys]
+    todo = [i for i, k in enumerate(keys) if k not in done]
+    with _cli.writing("--out", journal) if journal is not None else _nothing() as _:
+        fh = open(journal, "a") if journal is not None else None
+        try:
+            def keep(i, r):
+                out[i] = r
+                if fh is not None:
+                    fh.write(json.dumps({"code": code, "job": keys[i], "result": _encode(r)},
+                                        default=float) + "\n")
+                    fh.flush()
+
+            if pool and todo:
+                with ProcessPoolExecutor(workers) as ex:
+                    futures = {ex.submit(fn, *jobs[i]): i for i in todo}
+                    for f in as_completed(futures):
+                        keep(futures[f], f.result())
+            else:
+                for i in todo:
+                    keep(i, fn(*jobs[i]))
+        finally:
+            if fh is not None:
+                fh.close()
+    return out
+
+
+def _nothing():
+    import contextlib
+
+    return contextlib.nullcontext()
 
 
 def judge(runs: list[dict], perturbed: list[dict] = (),
@@ -365,9 +447,10 @@ def main(argv=None) -> int:
             docblocks.read_block(a.update_readme.read_text(), BLOCK)
         except (OSError, ValueError) as exc:
             ap.error(f"--update-readme {a.update_readme}: {exc}")
+    journal = a.out / "convergence.journal.jsonl"  # the points done so far (resumable)
     _cli.check_outputs(ap, ("--out", a.out, "dir"), ("--update-readme", a.update_readme, "file"),
                        *(("--out", a.out / f"convergence.{ext}", "file")
-                         for ext in ("json", "md", "png")))
+                         for ext in ("json", "md", "png")), ("--out", journal, "file", "resume"))
     ladder = QUICK_LADDER if a.quick else LADDER
     t0 = time.perf_counter()
     if a.from_json is not None:
@@ -386,8 +469,7 @@ def main(argv=None) -> int:
         jobs = [(n, dt, tol, 0.0) for n in names for dt, tol in ladder]
         jobs += [(n, *rung, g) for n in names for rung in (ladder[-2], ladder[0])
                  for g in PERTURB_NM]
-        with ProcessPoolExecutor(a.workers) as ex:
-            out = list(ex.map(run_point, *zip(*jobs)))
+        out = journalled_map(run_point, jobs, a.workers, journal)
         runs = {n: [r for r in out if r["point"] == n and r["gap_nm"] == 0.0] for n in names}
         perturbed, perturbed_default = (
             {n: [r for r in out if r["point"] == n and r["gap_nm"] != 0.0
@@ -409,6 +491,7 @@ def main(argv=None) -> int:
     _cli.write_text("--out", a.out / "convergence.md", md)
     with _cli.writing("--out", a.out / "convergence.png"):
         plot(results, runs, ladder, a.out / "convergence.png")
+    journal.unlink(missing_ok=True)  # the whole run is in convergence.json now
     n_fail = sum(1 for v in results.values() if "error" not in v
                  for w in WINDOWS for m in METRICS if not v[w][m]["rungs"][0]["pass"])
     n_conv = sum(1 for v in results.values() if "error" not in v

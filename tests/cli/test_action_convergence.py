@@ -95,3 +95,37 @@ def test_the_default_follows_the_random_windows(ac, run):
         e = _errors(ac, run, run["rungs"][0], m)
         assert np.median(e) <= 0.1, (m, np.median(e))
         assert np.mean(e > 1.0) <= 0.10, (m, np.sort(e)[-3:])
+
+
+def _flaky(x, fail_at, calls):
+    """``x`` squared as a result with int keys and tuples; raises at ``fail_at`` and
+    counts its calls in the file ``calls`` (one line per call)."""
+    with open(calls, "a") as fh:
+        fh.write(f"{x}\n")
+    if x == fail_at:
+        raise KeyboardInterrupt
+    return {"metrics": {x: (float(x) ** 0.5, x * x)}, "t": x / 3.0}
+
+
+def test_an_interrupted_run_keeps_its_results_and_the_next_one_resumes(tmp_path):
+    """``convergence.journalled_map`` appends each result as it completes: interrupted
+    after three of six jobs, the journal holds those three (exactly, int keys and tuples
+    included), and the next run computes only the other three."""
+    from agents.cli import convergence
+
+    journal, calls = tmp_path / "j.jsonl", tmp_path / "calls"
+    jobs = [(x, 3, str(calls)) for x in range(6)]
+    with pytest.raises(KeyboardInterrupt):
+        convergence.journalled_map(_flaky, jobs, 1, journal, pool=False)
+    assert len(journal.read_text().splitlines()) == 3
+    calls.write_text("")
+    jobs_after = [(x, -1, str(calls)) for x in range(6)]  # other jobs: nothing reused
+    fresh = convergence.journalled_map(_flaky, jobs_after, 1, None, pool=False)
+    calls.write_text("")
+    with open(journal, "a") as fh:
+        fh.write('{"code": "cut sh')  # a line cut short by a crash is skipped
+    resumed = convergence.journalled_map(_flaky, [(x, 3, str(calls)) for x in range(3)]
+                                         + [(x, -1, str(calls)) for x in range(3, 6)],
+                                         1, journal, pool=False)
+    assert calls.read_text().split() == ["3", "4", "5"]  # 0-2 came from the journal
+    assert resumed == fresh and resumed[1] == {"metrics": {1: (1.0, 1)}, "t": 1 / 3.0}

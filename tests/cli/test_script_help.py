@@ -125,3 +125,26 @@ def test_checker_catches_a_missing_default_a_stale_default_and_a_missing_unit():
     ap.add_argument("--fast", action="store_true", help="go fast")  # gets "off by default"
     ap.add_argument("--k", type=float, default=1e-5, help="tolerance")  # gets the default
     assert set(help_problems(ap)) == {"--out", "--n", "--wd-rpm", "--mode"}
+
+
+def test_every_script_is_an_installed_command():
+    """``[project.scripts]`` installs ``drill-env-<name>`` for every ``scripts/<name>.py``,
+    each the ``entry`` of ``agents.cli.<name>``; three of them answer ``--help`` as
+    installed commands (in a subprocess, from another folder)."""
+    import shutil
+    import subprocess
+    import tomllib
+
+    table = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    want = {f"drill-env-{n.replace('_', '-')}": f"agents.cli.{n}:entry" for n in NAMES}
+    assert table == want
+    for target in table.values():
+        mod, func = target.split(":")
+        assert callable(getattr(importlib.import_module(mod), func))
+    for cmd in ("drill-env-benchmark", "drill-env-simulate", "drill-env-train"):
+        exe = shutil.which(cmd)
+        if exe is None:
+            pytest.skip(f"{cmd} is not installed (pip install -e .)")
+        r = subprocess.run([exe, "--help"], capture_output=True, text=True, cwd="/",
+                           timeout=300)
+        assert r.returncode == 0 and r.stdout.startswith("usage: "), (cmd, r.stderr[-500:])
