@@ -41,7 +41,7 @@ two sides of the piecewise map); the action is then clipped to the exact normali
 rate and range, so every commanded action is inside both.
 
 The QP (condensed, built once per design)
-----------------------------------------
+-----------------------------------------
 Horizon ``N``, decision ``v = (dT_0 .. dT_{N-1}) / (u_frac TOB_op)`` (scaled to
 order one).  Cost ``sum_{k=1}^{N-1} x_k' Q x_k + x_N' P x_N + sum_k dT_k' R dT_k``
 with the LQR's Bryson weights (``Q``, ``R`` of :func:`~agents.controllers.lqr.design_lqr` with this

@@ -132,9 +132,9 @@ class Scenario:
     Ranges (checked at construction by :func:`drill_env.sim.options.check_scenario`
     against :data:`drill_env.sim.options.OPTIONS`, in SI; the values are real numbers,
     not bools or strings): the paper-unit options below, ``k_frac``, ``c_frac`` from
-    ``Absorber.K_frac_min``, ``C_frac_min`` to 1.
+    ``Absorber.K_frac_min``, ``C_frac_min`` to 1::
 
-    {bounds}
+        {bounds}
     """
 
     wd: float = 120 * RPM
@@ -195,7 +195,7 @@ class Scenario:
 
 if Scenario.__doc__:  # the bounds generated from the option table (None under python -OO)
     Scenario.__doc__ = Scenario.__doc__.replace("{bounds}", bounds_table(
-        ("wd_rpm", "vd_mm_s", "kmr_pct", "cmr_pct", "rock_gap")).replace("\n", "\n    "))
+        ("wd_rpm", "vd_mm_s", "kmr_pct", "cmr_pct", "rock_gap")).replace("\n", "\n        "))
 
 
 @dataclass
