@@ -44,7 +44,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
-import csv
 import json
 import shlex
 import sys
@@ -61,14 +60,23 @@ from agents.rl.training import (ALGO_CHOICES, DEFAULT_EVAL, ENV_ID, META_KEYS, a
                                 resolve_config, save_model, train)
 
 
-def write_eval_csv(rows, path: Path) -> None:
-    if not rows:
-        return
-    cols = list(rows[0])
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=cols)
-        w.writeheader()
-        w.writerows(rows)
+class EvalCsv:
+    """``eval.csv`` written as the evaluations come (``write(row)``, the callback's
+    ``on_eval``): an interrupted or failed training keeps the rows done.  The columns
+    are the first row's (``env_steps, wall_s, train_wall_s, mean_si, si_<scenario>``)."""
+
+    def __init__(self, path: Path):
+        self.path, self._out = Path(path), None
+
+    def write(self, row: dict) -> None:
+        if self._out is None:
+            self._out = _cli.RowWriter("--out", self.path, list(row)).__enter__()
+        self._out.write(row)
+
+    def close(self) -> None:
+        if self._out is not None:
+            self._out.__exit__(None, None, None)
+            self._out = None
 
 
 def plot_curves(rows, path: Path, title: str) -> None:
@@ -135,7 +143,12 @@ def main(argv=None) -> int:
             print("note: the progress bar needs tqdm and rich (pip install rich)", flush=True)
             progress = False
 
-    res = train(cfg, a.algo, a.seed, timesteps, out, progress=progress)
+    eval_csv = EvalCsv(out / "eval.csv")  # each evaluation's row as it completes
+    try:
+        res = train(cfg, a.algo, a.seed, timesteps, out, progress=progress,
+                    on_eval=eval_csv.write)
+    finally:
+        eval_csv.close()
     model, ev_cb = res.model, res.callback
     steps, wall, train_wall = res.steps, res.wall_s, res.train_wall_s
     sps = steps / max(train_wall, 1e-9)
@@ -146,8 +159,6 @@ def main(argv=None) -> int:
                      "seed": a.seed, "row_seeds": res.row_seeds, "config": str(a.config),
                      "eval_mean_si": ev_cb.rows[-1]["mean_si"] if ev_cb.rows else None},
                     residual=res.residual)
-    with _cli.writing("--out", out / "eval.csv"):
-        write_eval_csv(ev_cb.rows, out / "eval.csv")
     if ev_cb.rows:
         with _cli.writing("--out", out / "learning_curve.png"):
             plot_curves(ev_cb.rows, out / "learning_curve.png",
