@@ -42,6 +42,7 @@ OUTPUTS = {
     "bench_sim": ({"--json": "file"}, []),
     "bench_sweep": ({"--json": "file"}, []),
     "convergence": ({"--out": "dir", "--update-readme": "existing"}, []),
+    "datasets": ({"--out": "dir"}, []),
     "evaluate": ({"--csv": "file"}, [POLICY]),
     "fig_besselink": ({"--out": "file"}, []),
     "fig_liu8dof": ({"--out": "file", "--json": "file"}, []),
