@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 minari = pytest.importorskip("minari", reason="minari not installed (pip install -e '.[offline]')")
+pytest.importorskip("pyarrow", reason="pyarrow (Minari's Arrow storage) not installed")
 
 from agents.cli import datasets as cli  # noqa: E402
 from agents.rl import datasets as ds  # noqa: E402
