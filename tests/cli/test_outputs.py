@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from interrupt_util import interrupt_after_first_row
 
 from agents.cli import common as _cli
 
@@ -243,29 +244,14 @@ def test_evaluate_keeps_the_rows_of_an_interrupted_run(tmp_path):
     """``evaluate --csv`` writes a scenario's row when its episodes are done: interrupted
     in the second scenario, the first one's row is in the file (and the exit is 130)."""
     out = tmp_path / "eval.csv"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p))
-    p = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "evaluate.py"), POLICY,
-                          "--scenario", "critical", "--scenario", "wd_rpm=100",
-                          "--episode-s", "0.5", "--episodes", "1", "--csv", str(out)],
-                         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
-    try:
-        deadline = time.time() + 300
-        while time.time() < deadline and p.poll() is None:
-            if out.is_file() and len(out.read_text().splitlines()) >= 2:
-                p.send_signal(signal.SIGINT)
-                break
-            time.sleep(0.05)
-        so, se = p.communicate(timeout=120)
-    finally:
-        if p.poll() is None:
-            p.kill()
+    rc, so, se = interrupt_after_first_row(
+        "evaluate.py", [POLICY, "--scenario", "critical", "--scenario", "wd_rpm=100",
+                        "--episode-s", "0.5", "--episodes", "1", "--csv", out], out)
     rows = list(csv.DictReader(out.open()))
     assert rows and rows[0]["scenario"] == "critical", (so, se)
     assert float(rows[0]["si_bha"]) >= 0
-    assert p.returncode in (0, 130), se  # 0: it finished before the signal arrived
-    if p.returncode == 130:
+    assert rc in (0, 130), se  # 0: it finished before the signal arrived
+    if rc == 130:
         assert _one_line(se).endswith("interrupted") and len(rows) == 1
 
 

@@ -513,31 +513,15 @@ def test_training_sidecar_records_the_row_seeds(trained):
 def test_an_interrupted_training_keeps_its_eval_rows(tmp_path):
     """``train.py`` writes ``eval.csv`` as the evaluations come: interrupted (Ctrl-C) after
     the first evaluation (the untrained policy's, at the start), the file holds its row."""
-    import signal
-    import time
+    from interrupt_util import interrupt_after_first_row
 
     cfg = _small_config("ppo", tmp_path)
     out = tmp_path / "run"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p))
-    p = subprocess.Popen([sys.executable, str(TRAIN), "--algo", "ppo", "--config", str(cfg),
-                          "--timesteps", "200000", "--seed", "1", "--out", str(out),
-                          "--eval-freq", "100000", "--n-envs", "2", "--episode-s", "1",
-                          "--no-progress"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    csv_path = out / "eval.csv"
-    try:
-        deadline = time.time() + 300
-        while time.time() < deadline and p.poll() is None:
-            if csv_path.is_file() and len(csv_path.read_text().splitlines()) >= 2:
-                p.send_signal(signal.SIGINT)
-                break
-            time.sleep(0.1)
-        so, se = p.communicate(timeout=120)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    rows = list(csv.DictReader(csv_path.open()))
+    rc, so, se = interrupt_after_first_row(
+        "train.py", ["--algo", "ppo", "--config", cfg, "--timesteps", "200000", "--seed", "1",
+                     "--out", out, "--eval-freq", "100000", "--n-envs", "2",
+                     "--episode-s", "1", "--no-progress"], out / "eval.csv")
+    rows = list(csv.DictReader((out / "eval.csv").open()))
     assert rows and int(rows[0]["env_steps"]) == 0, (so[-500:], se[-500:])
     assert math.isfinite(float(rows[0]["mean_si"]))
-    assert p.returncode == 130, se[-500:]  # interrupted, not finished
+    assert rc == 130, se[-500:]  # interrupted, not finished
