@@ -50,6 +50,7 @@ the converged points against total wall time, per rung) into ``--out``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -182,7 +183,7 @@ def journalled_map(fn, jobs: list[tuple], workers: int, journal: Path | None = N
                   file=sys.stderr)
     out = [done.get(k) for k in keys]
     todo = [i for i, k in enumerate(keys) if k not in done]
-    with _cli.writing("--out", journal) if journal is not None else _nothing() as _:
+    with _cli.writing("--out", journal) if journal is not None else contextlib.nullcontext():
         fh = open(journal, "a") if journal is not None else None
         try:
             def keep(i, r):
@@ -204,12 +205,6 @@ def journalled_map(fn, jobs: list[tuple], workers: int, journal: Path | None = N
             if fh is not None:
                 fh.close()
     return out
-
-
-def _nothing():
-    import contextlib
-
-    return contextlib.nullcontext()
 
 
 def judge(runs: list[dict], perturbed: list[dict] = (),
