@@ -144,11 +144,33 @@ def markdown(board: dict, a) -> str:
               f"relative to the feed set-point; ✗ marks an entry outside the ROP rule "
               f"(±{100 * ROP_TOLERANCE:.0f} %), whose SI is then not for the same task."]
     lines += by_observation(board)
+    lines += ["", compute_line(board)]
     cl = claims(board)
     if cl:
         lines += ["", "Claims (computed by the benchmark from the tables above):", ""]
         lines += [f"- {c}" for c in cl]
     return "\n".join(lines) + "\n"
+
+
+#: the start of :func:`compute_line` (machine-dependent: comparisons of pages skip it)
+COMPUTE_PREFIX = "Compute per control step"
+
+
+def compute_line(board: dict) -> str:
+    """One Markdown line: per controller (pooled seed groups left out), the CPU time of
+    its ``act`` per control step in ms, the mean over its cells (``act_ms`` of the runs:
+    MPC's QP solve and observer, a policy's network, a classical law's arithmetic).  A
+    figure of this run's machine and load, so it is reported, not ranked or compared."""
+    cells = []
+    for d in board["ranking"]:
+        if d.get("members"):
+            continue
+        v = [r.get("act_ms", math.nan) for r in d["rows"].values()]
+        v = [x for x in v if isinstance(x, float) and math.isfinite(x)]
+        if v:
+            cells.append(f"{d['controller']} {sum(v) / len(v):.3g}")
+    return (f"{COMPUTE_PREFIX} (CPU ms of the controller's `act`, mean over its cells; "
+            f"this run's machine, reported, not compared): " + ", ".join(cells) + ".")
 
 
 OBS_LABELS = {"full": "full (exact state)", "surface": "surface (exact surface signals)",

@@ -29,11 +29,11 @@ METRICS = ("si_bha", "si_bit", "ssi", "stick_fraction", "off_bottom_fraction", "
 #: per-cell interval columns of ``leaderboard.csv`` (SI bha over the starts)
 CI_COLUMNS = ("si_bha_lo", "si_bha_hi", "si_bha_iqm", "si_bha_iqm_lo", "si_bha_iqm_hi")
 COLUMNS = ("controller", "kind", "scenario", "held_out", *METRICS, *CI_COLUMNS, "obs",
-           "seed", "n_seeds", "start_extra_s", "start_gap_m", "wall_s", "terminated", "status",
-           "error", *SCENARIO_KEYS)
+           "seed", "n_seeds", "start_extra_s", "start_gap_m", "wall_s", "act_ms", "terminated",
+           "status", "error", *SCENARIO_KEYS)
 RUN_COLUMNS = ("controller", "kind", "scenario", "held_out", *METRICS, "obs", "seed",
-               "start_extra_s", "start_gap_m", "steps", "wall_s", "terminated", "termination",
-               "status", "error", *SCENARIO_KEYS)
+               "start_extra_s", "start_gap_m", "steps", "wall_s", "act_ms", "terminated",
+               "termination", "status", "error", *SCENARIO_KEYS)
 
 
 def _scenario_values(env) -> dict:
@@ -129,6 +129,7 @@ def run_cell(task: dict) -> list[dict]:
                                      else None))
             row.update({k: float(res.metrics.get(k, math.nan)) for k in METRICS})
             row["steps"] = int(res.steps)
+            row["act_ms"] = 1e3 * res.act_cpu_s / max(int(res.steps), 1)
             row["terminated"] = bool(res.metrics.get("terminated", False))
             row["termination"] = res.termination or ""
             if row["terminated"]:
@@ -141,7 +142,8 @@ def run_cell(task: dict) -> list[dict]:
             if built is None:
                 fail(seed, exc)
             row.update({k: math.nan for k in METRICS})
-            row.update(status="error", error=f"{type(exc).__name__}: {exc}", steps=0)
+            row.update(status="error", error=f"{type(exc).__name__}: {exc}", steps=0,
+                       act_ms=math.nan)
         t1 = time.perf_counter()
         row["wall_s"] = t1 - t0
         t0 = t1
@@ -195,6 +197,7 @@ def aggregate(runs: list[dict]) -> list[dict]:
         agg["start_extra_s"] = ";".join(f"{r.get('start_extra_s', 0.0):g}" for r in rows)
         agg["start_gap_m"] = ";".join(f"{r.get('start_gap_m', 0.0):g}" for r in rows)
         agg["wall_s"] = float(sum(r["wall_s"] for r in rows))
+        agg["act_ms"] = float(np.mean([r.get("act_ms", math.nan) for r in rows]))
         agg["terminated"] = any(r["terminated"] for r in rows)
         st = [r["status"] for r in rows]
         agg["status"] = "error" if "error" in st else ("terminated" if "terminated" in st

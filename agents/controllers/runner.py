@@ -3,6 +3,7 @@ every policy uses (benchmark, evaluation, tests)."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,7 +17,9 @@ TRACE_SIGNALS = ("t", "w", "w_rt", "v_bit", "v_a", "v_top", "wob", "tob", "doc",
 @dataclass
 class EpisodeResult:
     """Metrics of one episode and (optionally) its traces at the control rate and the
-    actions taken (``(steps, n)`` float32, with ``record=True``)."""
+    actions taken (``(steps, n)`` float32, with ``record=True``).  ``act_cpu_s`` is the
+    CPU time the controller's ``act`` took over the episode (this process; a
+    machine-dependent figure, not a metric)."""
 
     metrics: dict
     traces: dict = field(default_factory=dict)
@@ -24,6 +27,7 @@ class EpisodeResult:
     steps: int = 0
     ret: float = 0.0
     termination: str | None = None
+    act_cpu_s: float = 0.0
 
 
 def run_episode(env, controller, seed: int | None = None, options: dict | None = None,
@@ -50,9 +54,11 @@ def run_episode(env, controller, seed: int | None = None, options: dict | None =
     u = env.unwrapped
     rows = [[info[k] for k in TRACE_SIGNALS + ("x_bit",)]]
     actions = []
-    ret, steps, term_reason = 0.0, 0, None
+    ret, steps, term_reason, act_cpu = 0.0, 0, None, 0.0
     while True:
+        c0 = time.process_time()
         action = controller.act(obs, info)
+        act_cpu += time.process_time() - c0
         if record:
             actions.append(np.array(action, dtype=np.float32))
         obs, reward, terminated, truncated, info = env.step(action)
@@ -79,7 +85,7 @@ def run_episode(env, controller, seed: int | None = None, options: dict | None =
         m["energy_per_m_mj"] = metrics.energy_per_metre(
             t, traces["wob"], traces["tob"], traces["w"], traces["v_bit"], traces["x_bit"]) / 1e6
     return EpisodeResult(metrics=m, traces=traces if record else {}, steps=steps, ret=ret,
-                         termination=term_reason,
+                         termination=term_reason, act_cpu_s=act_cpu,
                          actions=np.array(actions) if record else None)
 
 

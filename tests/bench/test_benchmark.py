@@ -13,6 +13,7 @@ import importlib.util
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -148,6 +149,8 @@ def test_quick_outputs(quick_runs):
     assert set(bench_runs.CI_COLUMNS) <= set(rows[0])
     runs = _read_csv(a / "runs.csv")
     assert len(runs) == 2 * len(rows)  # one per start
+    for r in runs:  # the controller's own compute per step: positive, below the step's
+        assert 0.0 < float(r["act_ms"]) < 1e3 * float(r["wall_s"]) / int(r["steps"]), r
     prov = json.loads((a / "provenance.json").read_text())
     for k in provenance.PACKAGES:
         assert k in prov["packages"]
@@ -186,6 +189,10 @@ def test_quick_outputs(quick_runs):
     assert md.count("\n|") >= 2 + len(CONTROLLERS)
     for c in CONTROLLERS:
         assert f"| {c} |" in md
+    compute = next(line for line in md.splitlines()
+                   if line.startswith(report.COMPUTE_PREFIX))
+    for c in CONTROLLERS:
+        assert re.search(rf"\b{c} [0-9.e+-]+\b", compute), compute
     assert (a / "critical_traces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -46,6 +46,7 @@ import pytest
 
 from agents.bench import blocks
 from agents.bench.provenance import file_hashes, inputs_sha256
+from agents.bench.report import COMPUTE_PREFIX
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "benchmark.py"
@@ -136,7 +137,7 @@ def test_quick_reference_block_is_generated_from_the_current_inputs():
 
 def _without_provenance(body: str) -> str:
     return "".join(line for line in body.splitlines(keepends=True)
-                   if not line.startswith("Provenance: "))
+                   if not line.startswith(("Provenance: ", COMPUTE_PREFIX)))
 
 
 def _recorded_argv(body: str) -> list[str]:
