@@ -249,17 +249,19 @@ def residual_spec(spec) -> dict | None:
             "scale": check_scale(spec.get("scale", 0.25))}
 
 
-def training_vec_env(n_envs: int, env_kw: dict, residual: dict | None = None):
+def training_vec_env(n_envs: int, env_kw: dict, residual: dict | None = None,
+                     privileged: bool = False):
     """The SB3 training env: :class:`agents.rl.sb3.DrillVecEnv` over the native vector
-    env, through :class:`ResidualVectorEnv` when ``residual`` is given."""
+    env, through :class:`ResidualVectorEnv` when ``residual`` is given; ``privileged``:
+    the exact state appended for an asymmetric critic (:mod:`agents.rl.asymmetric`)."""
     from drill_env.envs.vector import DrillStringVectorEnv
 
     from .sb3 import DrillVecEnv
 
     if residual is None:
-        return DrillVecEnv(n_envs, **env_kw)
+        return DrillVecEnv(n_envs, privileged=privileged, **env_kw)
     return DrillVecEnv(venv=ResidualVectorEnv(DrillStringVectorEnv(num_envs=n_envs, **env_kw),
-                                              **residual))
+                                              **residual), privileged=privileged)
 
 
 def policy_controller(env, residual: dict | None = None, **policy_kw) -> Controller:

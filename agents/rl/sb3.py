@@ -95,6 +95,11 @@ class DrillVecEnv(VecEnv):
         defaults, ``randomize``, ``start``, ``settle_s``, ``obs``, ``action_set``, ...).
     venv : DrillStringVectorEnv, optional
         Wrap an existing native env instead of building one.
+    privileged : bool
+        Append every row's exact ``sensing="full"`` observation
+        (:meth:`drill_env.task.rig.DrillCore.exact_observation`) to the measured one:
+        the training input of an asymmetric critic (:mod:`agents.rl.asymmetric`); the
+        measured entries come first, ``actor_dims`` of them.  Default False.
 
     ``seed(s)`` (SB3's) makes the next :meth:`reset` seed row ``i`` with ``s + i``
     (the native env's convention), :meth:`seed_rows` with given seeds (the training
@@ -104,7 +109,8 @@ class DrillVecEnv(VecEnv):
     """
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
-                 venv: DrillStringVectorEnv | None = None, **env_kwargs):
+                 venv: DrillStringVectorEnv | None = None, privileged: bool = False,
+                 **env_kwargs):
         if venv is None:
             venv = DrillStringVectorEnv(num_envs=num_envs,
                                         max_episode_steps=max_episode_steps, **env_kwargs)
@@ -112,8 +118,28 @@ class DrillVecEnv(VecEnv):
             raise TypeError("pass either venv or the env arguments, not both")
         self.venv = venv
         self._actions = None
-        super().__init__(venv.num_envs, venv.single_observation_space,
-                         venv.single_action_space)
+        space = venv.single_observation_space
+        self.actor_dims = int(np.prod(space.shape))
+        self.privileged = bool(privileged)
+        if self.privileged:
+            from gymnasium import spaces
+
+            from .asymmetric import privileged_space
+
+            clip = float(self._core.observer.clip)
+            n = self._core.exact_observation().shape[1]
+            space = privileged_space(space, spaces.Box(-clip, clip, (n,), dtype=np.float32))
+        super().__init__(venv.num_envs, space, venv.single_action_space)
+
+    @property
+    def _core(self):
+        return self.venv.unwrapped.core
+
+    def _with_exact(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` (copied), with the exact state appended if ``privileged``."""
+        if not self.privileged:
+            return obs.copy()
+        return np.concatenate([obs, self._core.exact_observation()], axis=1)
 
     # the native env's introspection
     @property
@@ -159,7 +185,7 @@ class DrillVecEnv(VecEnv):
         self.reset_infos = self._row_infos(info)
         self._reset_seeds()
         self._reset_options()
-        return obs.copy()
+        return self._with_exact(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions, dtype=np.float32).reshape(
@@ -168,7 +194,7 @@ class DrillVecEnv(VecEnv):
     def step_wait(self):
         obs, reward, term, trunc, info = self.venv.step(self._actions)
         self._actions = None
-        obs = obs.copy()
+        obs = self._with_exact(obs)
         dones = term | trunc
         infos = self._row_infos(info)
         if dones.any():
@@ -177,7 +203,7 @@ class DrillVecEnv(VecEnv):
                 infos[i]["terminal_observation"] = obs[i].copy()
                 infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
             new_obs, new_info = self.venv.reset(options={"reset_mask": dones.copy()})
-            obs[rows] = new_obs[rows]
+            obs[rows] = self._with_exact(new_obs)[rows]
             for i, ri in zip(range(self.num_envs), self._row_infos(new_info, rows)):
                 if dones[i]:
                     self.reset_infos[i] = ri
@@ -394,7 +420,17 @@ class SB3Policy(Controller):
         if obs_mode is None:
             obs_mode = getattr(u, "obs_set", "full")
         super().__init__(env, obs_mode=obs_mode)
-        if tuple(model.observation_space.shape) != tuple(u.observation_space.shape):
+        # an asymmetric policy (agents.rl.asymmetric): the actor reads the first
+        # actor_dims entries, the critic's privileged rest is fed zeros (never read)
+        self.actor_dims = getattr(model.policy, "actor_dims", None)
+        n_model = int(np.prod(model.observation_space.shape))
+        self._pad = 0 if self.actor_dims is None else n_model - int(self.actor_dims)
+        if self._pad and tuple(u.observation_space.shape) != (int(self.actor_dims),):
+            raise ValueError(f"{self.name}: the policy's actor observes "
+                             f"{self.actor_dims} entries, the env gives "
+                             f"{u.observation_space.shape} (obs mode?)")
+        elif not self._pad and tuple(model.observation_space.shape) != tuple(
+                u.observation_space.shape):
             raise ValueError(f"{self.name}: the model observes {model.observation_space.shape}"
                              f", the env gives {u.observation_space.shape} (obs mode?)")
         if tuple(model.action_space.shape) != tuple(u.action_space.shape):
@@ -415,6 +451,9 @@ class SB3Policy(Controller):
         self._state, self._start = None, True  # the LSTM state of a recurrent policy
 
     def act(self, obs, info=None) -> np.ndarray:
+        if self._pad:
+            obs = np.concatenate([np.asarray(obs, dtype=np.float32).reshape(-1),
+                                  np.zeros(self._pad, dtype=np.float32)])
         z = self.normalizer(obs)
         if self.recurrent:
             a, self._state = self.model.predict(z, state=self._state,

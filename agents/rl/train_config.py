@@ -27,7 +27,7 @@ ENV_ID = "DrillString-v0"
 #: config keys that are not keyword arguments of the algorithm
 META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "randomize",
              "eval", "checkpoint_freq", "noise_type", "noise_std", "residual",
-             "reward_floor")
+             "reward_floor", "privileged")
 ALGO_CHOICES = ("ppo", "sac", "td3", "recurrent_ppo")
 DEFAULT_EVAL = {"freq": 50000, "episode_s": 20.0, "n_episodes": 1,
                 "scenarios": ["critical", "hard_rock"]}
@@ -57,7 +57,7 @@ class ConfigError(ValueError):
 #: ``tune.py``) read; RL Zoo reads only the env id's mapping and never sees it
 PROJECT_SECTION = "project"
 #: the keys the :data:`PROJECT_SECTION` may hold
-PROJECT_KEYS = ("eval", "checkpoint_freq")
+PROJECT_KEYS = ("eval", "checkpoint_freq", "privileged")
 #: the ``env_wrapper`` entries (:mod:`agents.rl.zoo`) that stand for a config key
 ZOO_WRAPPERS = {"agents.rl.zoo.ResidualWrapper": "residual",
                 "agents.rl.zoo.RewardFloorWrapper": "reward_floor"}
@@ -362,6 +362,16 @@ def check_config(cfg: dict, algo: str) -> dict:
         _number("noise_std", cfg["noise_std"], 0.0, 10.0)
     if "checkpoint_freq" in cfg:
         _number("checkpoint_freq", cfg["checkpoint_freq"], 0, MAX_TIMESTEPS, integer=True)
+    if "privileged" in cfg:
+        if not isinstance(cfg["privileged"], bool):
+            raise ConfigError(f"privileged must be true or false, got {cfg['privileged']!r}")
+        if cfg["privileged"]:
+            from agents.rl.asymmetric import policy_class
+
+            try:
+                policy_class(cfg["policy"], algo)
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
     if not isinstance(cfg.get("normalize", False), (bool, dict)):
         raise ConfigError(f"normalize must be true, false or a mapping, got "
                           f"{cfg['normalize']!r}")

@@ -297,7 +297,8 @@ def train(cfg: dict, algo: str, seed: int, timesteps: int, out: Path,
     if n_lib:
         print(f"start library: computed {n_lib} steady starts in "
               f"{time.perf_counter() - t_lib:.0f} s", flush=True)
-    venv = VecMonitor(training_vec_env(n_envs, train_kw, residual))
+    privileged = bool(cfg.get("privileged", False))
+    venv = VecMonitor(training_vec_env(n_envs, train_kw, residual, privileged))
     floor = reward_floor(cfg.get("reward_floor"))
     if floor is not None:
         venv = RewardFloor(venv, floor)
@@ -315,8 +316,16 @@ def train(cfg: dict, algo: str, seed: int, timesteps: int, out: Path,
             print("note: tensorboard is not installed -- no TensorBoard logs "
                   "(pip install tensorboard)", flush=True)
     n_act = int(np.prod(venv.action_space.shape))
-    model = algos[algo](cfg["policy"], venv, seed=seed, verbose=0, tensorboard_log=tb,
-                        device="cpu", **algo_kwargs(cfg, algo, n_act))
+    kw = algo_kwargs(cfg, algo, n_act)
+    policy = cfg["policy"]
+    if privileged:  # the critic sees the exact state, the actor the measured part
+        from agents.rl.asymmetric import policy_class
+
+        policy = policy_class(policy, algo)
+        kw["policy_kwargs"] = dict(kw.get("policy_kwargs") or {},
+                                   actor_dims=_drill_vec_env(venv).actor_dims)
+    model = algos[algo](policy, venv, seed=seed, verbose=0, tensorboard_log=tb,
+                        device="cpu", **kw)
     # SB3 seeded the rows seed + i: replace them by independent streams per training seed
     row_seeds = training_row_seeds(seed, n_envs)
     _drill_vec_env(venv).seed_rows(row_seeds)

@@ -106,6 +106,7 @@ assert len(OBS_SPEC) == sk.N_OBS_RAW  # the raw signals drill_env.task.stepkerne
 OBS_SETS = {"full": tuple(range(len(OBS_SPEC))),
             "surface": tuple(i for i, s in enumerate(OBS_SPEC) if s[1] != "downhole")}
 _BLOCK_SCALE_S = 10.0  # block-position error unit: seconds of feed
+_FULL_INDEX = np.array(OBS_SETS["full"], dtype=np.int64)
 
 # -- reset options ------------------------------------------------------------------
 #: the reset's options: the scenario options (:data:`drill_env.sim.options.SCENARIO_OPTIONS`,
@@ -1026,6 +1027,17 @@ class DrillCore:
         if self.sensing.field:
             return self.sensing.last.copy()
         return self.observer(self.batch, self.batch.T)
+
+    def exact_observation(self) -> np.ndarray:
+        """Every row's ``sensing="full"`` observation now, exact, whatever this core's
+        sensing: ``(N, len(OBS_SPEC))`` float32, the entries of :data:`OBS_SPEC`
+        normalised and clipped as the :class:`Observer` does.  Privileged information:
+        for a training critic (:mod:`agents.rl.asymmetric`), never for a controller."""
+        o, b = self.observer, self.batch
+        out = np.empty((self.n, len(OBS_SPEC)), dtype=np.float32)
+        sk.obs_rows(b.OBS, b.WD, b.VD, b.T, o.v_op, o.center, o.scale, _FULL_INDEX, o.clip,
+                    out)
+        return out
 
     def step(self, actions: np.ndarray, active=None):
         """One control period for every row (or the rows of bool mask ``active``).
