@@ -40,6 +40,7 @@ OUTPUTS = {
     "absorber_grid": ({"--out": "dir"}, []),
     "action_convergence": ({"--out": "dir"}, []),
     "bench_compare": ({"--json": "file"}, []),
+    "bench_peer": ({"--json": "file", "--update-readme": "existing"}, []),
     "bench_sim": ({"--json": "file"}, []),
     "bench_sweep": ({"--json": "file"}, []),
     "convergence": ({"--out": "dir", "--update-readme": "existing"}, []),

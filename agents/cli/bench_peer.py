@@ -1,0 +1,573 @@
+"""Work-precision of the simulator against a compiled stiff peer (LSODA) on short windows.
+
+The convergence tool's comparison with scipy's Radau/BDF (``scripts/convergence.py``,
+``drill_env.sim.reference``) measures Python overhead: scipy calls the right-hand side
+from Python.  Here the peer is what a user would pick instead: **LSODA** (ODEPACK's
+Adams/BDF switcher, C++) through ``numbalsoda``, driven from numba, calling the
+project's own numba right-hand side (:func:`drill_env.sim.dynamics.rhs_core`, the bit-rock
+law, the drives and the surface read from the same cell profile) through a C callback
+(``numba.cfunc``), so that no Python runs during an integration.  numbalsoda's LSODA
+takes no Jacobian: it forms its own by finite differences (14 extra evaluations each).
+
+**The same model.**  The regenerative delay lives in the bottom-hole profile
+(:mod:`drill_env.sim.bottomhole`), written after each of our integrator's steps from
+the bit's path between the step's ends and read by the blade one blade spacing later.
+LSODA cannot stop for a write after each of its steps, so the peer integrates
+``--interval`` seconds at a time with the profile frozen, then writes the bit's path
+sampled every ``--sub-dt`` seconds (LSODA's own interpolant) with the project's
+:func:`~drill_env.sim.bottomhole.sweep`.  The surface the blade reads in an interval
+was left a blade spacing earlier, so while the bit turns less than a blade spacing per
+interval (checked in every interval: the run stops with an error otherwise) freezing
+it changes nothing; the one difference is a bit turning backwards, which re-reads its
+own groove of the same interval from the interval's end on (ours: from the next step
+on).  The written path differs from ours by its sampling (``--sub-dt`` against our
+step) and converges with it.  The error weights are ours: LSODA takes one scalar
+``rtol`` and ``atol``, so it integrates the state scaled by
+:data:`drill_env.sim.dynamics.ERR_SCALE` with the positions measured from the
+interval's start (``rtol = atol = tol``: ``tol (ERR_SCALE + |y|)`` per component, as
+our controller's ``tol (ERR_SCALE + ERR_REL |y|)`` where the positions' ``|y|`` is
+their travel in the interval).
+
+**The windows** (:data:`WINDOWS`): the convergence tool's hard points -- the paper
+point in stick-slip, the soft absorber's chatter, the start-up bit bounce, low speed,
+the stuck rigid bit -- for ``--window`` seconds from the steady start at 60 s
+(:func:`drill_env.sim.simulator.steady_start`) or from the hanging start.  **The
+error** is the convergence tool's (its Radau/BDF comparison): the smoothness indices
+SI_BHA and SI_bit of the window from samples every millisecond, relative to the
+reference's, the larger of the two; the reference is our integrator at
+``dt 1e-4 s, tol 1e-11`` (:data:`REFERENCE`).  **CPU** is process CPU time of the
+integration alone (numba compiled beforehand), the best of ``--repeat`` runs.
+
+**The figure** (issue 32): at the error of our default ``(dt 2e-3, tol 1e-5)``, the
+CPU LSODA needs for that error (log-log interpolation on its work-precision front)
+over ours; the claim is a ratio of at least 2 on every window.
+
+    pip install -e ".[peer]"                  # numbalsoda (needs a Fortran compiler)
+    python scripts/bench_peer.py              # 5 windows x 2 s, ~2 min on one core
+    python scripts/bench_peer.py --json results/bench_peer.json \\
+        --update-readme docs/numerics.md         # the block of the Numerics page
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from agents.cli import common as _cli
+from agents.cli import docblocks
+from drill_env.sim import dynamics as dyn
+from drill_env.sim.bitrock import NF
+
+#: the windows: name -> (validation point of ``scripts/convergence.py``, start [s], what);
+#: a window starts at the steady start (:data:`STEADY_S`) or that long after the hanging one
+STEADY_S = 60.0
+WINDOWS = {
+    "paper point": ("100/100", STEADY_S, "stick-slip, 120 rpm, 7 mm/s"),
+    "soft absorber": ("0.4/50", STEADY_S, "axial chatter on a soft absorber"),
+    "bit bounce": ("100/100", 2.0, "the start-up bounce, off bottom 30 % of the time"),
+    "low speed": ("60/4 K0.4", STEADY_S, "60 rpm, 4 mm/s"),
+    "stuck bit": ("90/5 rigid", STEADY_S, "rigid absorber, stuck half the time"),
+}
+#: our integrator's rungs (dt [s], tol), the default second
+LADDER = ((2e-3, 1e-4), (2e-3, 1e-5), (1e-3, 1e-6), (5e-4, 1e-7), (2.5e-4, 1e-8),
+          (1e-4, 1e-9))
+DEFAULT_RUNG = 1
+#: the reference: our integrator this tight
+REFERENCE = (1e-4, 1e-11)
+#: LSODA's rtol = atol
+PEER_TOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+SAMPLE_DT = 1e-3  #: the metric's sampling [s] (the convergence tool's Radau/BDF comparison)
+INTERVAL_S = 0.04  #: the peer's interval with the profile frozen [s]
+#: the peer's samplings of the bit's path for the profile [s] (each with every tolerance)
+SUB_DTS = (1e-4, 2.5e-5)
+CLAIM = 2.0  #: the issue's figure: ours at least this much less CPU at equal error
+BLOCK = "bench-peer"
+MISSING = ("numbalsoda is not installed: the compiled peer is an optional extra "
+           "(pip install -e \".[peer]\"; it builds with a Fortran compiler, e.g. gfortran)")
+
+
+class PeerMissing(RuntimeError):
+    """The optional ``peer`` extra is not installed."""
+
+
+# -- the peer: LSODA on the project's right-hand side ------------------------------------
+_KERNEL = {}
+
+
+def _offsets(n_p: int) -> tuple:
+    """Where the parts of the peer's data vector start: after a header ``(n_p, n_cells,
+    period)`` the rig parameters (``n_p``), the drive, the interval's origin and the
+    scales of the state, the callback's scratch (state, derivative, bit forces, inputs,
+    a 1x1 Jacobian), then the profile (``n_cells``, to the end)."""
+    o_p = 3
+    o_dr = o_p + n_p
+    o_y0 = o_dr + dyn.NU
+    o_sc = o_y0 + dyn.NX
+    o_y = o_sc + dyn.NX
+    o_f = o_y + dyn.NX
+    o_frc = o_f + dyn.NX
+    o_u = o_frc + NF
+    o_j = o_u + dyn.NUH
+    o_pr = o_j + 1
+    return o_p, o_dr, o_y0, o_sc, o_y, o_f, o_frc, o_u, o_j, o_pr
+
+
+def lsoda_kernel():
+    """``(address of the C right-hand side, the numba driver)``, compiled once; raises
+    :class:`PeerMissing` without numbalsoda."""
+    if _KERNEL:
+        return _KERNEL["rhs"], _KERNEL["run"]
+    try:
+        from numbalsoda import lsoda
+    except ImportError as exc:
+        raise PeerMissing(MISSING) from exc
+    import numba as nb
+    import numpy as np
+    from numba import types
+
+    from drill_env.sim.bottomhole import read_surface, sweep
+
+    NX, NU, NUH, TH, X_BIT, W, V_A, V_BIT = (dyn.NX, dyn.NU, dyn.NUH, dyn.TH, dyn.X_BIT,
+                                             dyn.W, dyn.V_A, dyn.V_BIT)
+    IS_POS = dyn.IS_POS
+    sig = types.void(types.double, types.CPointer(types.double),
+                     types.CPointer(types.double), types.CPointer(types.double))
+
+    offsets = nb.njit(inline="always")(_offsets)
+
+    @nb.cfunc(sig)
+    def rhs(t, z, dz, data):
+        hdr = nb.carray(data, 3)
+        n_p = int(hdr[0])
+        nc = int(hdr[1])
+        o_p, o_dr, o_y0, o_sc, o_y, o_f, o_frc, o_u, o_j, o_pr = offsets(n_p)
+        d = nb.carray(data, o_pr + nc)
+        zz = nb.carray(z, NX)
+        out = nb.carray(dz, NX)
+        drive = d[o_dr:o_y0]
+        y0 = d[o_y0:o_sc]
+        sc = d[o_sc:o_y]
+        y = d[o_y:o_f]
+        f = d[o_f:o_frc]
+        u = d[o_u:o_j]
+        for i in range(NX):
+            y[i] = y0[i] + sc[i] * zz[i]
+        for k in range(NUH):
+            u[k] = drive[k]
+        u[1] = dyn.drawworks_voltage(drive, t)
+        S, Sp = read_surface(d[o_pr:o_pr + nc], y[TH], hdr[2])
+        dyn.rhs_core(y, u, S, Sp, d[o_p:o_dr], f, d[o_j:o_pr].reshape((1, 1)),
+                     d[o_frc:o_u], False)
+        for i in range(NX):
+            out[i] = f[i] / sc[i]
+
+    @nb.njit
+    def run(fp, data, y, meta, t0, t_end, interval, sub_dt, tol, every, out):
+        """Integrate ``data``'s model from ``y`` at ``t0`` to ``t_end`` in place;
+        ``out`` gets ``(w, v_a, v_bit)`` every ``every`` sub-samples from ``t0`` on.
+        Returns ``(status, t, intervals)``: 0 ok, 1 LSODA failed, 2 the bit turned a
+        blade spacing or more in one interval, 3 a sweep of half a blade spacing."""
+        n_p = int(data[0])
+        nc = int(data[1])
+        period = data[2]
+        o_p, o_dr, o_y0, o_sc, o_y, o_f, o_frc, o_u, o_j, o_pr = offsets(n_p)
+        y0 = data[o_y0:o_sc]
+        sc = data[o_sc:o_y]
+        prof = data[o_pr:o_pr + nc]
+        dphi = period / nc
+        z = np.empty(NX)
+        n_out = out.shape[0]
+        out[0, 0] = y[W]
+        out[0, 1] = y[V_A]
+        out[0, 2] = y[V_BIT]
+        k_out = 1
+        n_tot = 0
+        t = t0
+        n_int = 0
+        while t_end - t > 1e-12:
+            n_sub = max(1, int(round(min(interval, t_end - t) / sub_dt)))
+            te = np.empty(n_sub + 1)
+            for k in range(n_sub + 1):
+                te[k] = t + k * sub_dt
+            if te[n_sub] > t_end or t_end - te[n_sub] < 1e-12:
+                te[n_sub] = t_end
+            for i in range(NX):
+                y0[i] = y[i] if IS_POS[i] else 0.0
+                z[i] = (y[i] - y0[i]) / sc[i]
+            usol, ok = lsoda(fp, z, te, data, tol, tol, 100000000)
+            if not ok:
+                return 1, t, n_int
+            th_a = y[TH]
+            x_a = y[X_BIT]
+            th_lo = th_a
+            th_hi = th_a
+            for k in range(1, n_sub + 1):
+                th_b = y0[TH] + sc[TH] * usol[k, TH]
+                x_b = y0[X_BIT] + sc[X_BIT] * usol[k, X_BIT]
+                th_lo = min(th_lo, th_b)
+                th_hi = max(th_hi, th_b)
+                if not sweep(prof, meta, th_a, x_a, th_b, x_b, period):
+                    return 3, t, n_int
+                th_a = th_b
+                x_a = x_b
+                n_tot += 1
+                if n_tot % every == 0 and k_out < n_out:
+                    out[k_out, 0] = sc[W] * usol[k, W]
+                    out[k_out, 1] = sc[V_A] * usol[k, V_A]
+                    out[k_out, 2] = sc[V_BIT] * usol[k, V_BIT]
+                    k_out += 1
+            for i in range(NX):
+                y[i] = y0[i] + sc[i] * usol[n_sub, i]
+            t = te[n_sub]
+            n_int += 1
+            if th_hi - th_lo > period - 2.0 * dphi:
+                return 2, t, n_int
+        return 0, t, n_int
+
+    _KERNEL.update(rhs=rhs.address, run=run)
+    return _KERNEL["rhs"], _KERNEL["run"]
+
+
+def peer_data(scenario, state):
+    """The peer's data vector for ``scenario`` from ``state`` (see :func:`_offsets`)
+    and a copy of the state's pending profile slot."""
+    import numpy as np
+
+    p = scenario.params.to_array()
+    nc = state.profile.shape[0]
+    o_p, o_dr, o_y0, o_sc, o_y, _, _, _, _, o_pr = _offsets(p.shape[0])
+    data = np.zeros(o_pr + nc)
+    data[:3] = (p.shape[0], nc, scenario.params.blade_angle)
+    data[o_p:o_dr] = p
+    data[o_dr:o_y0] = state.drive
+    data[o_sc:o_y] = dyn.ERR_SCALE
+    data[o_pr:] = state.profile
+    return data, state.meta.copy()
+
+
+STATUS = ("ok", "LSODA failed (too many steps or an error test it could not pass)",
+          "the bit turned a blade spacing in one interval: give a shorter --interval",
+          "the bit swept half a blade spacing between two samples: give a shorter --sub-dt")
+
+
+def run_peer(scenario, state, window: float, tol: float, interval: float = INTERVAL_S,
+             sub_dt: float = SUB_DTS[-1]):
+    """LSODA (``rtol = atol = tol``) over ``window`` [s] from ``state``: the samples
+    ``(w, v_a, v_bit)`` every :data:`SAMPLE_DT` from the start, the final state, the
+    CPU seconds of the integration and the number of intervals."""
+    import numpy as np
+
+    fp, run = lsoda_kernel()
+    data, meta = peer_data(scenario, state)
+    y = state.y.copy()
+    every = int(round(SAMPLE_DT / sub_dt))
+    out = np.full((int(round(window / SAMPLE_DT)) + 1, 3), np.nan)
+    c0 = time.process_time()
+    status, t, n_int = run(fp, data, y, meta, state.t, state.t + window, interval, sub_dt,
+                           tol, every, out)
+    cpu = time.process_time() - c0
+    if status != 0:
+        raise RuntimeError(f"LSODA tol {tol:g}: {STATUS[status]} (at t = {t:.4f} s)")
+    return out, y, cpu, n_int
+
+
+def run_ours(scenario, state, window: float, dt: float, tol: float):
+    """Our integrator over ``window`` [s] from ``state``: samples, final state, CPU
+    seconds and the accepted and rejected steps."""
+    import numpy as np
+
+    from drill_env.sim.simulator import Simulator
+
+    sim = Simulator(scenario, dt=dt, tol=tol, n_cells=state.profile.shape[0])
+    sim.reset(state)
+    c0 = time.process_time()
+    rec = sim.run(state.t + window, sample_dt=SAMPLE_DT)
+    cpu = time.process_time() - c0
+    out = np.empty((rec.t.shape[0] + 1, 3))
+    out[0] = state.y[[dyn.W, dyn.V_A, dyn.V_BIT]]
+    out[1:, 0], out[1:, 1], out[1:, 2] = rec.w, rec.v_a, rec.v_bit
+    return out, sim.state.y, cpu, sim.steps
+
+
+def metrics(samples, scenario) -> dict:
+    """SI_BHA and SI_bit of the sampled window (as the convergence tool's comparison)."""
+    import numpy as np
+
+    from drill_env.sim.metrics import smoothness_index
+
+    t = np.arange(samples.shape[0]) * SAMPLE_DT
+    return {"si_bha": smoothness_index(t, samples[:, 0], samples[:, 1], scenario.wd,
+                                       scenario.vd),
+            "si_bit": smoothness_index(t, samples[:, 0], samples[:, 2], scenario.wd,
+                                       scenario.vd)}
+
+
+def error(m: dict, ref: dict) -> float:
+    """The larger relative SI error to the reference."""
+    return max(abs(m[k] - ref[k]) / abs(ref[k]) for k in ("si_bha", "si_bit"))
+
+
+def timed(fn, repeat: int, budget: float = 1.0):
+    """``fn()``'s result with the least CPU of up to ``repeat`` runs (fewer once they
+    have taken ``budget`` CPU seconds)."""
+    best, spent = None, 0.0
+    for _ in range(repeat):
+        r = fn()
+        spent += r[2]
+        if best is None or r[2] < best[2]:
+            best = r
+        if spent > budget:
+            break
+    return best
+
+
+def start_state(name: str):
+    """The scenario and start state of window ``name``."""
+    from agents.cli.convergence import POINTS
+    from drill_env.sim.simulator import Scenario, Simulator, steady_start
+
+    point, start, _ = WINDOWS[name]
+    wd, vd, k, c = POINTS[point]
+    sc = Scenario.paper(wd_rpm=wd, vd_mm_s=vd, kmr_pct=k, cmr_pct=c)
+    if start == STEADY_S:
+        return sc, steady_start(sc, settle=STEADY_S)
+    sim = Simulator(sc)
+    sim.reset_hanging()
+    sim.run(start, sample_dt=None)
+    return sc, sim.state
+
+
+def front(rows: list[dict], key: str = "error") -> list[tuple[float, float]]:
+    """The work-precision front of ``rows``: (error ``key``, CPU) with no other row both
+    more accurate and cheaper, most accurate first."""
+    pts = sorted((r[key], r["cpu_s"]) for r in rows if key in r and math.isfinite(r[key]))
+    out = []
+    for e, c in pts:
+        if not out or c < out[-1][1]:
+            out.append((max(e, 1e-16), c))
+    return out
+
+
+def cpu_at(front_pts: list[tuple[float, float]], err: float) -> tuple[float, str]:
+    """The CPU the front needs for ``err``, interpolated log-log, and how it was found:
+    ``"="`` inside the front's range, ``"<="`` above its loosest error (its cheapest run
+    is already more accurate), ``">"`` below its most accurate (it never got there)."""
+    if not front_pts:
+        return math.nan, "?"
+    err = max(err, 1e-16)
+    if err >= front_pts[-1][0]:
+        return front_pts[-1][1], "<=" if err > front_pts[-1][0] else "="
+    if err < front_pts[0][0]:
+        return front_pts[0][1], ">"
+    for (e0, c0), (e1, c1) in zip(front_pts, front_pts[1:]):
+        if e0 <= err <= e1:
+            s = (math.log(err) - math.log(e0)) / (math.log(e1) - math.log(e0))
+            return math.exp(math.log(c0) + s * (math.log(c1) - math.log(c0))), "="
+    return math.nan, "?"
+
+
+def bench_window(name: str, window: float, ladder, peer_tols, repeat: int,
+                 interval: float, sub_dts) -> dict:
+    """One window: the reference, our rungs and LSODA's, each with its error and CPU."""
+    import numpy as np
+
+    sc, st = start_state(name)
+    ref_s, ref_y, ref_cpu, ref_steps = run_ours(sc, st, window, *REFERENCE)
+    ref = metrics(ref_s, sc)
+    rows = []
+
+    def row(method, setting, res, extra):
+        samples, y, cpu, work = res
+        m = metrics(samples, sc)
+        dev = float(np.max(np.abs(samples[:, 0] - ref_s[:, 0]))) / sc.wd
+        rows.append({"method": method, "setting": setting, "cpu_s": cpu,
+                     "error": error(m, ref), **m, "w_dev": dev, **extra(work)})
+
+    for dt, tol in ladder:
+        row("ours", f"dt {dt:g}, tol {tol:g}",
+            timed(lambda: run_ours(sc, st, window, dt, tol), repeat),
+            lambda w: {"dt": dt, "tol": tol, "accepted": w[0], "rejected": w[1]})
+    for sub_dt in sub_dts:
+        for tol in peer_tols:
+            setting = f"tol {tol:g}, path {sub_dt:g} s"
+            try:
+                res = timed(lambda: run_peer(sc, st, window, tol, interval, sub_dt), repeat)
+            except RuntimeError as exc:
+                rows.append({"method": "LSODA", "setting": setting, "tol": tol,
+                             "sub_dt": sub_dt, "failed": str(exc)})
+                continue
+            row("LSODA", setting, res, lambda w: {"tol": tol, "sub_dt": sub_dt,
+                                                  "intervals": w})
+    ours = [r for r in rows if r["method"] == "ours"]
+    peer = [r for r in rows if r["method"] == "LSODA" and "failed" not in r]
+    d = ours[min(DEFAULT_RUNG, len(ours) - 1)]
+    c_peer, how = cpu_at(front(peer), d["error"])
+    c_peer_w, how_w = cpu_at(front(peer, "w_dev"), d["w_dev"])
+    point, start, what = WINDOWS[name]
+    return {"window": name, "point": point, "start_s": start, "what": what, "duration_s": window, "reference": {"dt": REFERENCE[0],
+                                                            "tol": REFERENCE[1], **ref,
+                                                            "cpu_s": ref_cpu,
+                                                            "accepted": ref_steps[0]},
+            "rows": rows, "default": d["setting"], "default_error": d["error"],
+            "default_cpu_s": d["cpu_s"], "peer_cpu_at_default_error": c_peer,
+            "peer_bound": how, "ratio": c_peer / d["cpu_s"] if d["cpu_s"] > 0 else math.nan,
+            # the same at equal largest bit-speed deviation from the reference
+            "default_w_dev": d["w_dev"], "peer_cpu_at_default_w_dev": c_peer_w,
+            "peer_bound_w": how_w,
+            "ratio_w": c_peer_w / d["cpu_s"] if d["cpu_s"] > 0 else math.nan}
+
+
+def _ratio_text(w: dict, suffix: str = "") -> str:
+    how = {"=": "", "<=": "at most ", ">": "more than ", "?": ""}[w["peer_bound" + suffix]]
+    return f"{how}{w['ratio' + suffix]:.1f}x"
+
+
+def table(w: dict) -> str:
+    """The printed table of one window."""
+    ref = w["reference"]
+    lines = [f"{w['window']} ({w['point']}, {w['what']}; {w['duration_s']:g} s from "
+             f"{w['start_s']:g} s): reference ours dt {ref['dt']:g}, tol {ref['tol']:g}: "
+             f"SI_BHA {ref['si_bha']:.6g}, SI_bit {ref['si_bit']:.6g}, {ref['cpu_s']:.3f} CPU s",
+             f"  {'method':<7} {'setting':<26} {'error':>9} {'|dw|/w_d':>9} {'CPU s':>9}"]
+    for r in w["rows"]:
+        if "failed" in r:
+            lines.append(f"  {r['method']:<7} {r['setting']:<26} {r['failed']}")
+            continue
+        lines.append(f"  {r['method']:<7} {r['setting']:<26} {r['error']:9.2e} "
+                     f"{r['w_dev']:9.2e} {r['cpu_s']:9.4f}")
+    lines.append(f"  at the default's error {w['default_error']:.2e}: LSODA "
+                 f"{w['peer_cpu_at_default_error']:.4f} CPU s, ours {w['default_cpu_s']:.4f}: "
+                 f"ours {_ratio_text(w)} less CPU (at its |dw|/w_d {w['default_w_dev']:.1e}: "
+                 f"{_ratio_text(w, '_w')})")
+    return "\n".join(lines)
+
+
+def verdict(windows: list[dict]) -> tuple[bool, str]:
+    """Whether the issue's figure holds on every window, and one line saying so."""
+    ok = all(w["ratio"] >= CLAIM and w["peer_bound"] in ("=", ">") for w in windows)
+    worst = min(windows, key=lambda w: w["ratio"])
+    return ok, (f"ours at least {CLAIM:g}x less CPU than LSODA at equal error on every "
+                f"window: {'holds' if ok else 'does not hold'} (least: {_ratio_text(worst)} "
+                f"on {worst['window']})")
+
+
+def markdown(windows: list[dict], line: str, command: str) -> str:
+    """The Numerics page's block: per window, our default and LSODA at its error."""
+    lines = ["", f"<!-- generated by {command}; do not edit -->",
+             f"{windows[0]['duration_s']:g} s windows; error: the larger relative error of "
+             f"SI_BHA and SI_bit (sampled every {SAMPLE_DT * 1e3:g} ms) to our integrator at "
+             f"dt {REFERENCE[0]:g} s, tol {REFERENCE[1]:g}; CPU: the integration alone. "
+             f"LSODA (numbalsoda) on the same right-hand side and profile (frozen over "
+             f"{windows[0]['interval_s']:g} s intervals, the bit's path written from "
+             f"samples every {' or '.join(f'{d:g}' for d in windows[0]['sub_dt_s'])} s), "
+             f"its best setting at each error. {line}.", "",
+             "| window | ours (default) error | ours CPU [ms] | LSODA CPU at that error [ms] "
+             "| ours less CPU | the same at equal max \\|dw\\|/w_d | LSODA's best error "
+             "(CPU [ms]) |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    for w in windows:
+        peer = [r for r in w["rows"] if r["method"] == "LSODA" and "failed" not in r]
+        best = min(peer, key=lambda r: r["error"]) if peer else None
+        best_txt = f"{best['error']:.1e} ({1e3 * best['cpu_s']:.1f})" if best else "failed"
+        lines.append(f"| {w['window']} ({w['point']}) | {w['default_error']:.1e} | "
+                     f"{1e3 * w['default_cpu_s']:.2f} | "
+                     f"{1e3 * w['peer_cpu_at_default_error']:.2f} | {_ratio_text(w)} | "
+                     f"{_ratio_text(w, '_w')} | {best_txt} |")
+    return "\n".join(lines) + "\n"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--windows", nargs="+", default=None, metavar="NAME",
+                    help=f"a subset of the windows (default: all; {', '.join(WINDOWS)})")
+    ap.add_argument("--window", type=float, default=2.0,
+                    help="seconds of each window, in [0.01, 60] (default 2)")
+    ap.add_argument("--quick", action="store_true",
+                    help="our first three rungs and three LSODA tolerances (1e-5 .. 1e-7)")
+    ap.add_argument("--repeat", type=int, default=5,
+                    help="runs per setting, the least CPU kept (runs stop once they have "
+                         "taken 1 CPU s), in [1, 20] (default 5)")
+    ap.add_argument("--interval", type=float, default=INTERVAL_S,
+                    help=f"the peer's interval with the profile frozen [s], in [1e-3, 0.1] "
+                         f"(default {INTERVAL_S:g})")
+    ap.add_argument("--sub-dt", type=float, nargs="+", default=list(SUB_DTS),
+                    help=f"the peer's samplings of the bit's path for the profile [s], each "
+                         f"run at every tolerance: {SAMPLE_DT:g} s over a whole number "
+                         f"(default {' '.join(f'{d:g}' for d in SUB_DTS)})")
+    ap.add_argument("--json", type=Path, default=None,
+                    help="also write every row as JSON (default: not written)")
+    ap.add_argument("--update-readme", type=Path, default=None, metavar="PAGE",
+                    help=f"replace the {BLOCK} block of this page (docs/numerics.md; all "
+                         f"windows, 2 s; default: no file is changed)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    names = list(a.windows or WINDOWS)
+    unknown = [n for n in names if n not in WINDOWS]
+    if unknown:
+        ap.error(f"--windows: unknown {unknown}; known: {list(WINDOWS)}")
+    _cli.check_number(ap, "--window", a.window, 0.01, 60.0, "s")
+    _cli.check_count(ap, "--repeat", a.repeat, 1, 20)
+    _cli.check_number(ap, "--interval", a.interval, 1e-3, 0.1, "s")
+    for sub_dt in a.sub_dt:
+        _cli.check_number(ap, "--sub-dt", sub_dt, 1e-6, SAMPLE_DT, "s")
+        k = SAMPLE_DT / sub_dt
+        if abs(k - round(k)) > 1e-9 * k:
+            ap.error(f"--sub-dt {sub_dt:g} s: {SAMPLE_DT:g} s must be a whole number of it")
+    if a.update_readme is not None:
+        if a.windows or a.quick or a.window != 2.0:
+            ap.error("--update-readme needs all windows at 2 s (no --windows/--quick/--window)")
+        try:
+            docblocks.read_block(a.update_readme.read_text(), BLOCK)
+        except (OSError, ValueError) as exc:
+            ap.error(f"--update-readme {a.update_readme}: {exc}")
+    _cli.check_outputs(ap, ("--json", a.json, "file"),
+                       ("--update-readme", a.update_readme, "file"))
+    try:
+        lsoda_kernel()
+    except PeerMissing as exc:
+        return _cli.fail(str(exc))
+    ladder = LADDER[:DEFAULT_RUNG + 2] if a.quick else LADDER
+    peer_tols = PEER_TOLS[2:5] if a.quick else PEER_TOLS
+    # compile: the peer's callback and driver, our kernel (a tenth of a second each)
+    sc, st = start_state(names[0])
+    run_peer(sc, st, 0.01, 1e-6, a.interval, a.sub_dt[0])
+    run_ours(sc, st, 0.01, *LADDER[DEFAULT_RUNG])
+    c0 = time.process_time()
+    out = []
+    for name in names:
+        w = bench_window(name, a.window, ladder, peer_tols, a.repeat, a.interval, a.sub_dt)
+        w.update(interval_s=a.interval, sub_dt_s=a.sub_dt)
+        out.append(w)
+        print(table(w), flush=True)
+    ok, line = verdict(out)
+    print(line)
+    print(f"{len(out)} windows in {time.process_time() - c0:.0f} CPU s")
+    if a.json is not None:
+        _cli.write_text("--json", a.json, json.dumps(
+            {"windows": out, "claim": CLAIM, "holds": ok, "verdict": line,
+             "ladder": ladder, "peer_tols": peer_tols, "reference": REFERENCE,
+             "sample_dt": SAMPLE_DT}, indent=1, default=float))
+    if a.update_readme is not None:
+        cmd = "scripts/bench_peer.py --update-readme " + str(a.update_readme)
+        docblocks.update_file(a.update_readme, BLOCK, markdown(out, line, cmd))
+        print(f"updated the {BLOCK} block of {a.update_readme}")
+    return 0
+
+
+def entry() -> int:
+    """The command line (``drill-env-bench-peer``, ``python scripts/bench_peer.py``): its
+    exit status."""
+    return _cli.run(main)
+
+
+if __name__ == "__main__":
+    sys.exit(entry())
