@@ -464,7 +464,7 @@ def markdown(windows: list[dict], line: str, command: str) -> str:
              f"LSODA (numbalsoda) on the same right-hand side and profile (frozen over "
              f"{windows[0]['interval_s']:g} s intervals, the bit's path written from "
              f"samples every {' or '.join(f'{d:g}' for d in windows[0]['sub_dt_s'])} s), "
-             f"its best setting at each error. {line}.", "",
+             f"its best setting at each error. {line[0].upper() + line[1:]}.", "",
              "| window | ours (default) error | ours CPU [ms] | LSODA CPU at that error [ms] "
              "| ours less CPU | the same at equal max \\|dw\\|/w_d | LSODA's best error "
              "(CPU [ms]) |",
