@@ -1,4 +1,4 @@
-"""Work-precision of the simulator against a compiled stiff peer (LSODA) on short windows.
+"""Work-precision of the simulator against compiled stiff peers on short windows.
 
 The command lives in :mod:`agents.cli.bench_peer` (installed as ``drill-env-bench-peer``);
 this file runs it: ``python scripts/bench_peer.py --help``.
