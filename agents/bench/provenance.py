@@ -171,6 +171,20 @@ def provenance_line(p: dict, details: str = "provenance.json") -> str:
 
 
 
+def tree_line() -> str:
+    """``"commit 1a2b3c4d5e (dirty tree), CPU <model> (2 cores), 2026-12-25"``: where a
+    machine-dependent figure (CPU time) was measured, for a generated block that cannot
+    be re-run number for number."""
+    import datetime
+
+    commit = ((_git("rev-parse", "HEAD") or "").strip() or "unknown")[:10]
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    dirty = " (dirty tree)" if status and status.strip() else ""
+    cpu = cpu_info()
+    day = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
+    return f"commit {commit}{dirty}, CPU {cpu['model']} ({cpu['count']} cores), {day}"
+
+
 def command_line(a) -> str:
     return "python scripts/benchmark.py" + ("" if not a.argv else " " + shlex.join(a.argv))
 
