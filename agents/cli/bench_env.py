@@ -234,6 +234,98 @@ def bench_pendulum(seconds: float):
     return n / (time.perf_counter() - t0)
 
 
+def _null_physics(env):
+    """``env`` with every row of its core made inactive: its compiled step call then
+    integrates a zero-length window (the state does not move); checked after one step."""
+    core = env.unwrapped.core
+    core.batch._all[:] = False
+    t0 = core.batch.T.copy()
+    return core, t0
+
+
+def _cpu_per_call(fn, n: int) -> float:
+    """CPU microseconds per call of ``fn(k)`` over ``k = 0 .. n-1``."""
+    t0 = time.process_time()
+    for k in range(n):
+        fn(k)
+    return (time.process_time() - t0) / n * 1e6
+
+
+def python_per_step(make, actions, seconds: float, rounds: int = 5) -> dict:
+    """CPU microseconds of one step of the env ``make()`` outside the integrator, against
+    a ``Pendulum-v1`` step, in the same process (module docstring).
+
+    ``actions`` ``(m, dim)`` for a scalar env or ``(m, N, dim)`` for a vector env.  The
+    null-physics step and the Pendulum step are timed in ``rounds`` alternating rounds
+    of about ``seconds / rounds`` each; the best round of each is kept.  Returns
+    ``{"null_us", "pendulum_us", "ratio", "full_us", "rows"}``: ``null_us`` and
+    ``full_us`` (a real step's CPU time on the same actions, best of ``rounds`` runs of
+    at most 100 steps) per step of all ``rows``; ``ratio`` per row, in Pendulum
+    steps."""
+    full = make()
+    full.reset(seed=1)
+    m = len(actions)
+    full_us = []
+    for _ in range(rounds):  # the real step: at most one episode's worth per round
+        full.reset(seed=1)
+        full_us.append(_cpu_per_call(lambda k: full.step(actions[k % m]), min(m, 100)))
+    env = make()
+    env.reset(seed=1)
+    env.step(actions[0])
+    core, t0 = _null_physics(env)
+    pend = gym.make("Pendulum-v1")
+    pend.reset(seed=0)
+    pa = np.random.default_rng(0).uniform(-2, 2, (1000, 1)).astype(np.float32)
+
+    def pend_step(k):
+        _, _, te, tr, _ = pend.step(pa[k % 1000])
+        if te or tr:
+            pend.reset()
+
+    def null_step(k):
+        env.step(actions[k % m])
+
+    # the calls per round, from a warm-up of each (a few ms)
+    n = max(100, int(seconds / rounds / (_cpu_per_call(pend_step, 2000) * 1e-6)))
+    n_env = max(20, int(seconds / rounds / (_cpu_per_call(null_step, 50) * 1e-6)))
+    best_null, best_pend = np.inf, np.inf
+    for _ in range(rounds):
+        best_null = min(best_null, _cpu_per_call(null_step, n_env))
+        best_pend = min(best_pend, _cpu_per_call(pend_step, n))
+    if not np.array_equal(core.batch.T, t0):
+        raise RuntimeError("the null-physics env moved: the figure would include physics")
+    return {"null_us": best_null, "pendulum_us": best_pend,
+            "ratio": best_null / core.n / best_pend, "full_us": min(full_us), "rows": core.n}
+
+
+def print_python(res: dict) -> None:
+    """Print :func:`python_per_step`'s figures (``res``: name -> result)."""
+    print("Python per env step outside the kernel vs Pendulum-v1 step (CPU time, same "
+          "process, alternating rounds, best of each; target <= 1 Pendulum step):")
+    for name, r in res.items():
+        per_row = (f"{r['null_us']:8.1f} us, {r['null_us'] / r['rows']:5.2f} us per row"
+                   if r["rows"] > 1 else f"{r['null_us']:8.1f} us")
+        print(f"  {name:<42} {per_row} = {r['ratio']:5.2f} Pendulum steps of "
+              f"{r['pendulum_us']:.1f} us{' per row' if r['rows'] > 1 else ''}; full step "
+              f"{r['full_us']:,.0f} us (outside the kernel "
+              f"{100 * r['null_us'] / r['full_us']:.0f} %)")
+
+
+def python_figures(seconds: float, rand1, held1, opts) -> dict:
+    """:func:`python_per_step` for one env (random and held actions) and the native
+    vector env of 64 rows (random actions)."""
+    rng = np.random.default_rng(2)
+    acts64 = rng.uniform(-1, 1, (20, 64, 4)).astype(np.float32)
+    return {
+        "DrillString-v0, 1 env, random actions": python_per_step(
+            lambda: gym.make(ENV_ID), rand1, seconds),
+        "DrillString-v0, 1 env, held action": python_per_step(
+            lambda: gym.make(ENV_ID, **opts), held1, seconds),
+        "DrillStringVectorEnv N=64, random actions": python_per_step(
+            lambda: gym.make_vec(ENV_ID, num_envs=64, vectorization_mode="vector_entry_point"),
+            acts64, seconds)}
+
+
 def kernel_cost_us() -> float:
     """Microseconds per integrator step of the physics kernel (rigid stick-slip case)."""
     env = gym.make(ENV_ID).unwrapped
@@ -280,6 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0,
                     help="timed seconds per measurement (default 3, in (0, 600])")
+    ap.add_argument("--python-only", action="store_true",
+                    help="print only the Python-per-step figure (outside the kernel, vs "
+                         "Pendulum-v1)")
     return ap
 
 
@@ -302,6 +397,11 @@ def main(argv=None):
     w2.reset(seed=0)
     a_smooth = w2.unwrapped.physical_to_action(**HELD_INPUTS)
     held1 = np.tile(a_smooth, (m, 1))
+    if args.python_only:
+        print()
+        print_python(python_figures(s, rand1, held1, smooth_opts))
+        print()
+        return []
 
     rows = []
     sps, ks = bench_single(lambda: gym.make(ENV_ID), rand1, s)
@@ -335,6 +435,7 @@ def main(argv=None):
     pend = bench_pendulum(s)
     rows.append(("Pendulum-v1, 1 env (gym.make), random actions", pend, float("nan")))
     us = kernel_cost_us()
+    py = python_figures(s, rand1, held1, smooth_opts)
 
     print(f"\nEnvironment throughput (control period 0.05 s; {s:g} s per measurement)\n")
     print(f"{'configuration':<52} {'env steps/s':>12} {'integr. steps/step':>19}")
@@ -361,6 +462,7 @@ def main(argv=None):
     for name, share, per, cshare in by_k:
         print(f"  {name:<26} {100 * share:5.1f} %  {per:7.1f}  {100 * cshare:5.1f} %")
     print_contact(by_c, 800)
+    print_python(py)
     print()
     return rows
 
