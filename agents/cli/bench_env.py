@@ -12,10 +12,29 @@ by the absorber stiffness the action commands and, replayed one integrator step 
 time, by the bit's contact with the rock (in flight, on bottom in phase I or II, a
 touchdown or lift-off): where the physics costs steps.
 
+*Python per env step outside the kernel* (:func:`python_per_step`): the CPU time
+(``time.process_time``) of ``env.step`` on a *null-physics* copy of the env -- every row
+made inactive (``core.batch._all`` False), so the one compiled step call integrates a
+zero-length window -- against a ``Pendulum-v1`` step (both made by ``gym.make``, so both
+carry the same wrappers), in alternating rounds in the same process, best round of
+each.  The null step runs the whole Python path of a real step: the action check, the
+compiled call's dispatch and argument unboxing, the observation, the reward and
+termination bookkeeping and the ``info`` dict; it leaves out only the integrator's
+steps.  Its compiled call still does work of its own -- the zero-length window's set-up
+(the integrator's workspace) and one observation of the state, the action map, the
+reward and the observation's arithmetic -- so that call, captured from one null step
+with its arguments, is also timed inside compiled code (a numba loop calling it: no
+dispatch from Python), and *Python* is the null step less that in-kernel time: the
+interpreter's work, numpy's and numba's dispatch and argument unboxing.  Both are
+printed, in Pendulum steps, with the full step's CPU time on the same actions.  The
+vector env's figures are the same over 64 rows, per row.  ``--python-only`` prints just
+this block.
+
 Usage::
 
-    python scripts/bench_env.py              # ~3 s per measurement
-    python scripts/bench_env.py --seconds 1  # quicker
+    python scripts/bench_env.py                # ~3 s per measurement
+    python scripts/bench_env.py --seconds 1    # quicker
+    python scripts/bench_env.py --python-only  # the Python-per-step figures only
 """
 
 from __future__ import annotations
@@ -25,6 +44,7 @@ import os
 import sys
 import time
 
+import numba as nb
 import numpy as np
 
 import gymnasium as gym
@@ -243,6 +263,38 @@ def _null_physics(env):
     return core, t0
 
 
+@nb.njit
+def _repeat(kernel, args, m):
+    """``kernel(*args)`` ``m`` times from compiled code (no dispatch from Python)."""
+    for _ in range(m):
+        kernel(*args)
+
+
+def _captured_kernel(env, action):
+    """``(kernel, args)`` of the compiled step call that one ``env.step(action)`` makes
+    (:func:`drill_env.task.stepkernel.step_rows` or its parallel twin)."""
+    from drill_env.task import stepkernel as sk
+
+    names = ("step_rows", "step_rows_parallel")
+    orig = {k: getattr(sk, k) for k in names}
+    got = {}
+
+    def recorder(name):
+        def call(*args):
+            got["call"] = (orig[name], args)
+            return orig[name](*args)
+        return call
+
+    for k in names:
+        setattr(sk, k, recorder(k))
+    try:
+        env.step(action)
+    finally:
+        for k, f in orig.items():
+            setattr(sk, k, f)
+    return got["call"]
+
+
 def _cpu_per_call(fn, n: int) -> float:
     """CPU microseconds per call of ``fn(k)`` over ``k = 0 .. n-1``."""
     t0 = time.process_time()
@@ -258,10 +310,11 @@ def python_per_step(make, actions, seconds: float, rounds: int = 5) -> dict:
     ``actions`` ``(m, dim)`` for a scalar env or ``(m, N, dim)`` for a vector env.  The
     null-physics step and the Pendulum step are timed in ``rounds`` alternating rounds
     of about ``seconds / rounds`` each; the best round of each is kept.  Returns
-    ``{"null_us", "pendulum_us", "ratio", "full_us", "rows"}``: ``null_us`` and
-    ``full_us`` (a real step's CPU time on the same actions, best of ``rounds`` runs of
-    at most 100 steps) per step of all ``rows``; ``ratio`` per row, in Pendulum
-    steps."""
+    ``{"null_us", "kernel_us", "python_us", "pendulum_us", "ratio_null", "ratio",
+    "full_us", "rows"}``: the null step, its compiled call's own time, their difference
+    (Python) and ``full_us`` (a real step's CPU time on the same actions, best of
+    ``rounds`` runs of at most 100 steps) per step of all ``rows``; ``ratio_null`` and
+    ``ratio`` the null step and Python per row, in Pendulum steps."""
     full = make()
     full.reset(seed=1)
     m = len(actions)
@@ -285,30 +338,41 @@ def python_per_step(make, actions, seconds: float, rounds: int = 5) -> dict:
     def null_step(k):
         env.step(actions[k % m])
 
+    kernel, args = _captured_kernel(env, actions[0])
+    _repeat(kernel, args, 1)
+
+    def in_kernel(k):
+        _repeat(kernel, args, n_env)
+
     # the calls per round, from a warm-up of each (a few ms)
     n = max(100, int(seconds / rounds / (_cpu_per_call(pend_step, 2000) * 1e-6)))
     n_env = max(20, int(seconds / rounds / (_cpu_per_call(null_step, 50) * 1e-6)))
-    best_null, best_pend = np.inf, np.inf
+    best_null, best_pend, best_kernel = np.inf, np.inf, np.inf
     for _ in range(rounds):
         best_null = min(best_null, _cpu_per_call(null_step, n_env))
         best_pend = min(best_pend, _cpu_per_call(pend_step, n))
+        best_kernel = min(best_kernel, _cpu_per_call(in_kernel, 1) / n_env)
     if not np.array_equal(core.batch.T, t0):
         raise RuntimeError("the null-physics env moved: the figure would include physics")
-    return {"null_us": best_null, "pendulum_us": best_pend,
-            "ratio": best_null / core.n / best_pend, "full_us": min(full_us), "rows": core.n}
+    python = best_null - best_kernel
+    return {"null_us": best_null, "kernel_us": best_kernel, "python_us": python,
+            "pendulum_us": best_pend, "ratio_null": best_null / core.n / best_pend,
+            "ratio": python / core.n / best_pend, "full_us": min(full_us), "rows": core.n}
 
 
 def print_python(res: dict) -> None:
     """Print :func:`python_per_step`'s figures (``res``: name -> result)."""
     print("Python per env step outside the kernel vs Pendulum-v1 step (CPU time, same "
-          "process, alternating rounds, best of each; target <= 1 Pendulum step):")
+          "process, alternating rounds, best of each; target: Python <= 1 Pendulum step):")
+    print(f"  {'us per env step (per row for N > 1)':<42} {'Python':>7} {'null':>7} "
+          f"{'kernel':>7} {'Pendulum':>8} {'Python':>7} {'null':>6} {'full step':>9}")
+    print(f"  {'':<42} {'us':>7} {'us':>7} {'us':>7} {'us':>8} {'Pend.':>7} {'Pend.':>6} "
+          f"{'us':>9}")
     for name, r in res.items():
-        per_row = (f"{r['null_us']:8.1f} us, {r['null_us'] / r['rows']:5.2f} us per row"
-                   if r["rows"] > 1 else f"{r['null_us']:8.1f} us")
-        print(f"  {name:<42} {per_row} = {r['ratio']:5.2f} Pendulum steps of "
-              f"{r['pendulum_us']:.1f} us{' per row' if r['rows'] > 1 else ''}; full step "
-              f"{r['full_us']:,.0f} us (outside the kernel "
-              f"{100 * r['null_us'] / r['full_us']:.0f} %)")
+        n = r["rows"]
+        print(f"  {name:<42} {r['python_us'] / n:7.2f} {r['null_us'] / n:7.2f} "
+              f"{r['kernel_us'] / n:7.2f} {r['pendulum_us']:8.2f} {r['ratio']:7.2f} "
+              f"{r['ratio_null']:6.2f} {r['full_us'] / n:9,.0f}")
 
 
 def python_figures(seconds: float, rand1, held1, opts) -> dict:

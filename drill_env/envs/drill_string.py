@@ -24,6 +24,8 @@ member                                     meaning
                                            ``(obs, reward, terminated, reasons)``
 ``observe()``, ``info_row(i)``,            observations ``(N, m)`` float32; flat ``info``
 ``info_arrays()``                          of a row (Python scalars) or of all (arrays)
+``step_info(i)`` (optional)                ``info_row(i)`` right after ``step``, from the
+                                           numbers the step computed
 ``action_to_physical(a)``                  the physical inputs an action commands
 ``history_of(i)``, ``setpoints(i)``,       the render history (t, w, w_top, v_bit, v_a,
 ``title(i, label)``                        WOB, TOB), set-points and frame title
@@ -413,9 +415,11 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
         if not self._started:
             raise RuntimeError("call reset() before step() (and after a termination)")
         self._own_arrays()
-        a = self.core.actions.check(action, self._ashape)[None, :]
-        obs, reward, term, reasons = self.core.step(a)
-        info = self.core.info_row(0)
+        core = self.core
+        a = core.actions.check(action, self._ashape)[None, :]
+        obs, reward, term, reasons = core.step(a)
+        step_info = getattr(core, "step_info", None)  # the step's own numbers (main rig)
+        info = step_info(0) if step_info is not None else core.info_row(0)
         terminated = bool(term[0])
         if terminated:  # a real failure: the next step needs a reset
             info["termination"] = reasons[0]
@@ -423,7 +427,7 @@ class DrillStringEnv(OwnsArrays, CoreViews, gym.Env):
         # the episode ends after the core's horizon (episode_s / control_dt of the main
         # rig, episode_steps of a variant); the registered TimeLimit is the same limit at
         # the defaults (for longer episodes pass max_episode_steps to gymnasium.make too)
-        truncated = not terminated and bool(self.core.steps[0] >= self.core.horizon)
+        truncated = not terminated and bool(core.steps[0] >= core.horizon)
         if self.render_mode == "human":
             self.render()
         return obs[0], float(reward[0]), terminated, truncated, info

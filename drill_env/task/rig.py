@@ -25,8 +25,9 @@ code per idea and a vector env reproduces ``N`` scalar envs bit for bit:
     (steady start or equilibrium start), the control step, the ``info`` signals.
 
 The control step (:meth:`DrillCore.step`) is one compiled call,
-:func:`drill_env.task.stepkernel.step_rows`: action map, inputs, integrator, reward and
-termination test row by row; the parts' own methods run the same row functions.  The
+:func:`drill_env.task.stepkernel.step_rows`: action map, inputs, integrator, reward,
+termination test, the episode's bookkeeping, observation and the numbers of ``info``
+row by row; the parts' own methods run the same row functions.  The
 rest is numpy on 1-D/2-D arrays, the logarithms and powers by
 :mod:`drill_env._support.fixedmath`, so a row's numbers do not depend on how many rows are
 stepped with it.
@@ -129,6 +130,11 @@ INFO_KEYS = ("t", "si_bha", "si_bit", "ssi", "stick", "off_bottom", "stick_fract
 INFO_BOOL_KEYS = ("stick", "off_bottom")
 #: the ``info`` keys of the held physical inputs (V, V, N/m, N s/m)
 INPUT_INFO_KEYS = tuple("input_" + k for k in INPUT_NAMES)
+#: the numbers of a row's flat ``info`` in order (:func:`drill_env.task.stepkernel.info_flat_row`):
+#: :data:`INFO_KEYS`, the physical signals, the held inputs; a key listed twice (``t``,
+#: ``wob``, ``tob``, ``doc``: the same values) keeps its first place and its last value
+INFO_FLAT_KEYS = INFO_KEYS + tuple(dyn.OBS_NAMES) + INPUT_INFO_KEYS
+assert len(INFO_KEYS) == sk.N_INFO
 
 
 def check_reset_options(options, known) -> dict:
@@ -162,37 +168,6 @@ def _apply_inputs_batch(DRIVE, Y, U, mask):
     for i in range(DRIVE.shape[0]):
         if mask[i]:
             apply_inputs(DRIVE[i], Y[i], U[i, 0], U[i, 1], U[i, 2], U[i, 3])
-
-
-@nb.njit(cache=False)
-def _info_kernel(ACC, OBS, Y, T, WD, th0, x_bit0, alpha, out):
-    """Fill the ``INFO_KEYS`` columns of ``out`` row by row (plain IEEE arithmetic,
-    so a row's values do not depend on the batch size)."""
-    for i in range(ACC.shape[0]):
-        acc = ACC[i]
-        T_ep = acc[dyn.A_TIME]
-        w = OBS[i, dyn.O_W]
-        out[i, 0] = T[i]
-        if T_ep > 0.0:
-            ew = alpha * acc[dyn.A_EW2]
-            out[i, 1] = math.sqrt(max(ew + (1.0 - alpha) * acc[dyn.A_EVA2], 0.0) / T_ep)
-            out[i, 2] = math.sqrt(max(ew + (1.0 - alpha) * acc[dyn.A_EVB2], 0.0) / T_ep)
-            mean_w = (Y[i, dyn.TH] - th0[i]) / T_ep
-            spread = acc[dyn.A_WMAX] - acc[dyn.A_WMIN]
-            out[i, 6] = acc[dyn.A_STICK] / T_ep
-            out[i, 7] = acc[dyn.A_OFF] / T_ep
-            out[i, 11] = (Y[i, dyn.X_BIT] - x_bit0[i]) / T_ep
-        else:
-            out[i, 1] = out[i, 2] = 0.0
-            mean_w = w
-            spread = 0.0
-            out[i, 6] = out[i, 7] = out[i, 11] = 0.0
-        out[i, 3] = spread / (2.0 * mean_w) if mean_w > 0.0 else 0.0
-        out[i, 4] = 1.0 if w < dyn.STICK_THRESHOLD * WD[i] else 0.0
-        out[i, 5] = 1.0 if OBS[i, dyn.O_PHASE] == 0.0 else 0.0
-        out[i, 8] = OBS[i, dyn.O_WOB]
-        out[i, 9] = OBS[i, dyn.O_TOB]
-        out[i, 10] = OBS[i, dyn.O_DOC]
 
 
 # =====================================================================================
@@ -511,6 +486,11 @@ class ActionMap:
         """``actions`` as a float64 array of ``shape``: real numbers (integer or float
         dtype; not bool, complex, strings, objects or a masked array), finite;
         :class:`~drill_env.sim.params.OptionError` naming ``action`` otherwise."""
+        if (type(actions) is np.ndarray and actions.dtype.kind == "f"
+                and actions.shape == shape):  # a policy's action: check_array's quick path
+            a = actions.astype(np.float64)
+            if sk.all_finite(a.reshape(-1)):
+                return a
         return check_array("action", actions, shape,
                            f"a real-valued array of shape {shape} in [-1, 1]")
 
@@ -805,6 +785,8 @@ class DrillCore:
         if self.history > 0:
             self.hist = np.full((self.n, self.history, 7), np.nan)
             self.hist_pos = np.zeros(self.n, dtype=np.int64)
+        self._info_flat = np.zeros((self.n, len(INFO_FLAT_KEYS)))  # the last step's info
+        self._args = None  # step_rows' arguments (made at the first step)
 
     # -- spaces ---------------------------------------------------------------------
     @property
@@ -1027,36 +1009,46 @@ class DrillCore:
             return self.sensing.last.copy()
         return self.observer(self.batch, self.batch.T)
 
+    def _step_args(self) -> tuple:
+        """The arrays and numbers :func:`drill_env.task.stepkernel.step_rows` takes after
+        ``actions, active`` and before its outputs (made once: the parts' arrays are
+        updated in place, their settings fixed at construction)."""
+        b, ob, sn = self.batch, self.observer, self.sensing
+        return (*self.actions.kernel_args(), b.Y, b.PROF, b.META, b.T, b.T_END, b.dt, b.tol,
+                b.HST, b.DRIVE, b.P, b.WD, b.VD, b.ACC, b.STATUS, b.OBS, self.control_dt,
+                self.reward_fn.col_v, self.reward_fn.alpha, self.termination.twist_off_torque,
+                self.steps, self.done, self.horizon, self.charge_remaining, ob.v_op,
+                ob.center, ob.scale, ob.index, ob.clip, self.th0, self.x_bit0, sn.va_before,
+                sn.va_last, sn.k)
+
     def step(self, actions: np.ndarray, active=None):
         """One control period for every row (or the rows of bool mask ``active``).
 
         Returns ``(obs (N, dim) float32, reward (N,), terminated (N,), reasons)``;
-        rows not active keep their state, reward 0 and ``terminated`` False.
+        rows not active keep their state, reward 0 and ``terminated`` False.  One
+        compiled call (:func:`drill_env.task.stepkernel.step_rows`) does the action map,
+        inputs, integrator, reward, termination, the episode's bookkeeping, the
+        observation and the numbers of every row's ``info`` (:meth:`step_info`).
         """
         b = self.batch
+        n = self.n
         mask = b._all if active is None else np.asarray(active, dtype=np.bool_)
-        reward = np.empty(self.n)
-        term = np.empty(self.n, dtype=np.bool_)
-        # the action map, inputs, integrator, reward and termination test in one call
-        # (drill_env.task.stepkernel; the parts' own methods are the same arithmetic)
-        kernel = sk.step_rows_parallel if self.n > 1 else sk.step_rows
-        kernel(np.ascontiguousarray(actions, dtype=np.float64), mask,
-               *self.actions.kernel_args(), b.Y, b.PROF, b.META, b.T, b.T_END, b.dt, b.tol,
-               b.HST, b.DRIVE, b.P, b.WD, b.VD, b.ACC, b.STATUS, b.OBS, self.control_dt,
-               self.reward_fn.col_v, self.reward_fn.alpha,
-               self.termination.twist_off_torque, reward, term)
-        reasons = self.termination.reasons(b, term)
-        self.steps += mask
-        if self.charge_remaining > 0 and term.any():
-            left = np.maximum(self.horizon - self.steps, 0)
-            reward = np.where(term, reward - self.charge_remaining * left, reward)
-        self.done |= term
+        reward = np.empty(n)
+        term = np.empty(n, dtype=np.bool_)
+        obs = np.empty((n, self.observer.dim), dtype=np.float32)
+        if self._args is None:
+            self._args = self._step_args()
+        kernel = sk.step_rows_parallel if n > 1 else sk.step_rows
+        n_term = kernel(np.ascontiguousarray(actions, dtype=np.float64), mask, *self._args,
+                        reward, term, obs, self._info_flat)
+        reasons = self.termination.reasons(b, term) if n_term else [None] * n
         if self.history > 0:
-            self._record(np.flatnonzero(active) if active is not None else np.arange(self.n))
-        clean = self.observer(b, b.T)
+            self._record(np.flatnonzero(active) if active is not None else np.arange(n))
         sn = self.sensing
-        sn.step(clean if sn.field else None, b, active)
-        return (sn.last.copy() if sn.field else clean), reward, term, reasons
+        if sn.field:
+            sn.step(obs, b, active)
+            return sn.last.copy(), reward, term, reasons
+        return obs, reward, term, reasons
 
     # -- info -----------------------------------------------------------------------
     def info_table(self) -> np.ndarray:
@@ -1064,24 +1056,39 @@ class DrillCore:
         (booleans as 0/1); see :data:`INFO_KEYS` and the DrillStringEnv docs."""
         b = self.batch
         out = np.empty((self.n, len(INFO_KEYS)))
-        _info_kernel(b.ACC, b.OBS, b.Y, b.T, b.WD, self.th0, self.x_bit0,
+        sk.info_rows(b.ACC, b.OBS, b.Y, b.T, b.WD, self.th0, self.x_bit0,
                      self.reward_fn.alpha, out)
         return out
+
+    def _info_dict(self, i: int, values: list) -> dict:
+        """Row ``i``'s flat ``info`` from its numbers ``values`` (:data:`INFO_FLAT_KEYS`)."""
+        info = dict(zip(INFO_FLAT_KEYS, values))
+        for k in INFO_BOOL_KEYS:
+            info[k] = info[k] > 0.5
+        if self.sensing.field:
+            info.update((k, float(v[0])) for k, v in self.sensing.field_info([i]).items())
+        return info
 
     def info_row(self, i: int, table: np.ndarray | None = None) -> dict:
         """Row ``i``'s flat ``info`` dict with Python scalars (the scalar env's info):
         :data:`INFO_KEYS`, every physical signal of :data:`drill_env.sim.dynamics.OBS_NAMES`
         (``t``, ``wob``, ``tob``, ``doc`` are the same values in both) and
-        ``input_<name>`` for the inputs held over the last period."""
-        table = self.info_table() if table is None else table
-        info = dict(zip(INFO_KEYS, table[i].tolist()))
-        for k in INFO_BOOL_KEYS:
-            info[k] = info[k] > 0.5
-        info.update(zip(dyn.OBS_NAMES, self.batch.OBS[i].tolist()))
-        info.update(zip(INPUT_INFO_KEYS, self.actions.U_held[i].tolist()))
-        if self.sensing.field:
-            info.update((k, float(v[0])) for k, v in self.sensing.field_info([i]).items())
-        return info
+        ``input_<name>`` for the inputs held over the last period (``table``: the rows'
+        :meth:`info_table`, else computed now)."""
+        b = self.batch
+        if table is None:
+            flat = np.empty(len(INFO_FLAT_KEYS))
+            sk.info_flat_row(i, b.ACC, b.OBS, b.Y, b.T, b.WD, self.th0, self.x_bit0,
+                             self.reward_fn.alpha, self.actions.U_held, flat)
+            values = flat.tolist()
+        else:
+            values = table[i].tolist() + b.OBS[i].tolist() + self.actions.U_held[i].tolist()
+        return self._info_dict(i, values)
+
+    def step_info(self, i: int) -> dict:
+        """Row ``i``'s :meth:`info_row` as the last :meth:`step` left it, from the numbers
+        that step computed (the environments' ``info`` right after a step)."""
+        return self._info_dict(i, self._info_flat[i].tolist())
 
     def info_arrays(self, table: np.ndarray | None = None) -> dict:
         """The flat ``info`` of all rows as ``(N,)`` arrays (no masks), the same

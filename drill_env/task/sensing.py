@@ -370,7 +370,8 @@ class SensingLayer(ClippedBox):
 
     ``base`` is the core's :class:`~drill_env.task.rig.Observer` (``obs="full"`` under
     ``field``).  The core calls :meth:`reset_rows` after a reset of rows and
-    :meth:`step` after every control step with the observer's exact observation;
+    :meth:`step` after every control step of the ``field`` preset with the observer's
+    exact observation (the step count and the ``v_a`` history are the step kernel's);
     :meth:`observe` returns the preset's (``full``/``surface``: the exact one)."""
 
     def __init__(self, n: int, name: str, spec: FieldSensing | None, base, control_dt: float,
@@ -429,15 +430,14 @@ class SensingLayer(ClippedBox):
             self._sense(clean, rows)
 
     def step(self, clean: np.ndarray, batch, active=None) -> None:
-        sel = slice(None) if active is None else np.flatnonzero(active)
-        self.k[sel] += 1
+        """The ``field`` preset's step of the active rows (``active``: bool mask, None:
+        all), after the core's compiled step advanced their step count :attr:`k` and
+        the ``v_a`` history (:func:`drill_env.task.stepkernel.step_rows`): this period's
+        noise and the observation of ``clean``."""
         self.batch = batch
-        self.va_before[sel] = self.va_last[sel]
-        self.va_last[sel] = batch.OBS[sel, dyn.O_VA]
-        if self.field:
-            rows = np.arange(self.n) if active is None else sel
-            self._draw_local(rows)
-            self._sense(clean, rows)
+        rows = np.arange(self.n) if active is None else np.flatnonzero(active)
+        self._draw_local(rows)
+        self._sense(clean, rows)
 
     def observe(self, clean: np.ndarray) -> np.ndarray:
         return self.last.copy() if self.field else clean

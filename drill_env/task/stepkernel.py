@@ -6,9 +6,10 @@ lag and rate limit), ``z`` to the physical inputs ``U``, the inputs held in the 
 one control period of the integrator, the reward from the kernel's accumulators, the
 termination test and the observation.  Done by numpy on a 1-row batch, the Python and
 numpy overhead around the integrator was half of a held-smooth step.  :func:`step_rows`
-does all but the observation in one call (:func:`step_rows_parallel` spreads the rows
-over numba's threads); the observation is a second call, :func:`obs_rows`, which the
-sensing layer may then replace.
+does it all in one call (:func:`step_rows_parallel` spreads the rows over numba's
+threads), with the episode's bookkeeping (steps, the termination charge), the sensing
+layer's step count and the flat ``info`` numbers (:func:`info_flat_row`); the ``field``
+sensing preset then replaces the observation.
 
 Each idea is written once, here, as a function of one row: :func:`from_z_row` (and its
 inverse :func:`to_z_row`), :func:`command_row`, :func:`lag_row`, :func:`apply_row`, :func:`obs_row`,
@@ -25,6 +26,8 @@ do not depend on the batch size, the thread count, or which path computed them.
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
@@ -35,8 +38,9 @@ __all__ = ["piecewise_row", "piecewise_flat", "from_z_row", "from_z_rows", "to_z
            "to_z_rows", "piecewise_inverse_row", "piecewise_inverse_flat", "to_action_rows",
            "command_row",
            "command_rows", "lag_row", "apply_row", "apply_rows", "obs_row", "obs_rows",
-           "reward_row", "reward_rows", "terminated_row", "terminated_rows", "step_rows",
-           "step_rows_parallel", "N_OBS_RAW", "OBS_COLS"]
+           "reward_row", "reward_rows", "terminated_row", "terminated_rows", "info_row",
+           "info_rows", "info_flat_row", "all_finite", "step_rows", "step_rows_parallel", "N_OBS_RAW",
+           "N_INFO", "OBS_COLS"]
 
 #: raw columns of ``RigBatch.OBS`` feeding the observation entries 0..13 (in the order
 #: of :data:`drill_env.task.rig.OBS_SPEC`); entry 5 is then the block's lead over the
@@ -272,12 +276,79 @@ def terminated_rows(STATUS, OBS, twist_off, out):
         out[i] = terminated_row(STATUS[i], OBS[i], twist_off)
 
 
+# -- info -----------------------------------------------------------------------------
+#: columns of :func:`info_row` (the scalar ``info`` entries, ``drill_env.task.rig.INFO_KEYS``)
+N_INFO = 12
+
+
+@nb.njit(cache=True)
+def info_row(i, ACC, OBS, Y, T, WD, th0, x_bit0, alpha, out):
+    """The :data:`N_INFO` scalar ``info`` values of row ``i`` (the order of
+    ``drill_env.task.rig.INFO_KEYS``; booleans as 0/1) into ``out[:N_INFO]``: plain IEEE
+    arithmetic, so a row's values do not depend on the batch size."""
+    acc = ACC[i]
+    T_ep = acc[dyn.A_TIME]
+    w = OBS[i, dyn.O_W]
+    out[0] = T[i]
+    if T_ep > 0.0:
+        ew = alpha * acc[dyn.A_EW2]
+        out[1] = math.sqrt(max(ew + (1.0 - alpha) * acc[dyn.A_EVA2], 0.0) / T_ep)
+        out[2] = math.sqrt(max(ew + (1.0 - alpha) * acc[dyn.A_EVB2], 0.0) / T_ep)
+        mean_w = (Y[i, dyn.TH] - th0[i]) / T_ep
+        spread = acc[dyn.A_WMAX] - acc[dyn.A_WMIN]
+        out[6] = acc[dyn.A_STICK] / T_ep
+        out[7] = acc[dyn.A_OFF] / T_ep
+        out[11] = (Y[i, dyn.X_BIT] - x_bit0[i]) / T_ep
+    else:
+        out[1] = out[2] = 0.0
+        mean_w = w
+        spread = 0.0
+        out[6] = out[7] = out[11] = 0.0
+    out[3] = spread / (2.0 * mean_w) if mean_w > 0.0 else 0.0
+    out[4] = 1.0 if w < dyn.STICK_THRESHOLD * WD[i] else 0.0
+    out[5] = 1.0 if OBS[i, dyn.O_PHASE] == 0.0 else 0.0
+    out[8] = OBS[i, dyn.O_WOB]
+    out[9] = OBS[i, dyn.O_TOB]
+    out[10] = OBS[i, dyn.O_DOC]
+
+
+@nb.njit(cache=True)
+def info_rows(ACC, OBS, Y, T, WD, th0, x_bit0, alpha, out):
+    """:func:`info_row` for every row (``out (N, N_INFO)``)."""
+    for i in range(ACC.shape[0]):
+        info_row(i, ACC, OBS, Y, T, WD, th0, x_bit0, alpha, out[i])
+
+
+@nb.njit(cache=True)
+def info_flat_row(i, ACC, OBS, Y, T, WD, th0, x_bit0, alpha, U_held, out):
+    """Every number of row ``i``'s flat ``info`` into ``out``: :func:`info_row`, then
+    the observables ``OBS[i]``, then the held inputs ``U_held[i]`` (the order of
+    ``drill_env.task.rig.INFO_FLAT_KEYS``)."""
+    info_row(i, ACC, OBS, Y, T, WD, th0, x_bit0, alpha, out)
+    nobs = OBS.shape[1]
+    for j in range(nobs):
+        out[N_INFO + j] = OBS[i, j]
+    for c in range(4):
+        out[N_INFO + nobs + c] = U_held[i, c]
+
+
 # -- the fused control step ------------------------------------------------------------
+@nb.njit(cache=True)
+def all_finite(x):
+    """Whether every element of the 1-D array ``x`` is finite."""
+    for j in range(x.shape[0]):
+        if not np.isfinite(x[j]):
+            return False
+    return True
+
+
 @nb.njit(cache=True)
 def _step_row(i, actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
               z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec,
               Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS, OBS,
-              control_dt, col_v, alpha, twist_off, reward, term):
+              control_dt, col_v, alpha, twist_off, steps, done, horizon, charge, v_op,
+              center, scale, index, clip, th0, x_bit0, va_before, va_last, k_sense,
+              reward, term, obs_out, info_out):
     if active[i]:
         apply_row(i, actions, channels, zero_start, lagged, lam, mean_c, step_max, z,
                   z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec)
@@ -292,38 +363,78 @@ def _step_row(i, actions, active, channels, zero_start, lagged, lam, mean_c, ste
     if active[i]:
         reward[i] = reward_row(acc_before, ACC[i], col_v, alpha, control_dt)
         term[i] = terminated_row(STATUS[i], OBS[i], twist_off)
+        steps[i] += 1
+        if term[i]:
+            if charge > 0.0:  # the steps a failure leaves undone
+                left = horizon - steps[i]
+                if left < 0:
+                    left = 0
+                reward[i] = reward[i] - charge * left
+            done[i] = True
+        k_sense[i] += 1
+        va_before[i] = va_last[i]
+        va_last[i] = OBS[i, dyn.O_VA]
     else:
         reward[i] = 0.0
         term[i] = False
+    raw = np.empty(N_OBS_RAW)
+    obs_row(OBS[i], WD[i], VD[i], T[i], v_op[i], center[i], scale[i], index, clip, raw,
+            obs_out[i])
+    info_flat_row(i, ACC, OBS, Y, T, WD, th0, x_bit0, alpha, U_held, info_out[i])
 
 
 @nb.njit(cache=True)
 def step_rows(actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
               z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec,
               Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS, OBS,
-              control_dt, col_v, alpha, twist_off, reward, term):
-    """One control period of every row (``actions (N, dim)`` already checked finite;
-    rows with ``active[i]`` False keep their inputs and state, reward 0, not
-    terminated): the action map into ``z``, ``z_held``, ``U_held``; the inputs held
+              control_dt, col_v, alpha, twist_off, steps, done, horizon, charge, v_op,
+              center, scale, index, clip, th0, x_bit0, va_before, va_last, k_sense,
+              reward, term, obs_out, info_out):
+    """One control period of every row of :class:`~drill_env.task.rig.DrillCore`;
+    returns how many rows terminated.
+
+    ``actions (N, dim)`` (already checked finite); rows with ``active[i]`` False keep their
+    inputs and state, reward 0, not terminated.  For the active rows: the action map
+    into ``z``, ``z_held``, ``U_held`` (:func:`apply_row`); the inputs held
     (:func:`drill_env.sim.dynamics.apply_inputs`); the integrator to ``T + control_dt``
     with the observables (:func:`drill_env.sim.dynamics.advance_batch`'s rows); the
-    reward and the termination flag (kernel status or the twist-off torque)."""
+    reward and the termination flag (kernel status or the twist-off torque); the step
+    counted in ``steps``; on termination ``charge`` per step left to ``horizon``
+    taken off the reward and ``done`` set; the sensing layer's step count ``k_sense``
+    and its ``v_a`` history (``va_before``, ``va_last``).  For every row: the
+    observation into ``obs_out`` (:func:`obs_row`) and the flat ``info`` numbers into
+    ``info_out`` (:func:`info_flat_row`)."""
+    n_term = 0
     for i in range(Y.shape[0]):
         _step_row(i, actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
                   z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec,
                   Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS,
-                  OBS, control_dt, col_v, alpha, twist_off, reward, term)
+                  OBS, control_dt, col_v, alpha, twist_off, steps, done, horizon, charge,
+                  v_op, center, scale, index, clip, th0, x_bit0, va_before, va_last,
+                  k_sense, reward, term, obs_out, info_out)
+        if term[i]:
+            n_term += 1
+    return n_term
 
 
 @nb.njit(cache=True, parallel=True)
 def step_rows_parallel(actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
                        z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec,
                        c_dec, Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC,
-                       STATUS, OBS, control_dt, col_v, alpha, twist_off, reward, term):
+                       STATUS, OBS, control_dt, col_v, alpha, twist_off, steps, done,
+                       horizon, charge, v_op, center, scale, index, clip, th0, x_bit0,
+                       va_before, va_last, k_sense, reward, term, obs_out, info_out):
     """:func:`step_rows` with the rows spread over numba's threads (rows are independent:
     the same bits)."""
     for i in nb.prange(Y.shape[0]):
         _step_row(i, actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
                   z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec,
                   Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS,
-                  OBS, control_dt, col_v, alpha, twist_off, reward, term)
+                  OBS, control_dt, col_v, alpha, twist_off, steps, done, horizon, charge,
+                  v_op, center, scale, index, clip, th0, x_bit0, va_before, va_last,
+                  k_sense, reward, term, obs_out, info_out)
+    n_term = 0
+    for i in range(Y.shape[0]):
+        if term[i]:
+            n_term += 1
+    return n_term

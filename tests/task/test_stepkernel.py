@@ -185,3 +185,59 @@ def _z_of(am, a):
     z = am.z_start.copy()
     z[:, am.channels] = am.command(a)
     return z
+
+
+def _info_bits(info):
+    return {k: (type(v), np.float64(v).tobytes() if isinstance(v, float) else v)
+            for k, v in info.items()}
+
+
+@pytest.mark.parametrize("kw", [dict(n=1), dict(n=3, sensing="field", obs=None),
+                                dict(n=2, twist_off_torque=5600.0)])
+def test_step_info_is_info_row_after_the_step(kw):
+    """The ``info`` the environments return right after a step (:meth:`DrillCore.step_info`,
+    from the numbers the compiled step computed) is :meth:`DrillCore.info_row` computed
+    afresh, and ``info_row`` over an :meth:`DrillCore.info_table`: the same keys in the
+    same order, the same types and the same bits; with masked rows, the field preset's
+    entries and terminations."""
+    kw = dict(kw)
+    n = kw.pop("n")
+    core = DrillCore(n, **kw)
+    rng = np.random.default_rng(3)
+    core.reset_rows(list(range(n)), [core.resolve(None, rng) for _ in range(n)])
+    arng = np.random.default_rng(4)
+    for k in range(12):
+        active = None if n == 1 or k % 2 else np.arange(n) != k % n
+        _, _, term, _ = core.step(arng.uniform(-1.2, 1.2, (n, core.actions.dim)), active)
+        table = core.info_table()
+        for i in range(n):
+            got = core.step_info(i)
+            assert list(got) == list(core.info_row(i))
+            assert _info_bits(got) == _info_bits(core.info_row(i))
+            assert _info_bits(got) == _info_bits(core.info_row(i, table))
+            assert type(got["stick"]) is bool and type(got["t"]) is float
+        done = np.flatnonzero(term)
+        if len(done):
+            core.reset_rows(done, [core.resolve(None, rng) for _ in done])
+
+
+def test_action_check_quick_path_is_check_array():
+    """``ActionMap.check``'s quick path for float arrays returns what
+    :func:`~drill_env.sim.options.check_array` returns and refuses what it refuses, with
+    the same one-line message."""
+    from drill_env.sim.options import OptionError, check_array
+    from drill_env.task.rig import ActionMap
+
+    what = "a real-valued array of shape (4,) in [-1, 1]"
+    for a in (np.array([0.1, -2.0, 3.5, 1e-30], dtype=np.float32),
+              np.array([0.3, 0.2, -0.1, 0.0]), np.array([1, 2, 3, 4], dtype=np.float16)):
+        got = ActionMap.check(a, (4,))
+        assert got.dtype == np.float64 and got is not a
+        np.testing.assert_array_equal(_bits(got), _bits(check_array("action", a, (4,), what)))
+    for bad in (np.array([0.0, np.nan, 0.0, 0.0], dtype=np.float32),
+                np.array([np.inf, 0.0, 0.0, 0.0]), np.zeros(3, dtype=np.float32)):
+        with pytest.raises(OptionError) as want:
+            check_array("action", bad, (4,), what)
+        with pytest.raises(OptionError) as got:
+            ActionMap.check(bad, (4,))
+        assert str(got.value) == str(want.value)
