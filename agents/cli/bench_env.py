@@ -363,7 +363,8 @@ def python_per_step(make, actions, seconds: float, rounds: int = 5) -> dict:
 def print_python(res: dict) -> None:
     """Print :func:`python_per_step`'s figures (``res``: name -> result)."""
     print("Python per env step outside the kernel vs Pendulum-v1 step (CPU time, same "
-          "process, alternating rounds, best of each; target: Python <= 1 Pendulum step):")
+          "process, alternating rounds, best of each; target: Python <= 1 Pendulum step;\n"
+          f"  drill_env from {os.path.dirname(drill_env.__file__)}):")
     print(f"  {'us per env step (per row for N > 1)':<42} {'Python':>7} {'null':>7} "
           f"{'kernel':>7} {'Pendulum':>8} {'Python':>7} {'null':>6} {'full step':>9}")
     print(f"  {'':<42} {'us':>7} {'us':>7} {'us':>7} {'us':>8} {'Pend.':>7} {'Pend.':>6} "

@@ -50,7 +50,7 @@ from ..sim.options import (SCENARIO_OPTIONS, OptionError, _short, check_array, c
                            check_option, check_real, scenario_fields)
 from ..sim.params import RigParams
 from ..sim.bottomhole import DEFAULT_CELLS
-from .sensing import ClippedBox, SensingLayer, resolve_sensing
+from .sensing import ClippedBox, SensingLayer, resolve_sensing, row_views
 from ..sim.simulator import (DEFAULT_DT, DEFAULT_TOL, PAUSE_S, RPM, Scenario, SimState,
                              Simulator, check_cells, check_dt, check_tol, equilibrium_state,
                              operating_point,
@@ -177,10 +177,15 @@ class RigBatch:
     Attributes (row ``i`` is rig ``i``): ``Y (N, 14)`` state, ``PROF (N, n_cells)``
     and ``META (N, 2)`` bottom-hole profile, ``T (N,)`` time [s], ``HST (N, 3)``
     step-controller state, ``DRIVE (N, NU)`` held inputs, ``P (N, NP)`` packed rig
-    parameters, ``WD, VD (N,)`` set-points, ``ACC (N, NACC)`` accumulators (since
+    parameters, ``WD, VD (N,)`` set-points (``T``, ``T_END``, ``WD``, ``VD`` are the
+    rows of ``TV (4, N)``), ``ACC (N, NACC)`` accumulators (since
     the row's last :meth:`load`/:meth:`rebase`), ``STATUS (N,)`` kernel status,
     ``OBS (N, NOBS)`` observables at the current state (``dynamics.OBS_NAMES``).
     """
+
+    T, T_END, WD, VD = row_views("TV", "``(N,)`` time [s]", "``(N,)`` end of the current "
+                                 "advance [s]", "``(N,)`` table-speed set-point [rad/s]",
+                                 "``(N,)`` feed set-point [m/s]")
 
     def __init__(self, n: int, n_cells: int = DEFAULT_CELLS, dt: float = DEFAULT_DT,
                  tol: float = DEFAULT_TOL):
@@ -190,13 +195,11 @@ class RigBatch:
         self.Y = np.zeros((n, dyn.NX))
         self.PROF = np.zeros((n, self.n_cells))
         self.META = np.zeros((n, 2))
-        self.T = np.zeros(n)
-        self.T_END = np.zeros(n)
+        self.TV = np.ones((4, n))  # rows: T, T_END, WD, VD
+        self.TV[:2] = 0.0
         self.HST = np.zeros((n, _NHST))
         self.DRIVE = np.zeros((n, dyn.NU))
         self.P = np.zeros((n, RigParams().to_array().shape[0]))
-        self.WD = np.ones(n)
-        self.VD = np.ones(n)
         self.ACC = np.zeros((n, dyn.NACC))
         self.STATUS = np.zeros(n, dtype=np.int64)
         self.OBS = np.zeros((n, dyn.NOBS))
@@ -359,6 +362,21 @@ class ActionMap:
       more naturally than the coefficient).
     """
 
+    lam, mean_c, step_max = row_views(
+        "lag_table", "``(4,)`` lag factor per control period",
+        "``(4,)`` period-mean weight of the lag response",
+        "``(4,)`` largest change of ``z`` per period")
+    v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec = row_views(
+        "scale_table", "``(N,)`` nominal table voltage [V]",
+        "``(N,)`` nominal drawworks voltage [V]", "``(N,)`` largest absorber stiffness [N/m]",
+        "``(N,)`` largest absorber damping [N s/m]", "``(N,)`` decades of the K_mr log scale",
+        "``(N,)`` decades of the C_mr log scale")
+    z, z_start, z_held, U_held = row_views(
+        "input_table", "``(N, 4)`` lag state / held normalised inputs",
+        "``(N, 4)`` normalised inputs at the episode start",
+        "``(N, 4)`` normalised inputs held this period",
+        "``(N, 4)`` physical inputs held (from z_held)")
+
     def __init__(self, n: int, action_set: str = "full", dt: float = 0.05, tau=0.0,
                  rate=None, zero: str = "absolute"):
         if not isinstance(action_set, str) or action_set not in ACTION_SETS:
@@ -384,21 +402,15 @@ class ActionMap:
         with np.errstate(divide="ignore", over="ignore"):
             one_minus_lam = np.array([-fm.expm1(-self.dt / t) if t > 0 else 1.0
                                       for t in tau.tolist()])
-            self.lam = 1.0 - one_minus_lam
-            self.mean_c = np.where(tau > 0, 1.0 / one_minus_lam - tau / self.dt, 1.0)
+            lam = 1.0 - one_minus_lam
+            mean_c = np.where(tau > 0, 1.0 / one_minus_lam - tau / self.dt, 1.0)
         self.lagged = bool(np.any(tau > 0) or np.any(np.isfinite(rate)))
-        self.step_max = rate * self.dt
-        # per-row scales (set by reset_row)
-        self.v_cd_nom = np.ones(self.n)
-        self.v_c_nom = np.ones(self.n)
-        self.k_max = np.ones(self.n)
-        self.c_max = np.ones(self.n)
-        self.k_dec = np.full(self.n, 5.0)  # decades of the K log scale
-        self.c_dec = np.full(self.n, 2.0)
-        self.z = np.zeros((self.n, 4))  # lag state / held normalised inputs
-        self.z_start = np.zeros((self.n, 4))
-        self.z_held = np.zeros((self.n, 4))
-        self.U_held = np.zeros((self.n, 4))  # physical inputs held (from z_held)
+        self.lag_table = np.stack([lam, mean_c, rate * self.dt])  # lam, mean_c, step_max
+        # per-row scales (set by reset_row): v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec
+        self.scale_table = np.ones((6, self.n))
+        self.scale_table[4] = 5.0  # decades of the K log scale
+        self.scale_table[5] = 2.0
+        self.input_table = np.zeros((4, self.n, 4))  # z, z_start, z_held, U_held
 
     def _per_channel(self, name, value, allow_inf=False) -> np.ndarray:
         """A number or 4 numbers (one per channel), each real and finite (``allow_inf``:
@@ -503,6 +515,12 @@ class ActionMap:
         sk.apply_rows(active, np.ascontiguousarray(actions, dtype=np.float64), *self.kernel_args())
         return self.U_held
 
+    def packed_args(self) -> tuple:
+        """The map's arrays in the order :func:`drill_env.task.stepkernel.step_rows` takes
+        them after ``actions, active``: the stacked tables of :meth:`kernel_args`."""
+        return (self.channels, self.zero == "start", self.lagged, self.lag_table,
+                self.input_table, self.scale_table)
+
     def kernel_args(self) -> tuple:
         """The map's arrays in the order :func:`drill_env.task.stepkernel.apply_row` takes
         them after ``actions``."""
@@ -523,6 +541,8 @@ class Observer(ClippedBox):
     (default 10: ten times the operating value), which bounds the space.
     """
 
+    center, scale = row_views("norm", "``(N, 18)`` centre of each raw entry",
+                              "``(N, 18)`` scale of each raw entry")
     _J_BLOCK = 5
     _J_K, _J_C = 14, 15
     _J_WD, _J_VD = 16, 17
@@ -539,8 +559,8 @@ class Observer(ClippedBox):
         self.clip = check_real("obs_clip", clip, 0.0, 1e6, lo_open=True)
         self.dim = len(self.index)
         m = len(OBS_SPEC)
-        self.center = np.zeros((self.n, m))
-        self.scale = np.ones((self.n, m))
+        self.norm = np.zeros((2, self.n, m))  # centre, scale
+        self.norm[1] = 1.0
         self.v_op = np.ones(self.n)
         self.i_op = np.ones(self.n)  # |drawworks current| at the operating point [A]
 
@@ -724,6 +744,9 @@ class DrillCore:
     :meth:`info_row`/:meth:`info_arrays` the ``info`` signals.
     """
 
+    th0, x_bit0 = row_views("start_table", "``(N,)`` bit angle at the episode start [rad]",
+                            "``(N,)`` bit position at the episode start [m]")
+
     def __init__(self, n: int, action_set: str = "full", obs: str = "full",
                  control_dt: float = 0.05, alpha: float = 0.5, reward_velocity: str = "bha",
                  defaults: dict | None = None, randomize: dict | None = None,
@@ -778,8 +801,7 @@ class DrillCore:
         self.horizon = check_int("episode horizon (episode_s / control_dt)", horizon, 1,
                                  MAX_HORIZON, "steps")
         self.done = np.zeros(self.n, dtype=bool)
-        self.th0 = np.zeros(self.n)
-        self.x_bit0 = np.zeros(self.n)
+        self.start_table = np.zeros((2, self.n))  # th0, x_bit0
         self.history = check_int("history (history_s / control_dt)", history, 0, 1_000_000,
                                  "steps")
         if self.history > 0:
@@ -1014,12 +1036,11 @@ class DrillCore:
         ``actions, active`` and before its outputs (made once: the parts' arrays are
         updated in place, their settings fixed at construction)."""
         b, ob, sn = self.batch, self.observer, self.sensing
-        return (*self.actions.kernel_args(), b.Y, b.PROF, b.META, b.T, b.T_END, b.dt, b.tol,
-                b.HST, b.DRIVE, b.P, b.WD, b.VD, b.ACC, b.STATUS, b.OBS, self.control_dt,
-                self.reward_fn.col_v, self.reward_fn.alpha, self.termination.twist_off_torque,
-                self.steps, self.done, self.horizon, self.charge_remaining, ob.v_op,
-                ob.center, ob.scale, ob.index, ob.clip, self.th0, self.x_bit0, sn.va_before,
-                sn.va_last, sn.k)
+        return (*self.actions.packed_args(), b.Y, b.PROF, b.META, b.TV, b.dt, b.tol, b.HST,
+                b.DRIVE, b.P, b.ACC, b.STATUS, b.OBS, self.control_dt, self.reward_fn.col_v,
+                self.reward_fn.alpha, self.termination.twist_off_torque, self.steps,
+                self.done, self.horizon, self.charge_remaining, ob.v_op, ob.norm, ob.index,
+                ob.clip, self.start_table, sn.va, sn.k)
 
     def step(self, actions: np.ndarray, active=None):
         """One control period for every row (or the rows of bool mask ``active``).

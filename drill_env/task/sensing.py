@@ -158,6 +158,15 @@ __all__ = ["SENSING_PRESETS", "FieldSensing", "SensingLayer", "LOCAL_SPEC", "LOC
            "LOCAL_SIGNALS", "SURFACE_SIGNALS", "MWD_SIGNALS", "FIELD_INFO_KEYS", "local_signals",
            "check_sensing", "resolve_sensing", "AGE_SCALE_S", "Telemetry", "check_telemetry_times"]
 
+def row_views(base: str, *docs: str) -> tuple:
+    """Read-only attributes, the ``k``-th ``getattr(self, base)[k]`` with the docstring
+    ``docs[k]``: views, written in place (per-row arrays stacked in one ``base`` array
+    are one argument of a compiled call; pickles and copies keep only ``base``)."""
+    def view(k):
+        return property(lambda self: getattr(self, base)[k], doc=docs[k])
+    return tuple(view(k) for k in range(len(docs)))
+
+
 class ClippedBox:
     """``low``/``high`` of an observation of ``dim`` entries clipped to ``+-clip``."""
 
@@ -374,6 +383,9 @@ class SensingLayer(ClippedBox):
     exact observation (the step count and the ``v_a`` history are the step kernel's);
     :meth:`observe` returns the preset's (``full``/``surface``: the exact one)."""
 
+    va_before, va_last = row_views("va", "``(N,)`` v_a at the control instant before the "
+                                   "last [m/s]", "``(N,)`` v_a at the last control instant [m/s]")
+
     def __init__(self, n: int, name: str, spec: FieldSensing | None, base, control_dt: float,
                  batch=None):
         self.n = int(n)
@@ -404,8 +416,7 @@ class SensingLayer(ClippedBox):
         self.local_rngs: list = [None] * self.n
         self.meas_rngs: list = [None] * self.n  # field: v_top and I noise (stream 3)
         self.z_meas = np.zeros((self.n, 2))
-        self.va_before = np.zeros(self.n)  # v_a at the control instant before the last
-        self.va_last = np.zeros(self.n)  # v_a at the last control instant
+        self.va = np.zeros((2, self.n))  # v_a at the last two control instants
         self.z_local = np.zeros((self.n, _LOCAL_MEASURED))  # field: this period's noise
 
 

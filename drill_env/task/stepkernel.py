@@ -13,7 +13,7 @@ sensing preset then replaces the observation.
 
 Each idea is written once, here, as a function of one row: :func:`from_z_row` (and its
 inverse :func:`to_z_row`), :func:`command_row`, :func:`lag_row`, :func:`apply_row`, :func:`obs_row`,
-:func:`reward_row`, :func:`terminated_row`, :func:`piecewise_row` (and its inverse
+:func:`reward_row`, :func:`terminated_row`, :func:`info_row`, :func:`piecewise_row` (and its inverse
 :func:`piecewise_inverse_row`; :func:`to_action_rows` composes the inverse map).  The core's parts
 (:class:`~drill_env.task.rig.ActionMap`, :class:`~drill_env.task.rig.Observer`,
 :class:`~drill_env.task.rig.SmoothnessReward`, :class:`~drill_env.task.rig.Termination`,
@@ -343,15 +343,16 @@ def all_finite(x):
 
 
 @nb.njit(cache=True)
-def _step_row(i, actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
-              z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec,
-              Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS, OBS,
-              control_dt, col_v, alpha, twist_off, steps, done, horizon, charge, v_op,
-              center, scale, index, clip, th0, x_bit0, va_before, va_last, k_sense,
-              reward, term, obs_out, info_out):
+def _step_row(i, actions, active, channels, zero_start, lagged, lag, inputs, scales,
+              Y, PROF, META, TV, h_max, tol, HST, DRIVE, P, ACC, STATUS, OBS, control_dt,
+              col_v, alpha, twist_off, steps, done, horizon, charge, v_op, norm, index, clip,
+              start, va, k_sense, reward, term, obs_out, info_out):
+    T, T_END, WD, VD = TV[0], TV[1], TV[2], TV[3]
+    U_held = inputs[3]
     if active[i]:
-        apply_row(i, actions, channels, zero_start, lagged, lam, mean_c, step_max, z,
-                  z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec)
+        apply_row(i, actions, channels, zero_start, lagged, lag[0], lag[1], lag[2],
+                  inputs[0], inputs[1], inputs[2], U_held, scales[0], scales[1], scales[2],
+                  scales[3], scales[4], scales[5])
         U = U_held[i]
         dyn.apply_inputs(DRIVE[i], Y[i], U[0], U[1], U[2], U[3])
         T_END[i] = T[i] + control_dt
@@ -372,67 +373,72 @@ def _step_row(i, actions, active, channels, zero_start, lagged, lam, mean_c, ste
                 reward[i] = reward[i] - charge * left
             done[i] = True
         k_sense[i] += 1
-        va_before[i] = va_last[i]
-        va_last[i] = OBS[i, dyn.O_VA]
+        va[0, i] = va[1, i]
+        va[1, i] = OBS[i, dyn.O_VA]
     else:
         reward[i] = 0.0
         term[i] = False
     raw = np.empty(N_OBS_RAW)
-    obs_row(OBS[i], WD[i], VD[i], T[i], v_op[i], center[i], scale[i], index, clip, raw,
+    obs_row(OBS[i], WD[i], VD[i], T[i], v_op[i], norm[0, i], norm[1, i], index, clip, raw,
             obs_out[i])
-    info_flat_row(i, ACC, OBS, Y, T, WD, th0, x_bit0, alpha, U_held, info_out[i])
+    info_flat_row(i, ACC, OBS, Y, T, WD, start[0], start[1], alpha, U_held, info_out[i])
 
 
 @nb.njit(cache=True)
-def step_rows(actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
-              z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec,
-              Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS, OBS,
-              control_dt, col_v, alpha, twist_off, steps, done, horizon, charge, v_op,
-              center, scale, index, clip, th0, x_bit0, va_before, va_last, k_sense,
-              reward, term, obs_out, info_out):
+def step_rows(actions, active, channels, zero_start, lagged, lag, inputs, scales, Y, PROF,
+              META, TV, h_max, tol, HST, DRIVE, P, ACC, STATUS, OBS, control_dt, col_v,
+              alpha, twist_off, steps, done, horizon, charge, v_op, norm, index, clip, start,
+              va, k_sense, reward, term, obs_out, info_out):
     """One control period of every row of :class:`~drill_env.task.rig.DrillCore`;
     returns how many rows terminated.
 
-    ``actions (N, dim)`` (already checked finite); rows with ``active[i]`` False keep their
-    inputs and state, reward 0, not terminated.  For the active rows: the action map
-    into ``z``, ``z_held``, ``U_held`` (:func:`apply_row`); the inputs held
+    The arrays are the core's parts' (stacked per-row arrays in one argument each, so
+    the call from Python unboxes few): ``actions (N, dim)`` (already checked finite);
+    ``active (N,)``; the action map's ``channels``, ``zero_start``, ``lagged`` and its
+    ``lag (3, 4)`` (``lam``, ``mean_c``, ``step_max``), ``inputs (4, N, 4)`` (``z``,
+    ``z_start``, ``z_held``, ``U_held``) and ``scales (6, N)`` tables
+    (:meth:`~drill_env.task.rig.ActionMap.packed_args`); the batch's arrays, ``TV (4,
+    N)`` its ``T``, ``T_END``, ``WD``, ``VD``; the reward's and termination's settings;
+    the episode's ``steps``, ``done``, ``horizon`` and termination ``charge``; the
+    observer's ``v_op``, ``norm (2, N, 18)`` (centre, scale), ``index``, ``clip``; the
+    episode start's ``start (2, N)`` (``th0``, ``x_bit0``); the sensing layer's ``va
+    (2, N)`` (``v_a`` at the last two control instants) and step count ``k_sense``;
+    the outputs.
+
+    Rows with ``active[i]`` False keep their inputs and state, reward 0, not
+    terminated.  For the active rows: the action map into ``z``, ``z_held``,
+    ``U_held`` (:func:`apply_row`); the inputs held
     (:func:`drill_env.sim.dynamics.apply_inputs`); the integrator to ``T + control_dt``
     with the observables (:func:`drill_env.sim.dynamics.advance_batch`'s rows); the
     reward and the termination flag (kernel status or the twist-off torque); the step
-    counted in ``steps``; on termination ``charge`` per step left to ``horizon``
-    taken off the reward and ``done`` set; the sensing layer's step count ``k_sense``
-    and its ``v_a`` history (``va_before``, ``va_last``).  For every row: the
-    observation into ``obs_out`` (:func:`obs_row`) and the flat ``info`` numbers into
-    ``info_out`` (:func:`info_flat_row`)."""
+    counted; on termination ``charge`` per step left to ``horizon`` taken off the
+    reward and ``done`` set; the sensing layer's count and ``v_a`` history.  For every
+    row: the observation into ``obs_out`` (:func:`obs_row`) and the flat ``info``
+    numbers into ``info_out`` (:func:`info_flat_row`)."""
     n_term = 0
     for i in range(Y.shape[0]):
-        _step_row(i, actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
-                  z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec,
-                  Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS,
-                  OBS, control_dt, col_v, alpha, twist_off, steps, done, horizon, charge,
-                  v_op, center, scale, index, clip, th0, x_bit0, va_before, va_last,
-                  k_sense, reward, term, obs_out, info_out)
+        _step_row(i, actions, active, channels, zero_start, lagged, lag, inputs, scales, Y,
+                  PROF, META, TV, h_max, tol, HST, DRIVE, P, ACC, STATUS, OBS, control_dt,
+                  col_v, alpha, twist_off, steps, done, horizon, charge, v_op, norm, index,
+                  clip, start, va, k_sense, reward, term, obs_out, info_out)
         if term[i]:
             n_term += 1
     return n_term
 
 
 @nb.njit(cache=True, parallel=True)
-def step_rows_parallel(actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
-                       z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec,
-                       c_dec, Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC,
-                       STATUS, OBS, control_dt, col_v, alpha, twist_off, steps, done,
-                       horizon, charge, v_op, center, scale, index, clip, th0, x_bit0,
-                       va_before, va_last, k_sense, reward, term, obs_out, info_out):
+def step_rows_parallel(actions, active, channels, zero_start, lagged, lag, inputs, scales, Y,
+                       PROF, META, TV, h_max, tol, HST, DRIVE, P, ACC, STATUS, OBS,
+                       control_dt, col_v, alpha, twist_off, steps, done, horizon, charge,
+                       v_op, norm, index, clip, start, va, k_sense, reward, term, obs_out,
+                       info_out):
     """:func:`step_rows` with the rows spread over numba's threads (rows are independent:
     the same bits)."""
     for i in nb.prange(Y.shape[0]):
-        _step_row(i, actions, active, channels, zero_start, lagged, lam, mean_c, step_max,
-                  z, z_start, z_held, U_held, v_cd_nom, v_c_nom, k_max, c_max, k_dec, c_dec,
-                  Y, PROF, META, T, T_END, h_max, tol, HST, DRIVE, P, WD, VD, ACC, STATUS,
-                  OBS, control_dt, col_v, alpha, twist_off, steps, done, horizon, charge,
-                  v_op, center, scale, index, clip, th0, x_bit0, va_before, va_last,
-                  k_sense, reward, term, obs_out, info_out)
+        _step_row(i, actions, active, channels, zero_start, lagged, lag, inputs, scales, Y,
+                  PROF, META, TV, h_max, tol, HST, DRIVE, P, ACC, STATUS, OBS, control_dt,
+                  col_v, alpha, twist_off, steps, done, horizon, charge, v_op, norm, index,
+                  clip, start, va, k_sense, reward, term, obs_out, info_out)
     n_term = 0
     for i in range(Y.shape[0]):
         if term[i]:
