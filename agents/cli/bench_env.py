@@ -12,10 +12,29 @@ by the absorber stiffness the action commands and, replayed one integrator step 
 time, by the bit's contact with the rock (in flight, on bottom in phase I or II, a
 touchdown or lift-off): where the physics costs steps.
 
+*Python per env step outside the kernel* (:func:`python_per_step`): the CPU time
+(``time.process_time``) of ``env.step`` on a *null-physics* copy of the env -- every row
+made inactive (``core.batch._all`` False), so the one compiled step call integrates a
+zero-length window -- against a ``Pendulum-v1`` step (both made by ``gym.make``, so both
+carry the same wrappers), in alternating rounds in the same process, best round of
+each.  The null step runs the whole Python path of a real step: the action check, the
+compiled call's dispatch and argument unboxing, the observation, the reward and
+termination bookkeeping and the ``info`` dict; it leaves out only the integrator's
+steps.  Its compiled call still does work of its own -- the zero-length window's set-up
+(the integrator's workspace) and one observation of the state, the action map, the
+reward and the observation's arithmetic -- so that call, captured from one null step
+with its arguments, is also timed inside compiled code (a numba loop calling it: no
+dispatch from Python), and *Python* is the null step less that in-kernel time: the
+interpreter's work, numpy's and numba's dispatch and argument unboxing.  Both are
+printed, in Pendulum steps, with the full step's CPU time on the same actions.  The
+vector env's figures are the same over 64 rows, per row.  ``--python-only`` prints just
+this block.
+
 Usage::
 
-    python scripts/bench_env.py              # ~3 s per measurement
-    python scripts/bench_env.py --seconds 1  # quicker
+    python scripts/bench_env.py                # ~3 s per measurement
+    python scripts/bench_env.py --seconds 1    # quicker
+    python scripts/bench_env.py --python-only  # the Python-per-step figures only
 """
 
 from __future__ import annotations
@@ -25,6 +44,7 @@ import os
 import sys
 import time
 
+import numba as nb
 import numpy as np
 
 import gymnasium as gym
@@ -234,6 +254,143 @@ def bench_pendulum(seconds: float):
     return n / (time.perf_counter() - t0)
 
 
+def _null_physics(env):
+    """``env`` with every row of its core made inactive: its compiled step call then
+    integrates a zero-length window (the state does not move); checked after one step."""
+    core = env.unwrapped.core
+    core.batch._all[:] = False
+    t0 = core.batch.T.copy()
+    return core, t0
+
+
+@nb.njit
+def _repeat(kernel, args, m):
+    """``kernel(*args)`` ``m`` times from compiled code (no dispatch from Python)."""
+    for _ in range(m):
+        kernel(*args)
+
+
+def _captured_kernel(env, action):
+    """``(kernel, args)`` of the compiled step call that one ``env.step(action)`` makes
+    (:func:`drill_env.task.stepkernel.step_rows` or its parallel twin)."""
+    from drill_env.task import stepkernel as sk
+
+    names = ("step_rows", "step_rows_parallel")
+    orig = {k: getattr(sk, k) for k in names}
+    got = {}
+
+    def recorder(name):
+        def call(*args):
+            got["call"] = (orig[name], args)
+            return orig[name](*args)
+        return call
+
+    for k in names:
+        setattr(sk, k, recorder(k))
+    try:
+        env.step(action)
+    finally:
+        for k, f in orig.items():
+            setattr(sk, k, f)
+    return got["call"]
+
+
+def _cpu_per_call(fn, n: int) -> float:
+    """CPU microseconds per call of ``fn(k)`` over ``k = 0 .. n-1``."""
+    t0 = time.process_time()
+    for k in range(n):
+        fn(k)
+    return (time.process_time() - t0) / n * 1e6
+
+
+def python_per_step(make, actions, seconds: float, rounds: int = 5) -> dict:
+    """CPU microseconds of one step of the env ``make()`` outside the integrator, against
+    a ``Pendulum-v1`` step, in the same process (module docstring).
+
+    ``actions`` ``(m, dim)`` for a scalar env or ``(m, N, dim)`` for a vector env.  The
+    null-physics step and the Pendulum step are timed in ``rounds`` alternating rounds
+    of about ``seconds / rounds`` each; the best round of each is kept.  Returns
+    ``{"null_us", "kernel_us", "python_us", "pendulum_us", "ratio_null", "ratio",
+    "full_us", "rows"}``: the null step, its compiled call's own time, their difference
+    (Python) and ``full_us`` (a real step's CPU time on the same actions, best of
+    ``rounds`` runs of at most 100 steps) per step of all ``rows``; ``ratio_null`` and
+    ``ratio`` the null step and Python per row, in Pendulum steps."""
+    full = make()
+    full.reset(seed=1)
+    m = len(actions)
+    full_us = []
+    for _ in range(rounds):  # the real step: at most one episode's worth per round
+        full.reset(seed=1)
+        full_us.append(_cpu_per_call(lambda k: full.step(actions[k % m]), min(m, 100)))
+    env = make()
+    env.reset(seed=1)
+    env.step(actions[0])
+    core, t0 = _null_physics(env)
+    pend = gym.make("Pendulum-v1")
+    pend.reset(seed=0)
+    pa = np.random.default_rng(0).uniform(-2, 2, (1000, 1)).astype(np.float32)
+
+    def pend_step(k):
+        _, _, te, tr, _ = pend.step(pa[k % 1000])
+        if te or tr:
+            pend.reset()
+
+    def null_step(k):
+        env.step(actions[k % m])
+
+    kernel, args = _captured_kernel(env, actions[0])
+    _repeat(kernel, args, 1)
+
+    def in_kernel(k):
+        _repeat(kernel, args, n_env)
+
+    # the calls per round, from a warm-up of each (a few ms)
+    n = max(100, int(seconds / rounds / (_cpu_per_call(pend_step, 2000) * 1e-6)))
+    n_env = max(20, int(seconds / rounds / (_cpu_per_call(null_step, 50) * 1e-6)))
+    best_null, best_pend, best_kernel = np.inf, np.inf, np.inf
+    for _ in range(rounds):
+        best_null = min(best_null, _cpu_per_call(null_step, n_env))
+        best_pend = min(best_pend, _cpu_per_call(pend_step, n))
+        best_kernel = min(best_kernel, _cpu_per_call(in_kernel, 1) / n_env)
+    if not np.array_equal(core.batch.T, t0):
+        raise RuntimeError("the null-physics env moved: the figure would include physics")
+    python = best_null - best_kernel
+    return {"null_us": best_null, "kernel_us": best_kernel, "python_us": python,
+            "pendulum_us": best_pend, "ratio_null": best_null / core.n / best_pend,
+            "ratio": python / core.n / best_pend, "full_us": min(full_us), "rows": core.n}
+
+
+def print_python(res: dict) -> None:
+    """Print :func:`python_per_step`'s figures (``res``: name -> result)."""
+    print("Python per env step outside the kernel vs Pendulum-v1 step (CPU time, same "
+          "process, alternating rounds, best of each; target: Python <= 1 Pendulum step;\n"
+          f"  drill_env from {os.path.dirname(drill_env.__file__)}):")
+    print(f"  {'us per env step (per row for N > 1)':<42} {'Python':>7} {'null':>7} "
+          f"{'kernel':>7} {'Pendulum':>8} {'Python':>7} {'null':>6} {'full step':>9}")
+    print(f"  {'':<42} {'us':>7} {'us':>7} {'us':>7} {'us':>8} {'Pend.':>7} {'Pend.':>6} "
+          f"{'us':>9}")
+    for name, r in res.items():
+        n = r["rows"]
+        print(f"  {name:<42} {r['python_us'] / n:7.2f} {r['null_us'] / n:7.2f} "
+              f"{r['kernel_us'] / n:7.2f} {r['pendulum_us']:8.2f} {r['ratio']:7.2f} "
+              f"{r['ratio_null']:6.2f} {r['full_us'] / n:9,.0f}")
+
+
+def python_figures(seconds: float, rand1, held1, opts) -> dict:
+    """:func:`python_per_step` for one env (random and held actions) and the native
+    vector env of 64 rows (random actions)."""
+    rng = np.random.default_rng(2)
+    acts64 = rng.uniform(-1, 1, (20, 64, 4)).astype(np.float32)
+    return {
+        "DrillString-v0, 1 env, random actions": python_per_step(
+            lambda: gym.make(ENV_ID), rand1, seconds),
+        "DrillString-v0, 1 env, held action": python_per_step(
+            lambda: gym.make(ENV_ID, **opts), held1, seconds),
+        "DrillStringVectorEnv N=64, random actions": python_per_step(
+            lambda: gym.make_vec(ENV_ID, num_envs=64, vectorization_mode="vector_entry_point"),
+            acts64, seconds)}
+
+
 def kernel_cost_us() -> float:
     """Microseconds per integrator step of the physics kernel (rigid stick-slip case)."""
     env = gym.make(ENV_ID).unwrapped
@@ -280,6 +437,9 @@ def build_parser() -> argparse.ArgumentParser:
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0,
                     help="timed seconds per measurement (default 3, in (0, 600])")
+    ap.add_argument("--python-only", action="store_true",
+                    help="print only the Python-per-step figure (outside the kernel, vs "
+                         "Pendulum-v1)")
     return ap
 
 
@@ -302,6 +462,11 @@ def main(argv=None):
     w2.reset(seed=0)
     a_smooth = w2.unwrapped.physical_to_action(**HELD_INPUTS)
     held1 = np.tile(a_smooth, (m, 1))
+    if args.python_only:
+        print()
+        print_python(python_figures(s, rand1, held1, smooth_opts))
+        print()
+        return []
 
     rows = []
     sps, ks = bench_single(lambda: gym.make(ENV_ID), rand1, s)
@@ -335,6 +500,7 @@ def main(argv=None):
     pend = bench_pendulum(s)
     rows.append(("Pendulum-v1, 1 env (gym.make), random actions", pend, float("nan")))
     us = kernel_cost_us()
+    py = python_figures(s, rand1, held1, smooth_opts)
 
     print(f"\nEnvironment throughput (control period 0.05 s; {s:g} s per measurement)\n")
     print(f"{'configuration':<52} {'env steps/s':>12} {'integr. steps/step':>19}")
@@ -361,6 +527,7 @@ def main(argv=None):
     for name, share, per, cshare in by_k:
         print(f"  {name:<26} {100 * share:5.1f} %  {per:7.1f}  {100 * cshare:5.1f} %")
     print_contact(by_c, 800)
+    print_python(py)
     print()
     return rows
 

@@ -158,6 +158,15 @@ __all__ = ["SENSING_PRESETS", "FieldSensing", "SensingLayer", "LOCAL_SPEC", "LOC
            "LOCAL_SIGNALS", "SURFACE_SIGNALS", "MWD_SIGNALS", "FIELD_INFO_KEYS", "local_signals",
            "check_sensing", "resolve_sensing", "AGE_SCALE_S", "Telemetry", "check_telemetry_times"]
 
+def row_views(base: str, *docs: str) -> tuple:
+    """Read-only attributes, the ``k``-th ``getattr(self, base)[k]`` with the docstring
+    ``docs[k]``: views, written in place (per-row arrays stacked in one ``base`` array
+    are one argument of a compiled call; pickles and copies keep only ``base``)."""
+    def view(k):
+        return property(lambda self: getattr(self, base)[k], doc=docs[k])
+    return tuple(view(k) for k in range(len(docs)))
+
+
 class ClippedBox:
     """``low``/``high`` of an observation of ``dim`` entries clipped to ``+-clip``."""
 
@@ -370,8 +379,12 @@ class SensingLayer(ClippedBox):
 
     ``base`` is the core's :class:`~drill_env.task.rig.Observer` (``obs="full"`` under
     ``field``).  The core calls :meth:`reset_rows` after a reset of rows and
-    :meth:`step` after every control step with the observer's exact observation;
+    :meth:`step` after every control step of the ``field`` preset with the observer's
+    exact observation (the step count and the ``v_a`` history are the step kernel's);
     :meth:`observe` returns the preset's (``full``/``surface``: the exact one)."""
+
+    va_before, va_last = row_views("va", "``(N,)`` v_a at the control instant before the "
+                                   "last [m/s]", "``(N,)`` v_a at the last control instant [m/s]")
 
     def __init__(self, n: int, name: str, spec: FieldSensing | None, base, control_dt: float,
                  batch=None):
@@ -403,8 +416,7 @@ class SensingLayer(ClippedBox):
         self.local_rngs: list = [None] * self.n
         self.meas_rngs: list = [None] * self.n  # field: v_top and I noise (stream 3)
         self.z_meas = np.zeros((self.n, 2))
-        self.va_before = np.zeros(self.n)  # v_a at the control instant before the last
-        self.va_last = np.zeros(self.n)  # v_a at the last control instant
+        self.va = np.zeros((2, self.n))  # v_a at the last two control instants
         self.z_local = np.zeros((self.n, _LOCAL_MEASURED))  # field: this period's noise
 
 
@@ -429,15 +441,14 @@ class SensingLayer(ClippedBox):
             self._sense(clean, rows)
 
     def step(self, clean: np.ndarray, batch, active=None) -> None:
-        sel = slice(None) if active is None else np.flatnonzero(active)
-        self.k[sel] += 1
+        """The ``field`` preset's step of the active rows (``active``: bool mask, None:
+        all), after the core's compiled step advanced their step count :attr:`k` and
+        the ``v_a`` history (:func:`drill_env.task.stepkernel.step_rows`): this period's
+        noise and the observation of ``clean``."""
         self.batch = batch
-        self.va_before[sel] = self.va_last[sel]
-        self.va_last[sel] = batch.OBS[sel, dyn.O_VA]
-        if self.field:
-            rows = np.arange(self.n) if active is None else sel
-            self._draw_local(rows)
-            self._sense(clean, rows)
+        rows = np.arange(self.n) if active is None else np.flatnonzero(active)
+        self._draw_local(rows)
+        self._sense(clean, rows)
 
     def observe(self, clean: np.ndarray) -> np.ndarray:
         return self.last.copy() if self.field else clean
