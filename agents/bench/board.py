@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.bench.protocol import HELD_OUT_2_STATISTIC, held_out_2_names
 from agents.bench.runs import aggregate
-from agents.bench.stats import bootstrap_ci, overlap_ranks, point
+from agents.bench.stats import bootstrap_ci, overlap_ranks, paired_groups, point
 from agents.controllers import registry
 
 def _per_start(runs: list[dict]) -> dict:
@@ -41,6 +42,34 @@ def _stats(cells: dict, names: list[str], key: str = "si_bha") -> dict:
     qlo, qhi = bootstrap_ci(strata, "iqm")
     return {"mean": point(strata), "lo": lo, "hi": hi, "iqm": point(strata, "iqm"),
             "iqm_lo": qlo, "iqm_hi": qhi, "n": sum(map(len, strata)), "strata": strata}
+
+
+def start_strata(cells: dict, names: list[str], key: str = "si_bha") -> list[np.ndarray] | None:
+    """Per scenario of ``names`` the cell's values as a ``(members, starts)`` array (a
+    pooled row: its seeds at each start; a single controller: one row), columns in start
+    order: the strata of a paired comparison
+    (:func:`agents.bench.stats.relative_difference_ci`).  None when a scenario is
+    missing, a value is not finite or the members' starts differ."""
+    out = []
+    for n in names:
+        by: dict[int, list[float]] = {}
+        for r in cells.get(n, ()):
+            by.setdefault(int(r.get("start", r["seed"])), []).append(float(r[key]))
+        cols = [by[k] for k in sorted(by)]
+        if not cols or len({len(c) for c in cols}) != 1:
+            return None
+        x = np.array(cols).T
+        if not np.all(np.isfinite(x)):
+            return None
+        out.append(x)
+    return out
+
+
+def held_out_2_stats(cells: dict, names: list[str]) -> dict:
+    """The second held-out set's statistics (:data:`HELD_OUT_2_STATISTIC` first): IQM
+    and mean over scenarios x starts with their intervals (:func:`_stats`) and the
+    paired strata (:func:`start_strata`, None when incomplete)."""
+    return dict(_stats(cells, names), by_start=start_strata(cells, names) if names else None)
 
 
 def _sidecar(entry) -> dict:
@@ -87,7 +116,8 @@ def pooled_rows(rows: list[dict], runs: list[dict], group_of=None
             continue
         name = f"{g} ({len(ms)} seeds)"
         groups[name] = ms
-        pooled = [dict(r, controller=name) for m in ms for r in runs if r["controller"] == m]
+        pooled = [dict(r, controller=name, start=r["seed"]) for m in ms for r in runs
+                  if r["controller"] == m]
         # seeds x starts: a start index that stays unique within the pooled cell
         for k, r in enumerate(pooled):
             r["seed"] = k
@@ -134,7 +164,11 @@ def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | Non
         by.setdefault(r["controller"], {})[r["scenario"]] = r
     cells_all = _per_start(runs)
     suite = [n for n, _, held in scenarios if not held]
-    held = [n for n, _, h in scenarios if h]
+    h2 = held_out_2_names()
+    held2 = [n for n, _, h in scenarios if h and n in h2]
+    if len(held2) != len(h2):  # the second set counts as such only when complete
+        held2 = []
+    held = [n for n, _, h in scenarios if h and n not in held2]
     ranking = []
     for ctrl, rs in by.items():
         cells = cells_all.get(ctrl, {})
@@ -149,14 +183,27 @@ def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | Non
              "members": groups.get(ctrl), "seed_of": in_group.get(ctrl),
              "oracle": bool(getattr(entry, "oracle", False))}
         d["suite_si_bha"], d["held_si_bha"] = d["suite"]["mean"], d["held"]["mean"]
+        if held2:
+            d["held2"] = held_out_2_stats(cells, held2)
         ranking.append(d)
     for part in ("suite", "held"):
         rk = overlap_ranks([(d[part]["mean"], d[part]["lo"], d[part]["hi"]) for d in ranking])
         for d, (r, tie) in zip(ranking, rk):
             d[f"{part}_rank"], d[f"{part}_tie"] = r, tie
+    n_groups = 0
+    if held2:
+        gs = paired_groups([d["held2"]["by_start"] or [] for d in ranking],
+                           HELD_OUT_2_STATISTIC)
+        for d, g in zip(ranking, gs):
+            d["held2_group"] = g
+            g["leader"] = ranking[g["leader"]]["controller"]
+        n_groups = max(g["group"] for g in gs) if gs else 0
     ranking.sort(key=lambda d: (d["suite_rank"], d["suite"]["mean"]
                                 if math.isfinite(d["suite"]["mean"]) else math.inf))
-    return {"ranking": ranking, "suite": suite, "held": held, "groups": groups}
+    out = {"ranking": ranking, "suite": suite, "held": held, "groups": groups}
+    if held2:
+        out.update(held2=held2, held2_groups=n_groups, held2_stat=HELD_OUT_2_STATISTIC)
+    return out
 
 
 #: the ROP rule: an entry's mean rate of penetration over a part (suite, held-out) should
@@ -203,3 +250,21 @@ CONTROLLER_COLUMNS = ("controller", "kind", "obs", "training_seeds", *(
     f"{p}_{k}" for p in ("suite", "held") for k in (
         "rank", "tie", "n", "si_bha", "si_bha_lo", "si_bha_hi", "si_bha_iqm", "si_bha_iqm_lo",
         "si_bha_iqm_hi")), "suite_si_bit")
+
+
+def held_out_2_rows(board: dict) -> list[dict]:
+    """The second held-out set per controller (``leaderboard.json``'s ``held_out_2``):
+    its group and rank, the primary statistic and the mean with their intervals, and the
+    paired relative difference to the group's best row with its p-value; empty without
+    the set."""
+    if not board.get("held2"):
+        return []
+    out = []
+    for d in board["ranking"]:
+        s, g = d["held2"], d["held2_group"]
+        out.append({"controller": d["controller"], "statistic": board["held2_stat"],
+                    "group": g["group"], "rank": g["rank"], "tie": g["tie"],
+                    "leader": g["leader"], "vs_leader": g["value"], "vs_leader_lo": g["lo"],
+                    "vs_leader_hi": g["hi"], "p": g["p"], "n": s["n"],
+                    **{k: s[k] for k in ("iqm", "iqm_lo", "iqm_hi", "mean", "lo", "hi")}})
+    return out

@@ -51,9 +51,13 @@ def write_all(a, results: list[dict], wall: float) -> dict:
     prov = _prov.provenance(a, wall_s=wall,
                             files={f for r in results for f in r.get("files", ())})
     (out / "provenance.json").write_text(json.dumps(prov, indent=1, sort_keys=True) + "\n")
-    (out / "leaderboard.json").write_text(json.dumps(_prov._json_clean(
-        {"provenance": prov, "controllers": _board.controller_rows(board), "cells": rows,
-         "claims": report.claims(board)}), indent=1, default=_prov._json_default) + "\n")
+    doc = {"provenance": prov, "controllers": _board.controller_rows(board), "cells": rows,
+           "claims": report.claims(board)}
+    if board.get("held2"):
+        doc["held_out_2"] = {"groups": board["held2_groups"],
+                             "rows": _board.held_out_2_rows(board)}
+    (out / "leaderboard.json").write_text(json.dumps(_prov._json_clean(doc), indent=1,
+                                                     default=_prov._json_default) + "\n")
     plots.plot_traces(results, [d["controller"] for d in board["ranking"]],
                       out / "critical_traces.png")
     plots.plot_intervals(board, out / "leaderboard.png")

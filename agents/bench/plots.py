@@ -72,31 +72,37 @@ def plot_traces(results: list[dict], order: list[str], path: Path) -> None:
 
 def plot_intervals(board: dict, path: Path) -> None:
     """Each controller's mean SI (BHA) with its 95 % bootstrap interval over scenarios x
-    starts, one panel for the suite and one for the held-out set (when run), controllers
-    in leaderboard order (best at the top); RL entries in a second colour."""
+    starts, one panel for the suite and one for the held-out set (when run; the second
+    held-out set on its primary statistic), controllers in leaderboard order (best at the
+    top); RL entries in a second colour."""
     from matplotlib.figure import Figure
 
     ranking = board["ranking"]
-    parts = [("suite", f"suite ({len(board['suite'])} scenarios)")]
+    parts = [("suite", f"suite ({len(board['suite'])} scenarios)", "mean")]
     if board["held"]:
-        parts.append(("held", f"held-out ({len(board['held'])} scenarios)"))
+        parts.append(("held", f"held-out ({len(board['held'])} scenarios)", "mean"))
+    if board.get("held2"):  # the second held-out set on its primary statistic
+        parts.append(("held2", f"held-out set 2 ({len(board['held2'])} scenarios), "
+                               f"{board['held2_stat'].upper()}", board["held2_stat"]))
     n = len(ranking)
     fig = Figure(figsize=(5.0 * len(parts) + 2.5, 0.38 * n + 1.4), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(parts), sharey=True))
     y = np.arange(n)[::-1]
-    for ax, (part, label) in zip(axes, parts):
+    for ax, (part, label, key) in zip(axes, parts):
+        kl, kh = ("lo", "hi") if key == "mean" else (f"{key}_lo", f"{key}_hi")
         for yi, d in zip(y, ranking):
             s = d[part]
-            m = s["mean"]
+            m = s[key]
             if not np.isfinite(m):
                 continue
-            lo = s["lo"] if np.isfinite(s["lo"]) else m
-            hi = s["hi"] if np.isfinite(s["hi"]) else m
+            lo = s[kl] if np.isfinite(s[kl]) else m
+            hi = s[kh] if np.isfinite(s[kh]) else m
             color = "C1" if d["kind"] == "rl" else "C0"
             ax.errorbar([m], [yi], xerr=[[m - lo], [hi - m]], fmt="o", color=color,
                         markersize=4, capsize=3, linewidth=1.2)
         ax.set_title(f"SI bha, {label}", fontsize=10)
-        ax.set_xlabel("SI (BHA velocity), mean [95 % interval]; lower is smoother")
+        ax.set_xlabel(f"SI (BHA velocity), {'mean' if key == 'mean' else key.upper()} "
+                      "[95 % interval]; lower is smoother")
         ax.grid(True, axis="x", linewidth=0.4, alpha=0.6)
     axes[0].set_yticks(y, [d["controller"] + (" (oracle)" if d.get("oracle") else "")
                            for d in ranking], fontsize=8)

@@ -1,5 +1,6 @@
 """The benchmark's protocol as data: the scenario suite, the pre-registered held-out
-set, the seeded starts and the ``--quick`` settings.
+sets (:data:`HELD_OUT`, and :data:`HELD_OUT_2` with its starts and primary statistic),
+the seeded starts and the ``--quick`` settings.
 
 A leaf module (numpy only, the env's option check imported lazily): controllers
 (:mod:`agents.controllers.semiactive`), training and evaluation import it without pulling
@@ -51,6 +52,87 @@ HELD_OUT: tuple[dict, ...] = (
     {"wd_rpm": 93.0, "vd_mm_s": 5.5, "eps_mpa": 36.0, "sigma_mpa": 80.0, "ln_mm": 1.2},
     {"wd_rpm": 119.0, "vd_mm_s": 9.6, "eps_mpa": 81.0, "sigma_mpa": 56.0, "ln_mm": 2.3},
 )
+#: The box the held-out sets are drawn from: the randomisation box of
+#: ``agents/hyperparams/ppo_residual_rock.yml`` (``randomize``), the training box of the
+#: residual policies and of the semi-active laws' tuning (key order: the draw's order)
+HELD_OUT_BOX: dict[str, tuple[float, float]] = {
+    "wd_rpm": (80.0, 170.0), "vd_mm_s": (4.0, 10.0), "eps_mpa": (30.0, 90.0),
+    "sigma_mpa": (30.0, 90.0), "ln_mm": (0.5, 2.6)}
+#: decimal digits a drawn scenario's values are rounded to: 1 rpm, 0.1 mm/s, 1 MPa, 0.1 mm
+HELD_OUT_DIGITS = {"wd_rpm": 0, "vd_mm_s": 1, "eps_mpa": 0, "sigma_mpa": 0, "ln_mm": 1}
+
+
+def draw_latin_hypercube(n: int, seed: int, box: dict | None = None,
+                         digits: dict | None = None) -> tuple[dict, ...]:
+    """``n`` scenarios in ``box`` (default :data:`HELD_OUT_BOX`) as a Latin hypercube
+    drawn by ``numpy.random.default_rng(seed)``: for each key in the box's order, the
+    ``n`` strata ``[i/n, (i+1)/n)`` of its range in the order ``rng.permutation(n)``, a
+    point uniform in each (``rng.uniform(size=n)``), rounded to :data:`HELD_OUT_DIGITS`.
+    Every key's range is covered stratum by stratum (both ends of every range within
+    ``1/n`` of a scenario: the box's corners are reachable by the pairing); nothing is
+    rejected, hard or bistable regions included."""
+    box = HELD_OUT_BOX if box is None else box
+    digits = HELD_OUT_DIGITS if digits is None else digits
+    rng = np.random.default_rng(seed)
+    cols = {}
+    for k, (lo, hi) in box.items():
+        u = (rng.permutation(n) + rng.uniform(size=n)) / n
+        cols[k] = [round(float(lo + x * (hi - lo)), digits[k]) for x in u]
+    return tuple({k: cols[k][i] for k in box} for i in range(n))
+
+
+#: seed of the second held-out set's draw (:data:`HELD_OUT_2`)
+HELD_OUT_2_SEED = 20261225
+#: The second pre-registered held-out set (``scripts/benchmark.py --held-out-set 2``): twelve
+#: scenarios of :data:`HELD_OUT_BOX`, ``draw_latin_hypercube(12, HELD_OUT_2_SEED)``, committed
+#: before any training or tuning run used that seed or saw these points.  None equals a
+#: scenario of :data:`HELD_OUT`, of the semi-active laws' tuning
+#: (``agents.controllers.semiactive.TUNING_SCENARIOS``) or of a shipped config's eval block;
+#: ``agents.rl.train_config.eval_scenarios`` refuses them like :data:`HELD_OUT`.  Its protocol:
+#: :data:`HELD_OUT_2_STARTS` starts per cell and the :data:`HELD_OUT_2_STATISTIC`.
+HELD_OUT_2: tuple[dict, ...] = (
+    {"wd_rpm": 85.0, "vd_mm_s": 4.4, "eps_mpa": 35.0, "sigma_mpa": 38.0, "ln_mm": 1.2},
+    {"wd_rpm": 128.0, "vd_mm_s": 5.6, "eps_mpa": 65.0, "sigma_mpa": 30.0, "ln_mm": 0.6},
+    {"wd_rpm": 88.0, "vd_mm_s": 6.5, "eps_mpa": 38.0, "sigma_mpa": 84.0, "ln_mm": 1.7},
+    {"wd_rpm": 142.0, "vd_mm_s": 6.4, "eps_mpa": 89.0, "sigma_mpa": 61.0, "ln_mm": 1.0},
+    {"wd_rpm": 110.0, "vd_mm_s": 9.3, "eps_mpa": 72.0, "sigma_mpa": 58.0, "ln_mm": 0.7},
+    {"wd_rpm": 153.0, "vd_mm_s": 7.2, "eps_mpa": 58.0, "sigma_mpa": 85.0, "ln_mm": 2.3},
+    {"wd_rpm": 105.0, "vd_mm_s": 8.5, "eps_mpa": 83.0, "sigma_mpa": 43.0, "ln_mm": 1.1},
+    {"wd_rpm": 169.0, "vd_mm_s": 9.8, "eps_mpa": 65.0, "sigma_mpa": 78.0, "ln_mm": 1.5},
+    {"wd_rpm": 157.0, "vd_mm_s": 4.8, "eps_mpa": 46.0, "sigma_mpa": 46.0, "ln_mm": 1.8},
+    {"wd_rpm": 139.0, "vd_mm_s": 8.8, "eps_mpa": 42.0, "sigma_mpa": 71.0, "ln_mm": 2.5},
+    {"wd_rpm": 101.0, "vd_mm_s": 5.4, "eps_mpa": 55.0, "sigma_mpa": 67.0, "ln_mm": 2.1},
+    {"wd_rpm": 121.0, "vd_mm_s": 7.7, "eps_mpa": 79.0, "sigma_mpa": 52.0, "ln_mm": 2.2},
+)
+#: Starts per cell of a run with :data:`HELD_OUT_2` (the default ``--starts`` of
+#: ``--held-out-set 2``/``both``), from ``scripts/power.py`` on the session-19 benchmark's
+#: runs (K = 5 on 10 scenarios; main track 1,050 runs, field track 700), ``--part all`` and
+#: ``--part held``: the planning SD is the upper 80 % limit of the between-start SD of the
+#: per-start paired log-ratios, the power the shifted t at the set's own degrees of freedom.
+#: Then 12 scenarios x 8 starts resolve a 5 % relative difference at 80 % power (two-sided
+#: 0.05) with the IQM for every comparison of the claims (each RL pool against the two best
+#: non-oracle classical controllers, MPC against MPC-LQG; full, surface and field): the
+#: largest K asked is 8 (the surface pool against ``mpc_lqg``, old held-out set; the mean
+#: there needs 16, its bistable cell), the field pool against ``mpc_lqg`` needs 4.  K = 8
+#: also makes the IQM's trim (2 of 8 from each end) hold a tail of one start in twelve out
+#: of a cell with probability 0.976 (``agents.bench.power.trim_failure``; K = 6: 0.917).
+#: K does not reduce the seed-to-seed spread of a training configuration (SD of the seeds'
+#: mean log-ratios 0.08-0.22 with 3 seeds), which then dominates a pool's comparison.
+HELD_OUT_2_STARTS = 8
+#: The primary statistic of :data:`HELD_OUT_2`, fixed before it is run: per scenario the
+#: interquartile mean over the starts (``agents.bench.stats.iqm``), averaged over the
+#: scenarios; ranks, groups and claims on the set use it, the mean is shown beside it.
+#: Why (the session-19 runs): the one outlying start of the old held-out set (start 4 of
+#: ``wd119_vd9.6_eps81_sigma56_ln2.3``, bit bounce) is the same start for every controller
+#: (21 of 21 on the main track, 13 of 14 on the field track), 2-40 times the cell's median,
+#: so it is a property of the start, not of the controller; with the mean that one episode
+#: sets the held-out figure (LQG 8.14, its IQM 1.02) and doubles the paired SD of the
+#: surface pool's comparison (0.20 vs 0.095 with the IQM), while a controller that fails on
+#: more than a quarter of the starts (Z-torque's hard-rock cell, 4 of 5) still shows in the
+#: IQM.
+HELD_OUT_2_STATISTIC = "iqm"
+#: the held-out sets by name (``--held-out-set``)
+HELD_OUT_SETS: dict[str, tuple[dict, ...]] = {"1": HELD_OUT, "2": HELD_OUT_2}
 DEFAULT_EPISODE_S = 60.0
 #: env id -> the controllers that make sense on it by default (None: every registered
 #: one).  The rigid-bit rig has no absorber: absorber controllers and the policies
@@ -181,16 +263,34 @@ QUICK_EPISODE_S = 10.0
 QUICK_STARTS = 2
 
 
+def held_out_sets(which: str) -> tuple[str, ...]:
+    """The set names of ``--held-out-set`` ``which`` (``1``, ``2`` or ``both``)."""
+    if which == "both":
+        return tuple(HELD_OUT_SETS)
+    if which not in HELD_OUT_SETS:
+        raise ValueError(f"held-out set {which!r}: one of {', '.join(HELD_OUT_SETS)}, both")
+    return (which,)
+
+
+def held_out_2_names() -> frozenset:
+    """The scenario names (:func:`scenario_name`) of :data:`HELD_OUT_2`: a run's rows of
+    the second set."""
+    return frozenset(scenario_name(h) for h in HELD_OUT_2)
+
+
 def benchmark_scenarios(quick: bool = False, held_out: bool = True,
-                        extra: tuple = ()) -> list[tuple[str, dict, bool]]:
+                        extra: tuple = (), held_out_set: str = "1"
+                        ) -> list[tuple[str, dict, bool]]:
     """The scenarios of a benchmark run, ``(name, reset options, held out)``: the suite
-    (``quick``: :data:`QUICK_SCENARIOS`), then with ``held_out`` the pre-registered
-    :data:`HELD_OUT` set, then the ``extra`` ones (held out; unset keys: the critical
-    point's), each named by :func:`scenario_name` (``_2``, ``_3``, ... against repeats)."""
+    (``quick``: :data:`QUICK_SCENARIOS`), then with ``held_out`` the pre-registered sets
+    of ``held_out_set`` (``1``: :data:`HELD_OUT`, ``2``: :data:`HELD_OUT_2`, ``both``),
+    then the ``extra`` ones (held out; unset keys: the critical point's), each named by
+    :func:`scenario_name` (``_2``, ``_3``, ... against repeats)."""
     names = QUICK_SCENARIOS if quick else tuple(SUITE)
     out = [(n, dict(SUITE[n][0]), False) for n in names]
     taken = set(names)
-    for opts in (list(HELD_OUT) if held_out else []) + list(extra):
+    sets = [h for k in held_out_sets(held_out_set) for h in HELD_OUT_SETS[k]] if held_out else []
+    for opts in sets + list(extra):
         base = name = scenario_name(opts)
         i = 2
         while name in taken:

@@ -13,7 +13,7 @@ import math
 
 
 from agents.bench.board import ROP_TOLERANCE, rop_deviation
-from agents.bench.protocol import START_SEED
+from agents.bench.protocol import HELD_OUT_2_SEED, START_SEED
 from agents.bench.stats import BOOTSTRAP_SEED, N_RESAMPLES, _fmt, fmt_ci, relative_difference_ci
 
 def _rop_cell(v: float) -> str:
@@ -144,6 +144,7 @@ def markdown(board: dict, a) -> str:
               f"relative to the feed set-point; ✗ marks an entry outside the ROP rule "
               f"(±{100 * ROP_TOLERANCE:.0f} %), whose SI is then not for the same task."]
     lines += by_observation(board)
+    lines += held_out_2(board, a)
     cl = claims(board)
     if cl:
         lines += ["", "Claims (computed by the benchmark from the tables above):", ""]
@@ -322,7 +323,109 @@ def claims(board: dict) -> list[str]:
     out.append(f"ROP rule (suite-mean ROP within ±{100 * ROP_TOLERANCE:.0f} % of the feed "
                "set-point): " + ("kept by every entry." if not bad else
                                  "breached by " + ", ".join(bad) + "."))
+    out += held_out_2_claims(board)
     out.append(verdict(board))
+    return out
+
+
+_STAT_NAMES = {"iqm": "IQM", "mean": "mean"}
+
+
+def _h2(d: dict, board: dict) -> str:
+    s = d["held2"]
+    key = board["held2_stat"]
+    return _ci(s, key=key)
+
+
+def held_out_2(board: dict, a) -> list[str]:
+    """Markdown lines of the second held-out set (:data:`agents.bench.protocol.HELD_OUT_2`),
+    when the run has it: every row's primary statistic with its interval, ranked by
+    distinguishable groups (:func:`agents.bench.stats.paired_groups`), its relative
+    difference to its group's best row with the paired interval and p-value, and the
+    mean beside it."""
+    if not board.get("held2"):
+        return []
+    stat = board["held2_stat"]
+    name = _STAT_NAMES[stat]
+    other = "mean" if stat == "iqm" else "iqm"
+    n, K = len(board["held2"]), a.starts
+    rows = sorted(board["ranking"], key=lambda d: (
+        d["held2_group"]["group"], d["held2"][stat] if math.isfinite(d["held2"][stat])
+        else math.inf))
+    lines = ["", f"Held-out set 2: the {n} pre-registered scenarios of "
+             f"`agents.bench.protocol.HELD_OUT_2` (a Latin hypercube of the training box, "
+             f"seed {HELD_OUT_2_SEED}), K = {K} starts per cell. Primary statistic, fixed "
+             f"before the set was run: the {name} over the starts of each scenario, averaged "
+             f"over the scenarios (a pooled row: over its seeds x starts). Ranks: the best "
+             f"remaining row leads a group and every other remaining row is tested against "
+             f"it (paired percentile bootstrap of the relative difference of the {name}, the "
+             f"starts resampled together, {N_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}; "
+             f"Holm-adjusted over the step's tests, family-wise 5 %); the rows not rejected "
+             f"join the group, the step repeats on the rest. "
+             f"**{board['held2_groups']} distinguishable group"
+             f"{'s' if board['held2_groups'] != 1 else ''}** among {len(rows)} rows.", "",
+             f"| rank | group | controller | kind | obs | {name} SI bha, held-out 2 ({n} × {K}) "
+             f"| vs the group's best (paired) | p | {_STAT_NAMES[other]} SI bha, held-out 2 |",
+             "|---:|---:|---|---|---|---:|---:|---:|---:|"]
+    for d in rows:
+        g = d["held2_group"]
+        lead = g["leader"] == d["controller"]
+        vs = ("best of its group" if lead else _pct(g["value"], g["lo"], g["hi"])
+              + f" vs `{g['leader']}`")
+        p = "–" if lead or not math.isfinite(g["p"]) else f"{g['p']:.2g}"
+        rank = "–" if not math.isfinite(d["held2"][stat]) else \
+            ("=" if g["tie"] else "") + str(g["rank"])
+        lines.append("| " + " | ".join([
+            rank, str(g["group"]), d["controller"],
+            d["kind"] + (" (oracle)" if d.get("oracle") else ""), d["obs"], _h2(d, board),
+            vs, p, _ci(d["held2"], key=other)]) + " |")
+    return lines
+
+
+def held_out_2_claims(board: dict) -> list[str]:
+    """The claims on the second held-out set, on its primary statistic: the best RL entry
+    (pooled rows for seed groups) against the best non-oracle classical controller, the
+    aim, and every RL entry against the best classical controller with its observations,
+    each with the paired relative difference (starts paired, seeds pooled) and whether
+    its interval excludes 0."""
+    if not board.get("held2"):
+        return []
+    stat = board["held2_stat"]
+    name = _STAT_NAMES[stat]
+    r0 = board["ranking"]
+
+    def best(ds):
+        ok = [d for d in ds if math.isfinite(d["held2"][stat])]
+        return min(ok, key=lambda d: d["held2"][stat]) if ok else None
+
+    def compare(x, y, label):
+        a, b = y["held2"]["by_start"], x["held2"]["by_start"]
+        v, lo, hi = (relative_difference_ci(a, b, stat) if a and b
+                     else (math.nan, math.nan, math.nan))
+        sep = math.isfinite(hi) and (hi < 0 or lo > 0)
+        return (f"{label}: `{x['controller']}` {_h2(x, board)} vs `{y['controller']}` "
+                f"{_h2(y, board)} ({name}); relative difference {_pct(v, lo, hi)} (paired "
+                "by start, seeds pooled): "
+                + ("the interval excludes 0." if sep else "the interval includes 0.")), \
+            (v, lo, hi)
+
+    rl = [d for d in r0 if d["kind"] == "rl" and not d.get("seed_of")]
+    cl = [d for d in r0 if d["kind"] != "rl" and not d.get("oracle")]
+    x, y = best(rl), best(cl)
+    out = []
+    if x is not None and y is not None:
+        s, (v, lo, hi) = compare(x, y, "Held-out set 2, best RL against best classical")
+        out.append(s)
+        if math.isfinite(v):
+            met = ("met: the whole interval is at or below" if math.isfinite(hi) and hi <= -AIM
+                   else "not met: the interval is not entirely below")
+            out.append(f"Aim on held-out set 2 ({100 * AIM:.0f} % below the best classical "
+                       f"controller, {name}): {met} −{100 * AIM:.0f} %.")
+    for d in rl:
+        same = best([c for c in cl if c["obs"] == d["obs"]])
+        if same is not None and (d is not x or same is not y):
+            out.append(compare(d, same, f"Held-out set 2, `{d['controller']}` against the "
+                                        f"best classical with {d['obs']} observations")[0])
     return out
 
 
@@ -363,6 +466,10 @@ def text_table(board: dict, a) -> str:
     head = ["rank", "controller", "kind", "obs", "SI_bha_suite [95% CI]"]
     if held:
         head += ["rank_held", "SI_bha_held [95% CI]"]
+    h2 = board.get("held2")
+    if h2:
+        stat = board["held2_stat"]
+        head += ["rank_h2", f"{stat.upper()}_bha_held2 [95% CI]"]
     head += ["SI_bha_crit", "stick%", "ROP", "MJ/m"]
     rows = []
     for d in board["ranking"]:
@@ -371,6 +478,10 @@ def text_table(board: dict, a) -> str:
         r = [_rank(d, "suite"), name, d["kind"], d["obs"], _ci(d["suite"], ".4f")]
         if held:
             r += [_rank(d, "held"), _ci(d["held"], ".4f")]
+        if h2:
+            g = d["held2_group"]
+            r += [("=" if g["tie"] else "") + str(g["rank"])
+                  if math.isfinite(d["held2"][stat]) else "–", _ci(d["held2"], ".4f", stat)]
         r += [_fmt(c.get("si_bha", math.nan), ".4f"),
               _fmt(100 * c.get("stick_fraction", math.nan), ".1f"),
               _fmt(c.get("rop_mm_s", math.nan), ".2f"),
@@ -383,7 +494,9 @@ def text_table(board: dict, a) -> str:
     out = [f"Leaderboard: {a.episode_s:g} s, {a.starts} start(s) per cell; SI_bha_suite over "
            f"{', '.join(board['suite'])}" + (f"; SI_bha_held over {len(held)} held-out "
                                              "scenarios" if held else "")
-           + "; ranks: = marks a tie (overlapping intervals)",
+           + "; ranks: = marks a tie (overlapping intervals)"
+           + (f"; rank_h2: held-out set 2 by its {board['held2_groups']} distinguishable "
+              "groups (Holm-adjusted paired tests)" if h2 else ""),
            line(head), line(["-" * x for x in w])]
     out += [line(r) for r in rows]
     return "\n".join(out)

@@ -1,6 +1,7 @@
 """The benchmark's statistics: interquartile mean, stratified percentile-bootstrap
-intervals (the starts resampled within each scenario), paired relative differences and
-ranks that tie overlapping intervals.
+intervals (the starts resampled within each scenario), paired relative differences, ranks
+that tie overlapping intervals, and distinguishable groups from Holm-adjusted paired
+tests against each group's best row.
 
 The intervals are ``scipy.stats.bootstrap`` (percentile, :data:`N_RESAMPLES` resamples,
 seed :data:`BOOTSTRAP_SEED`) with one sample per stratum; the IQM is
@@ -83,46 +84,174 @@ def bootstrap_ci(strata, stat: str = "mean") -> tuple[float, float]:
     return min(lo, v), max(hi, v)
 
 
-def relative_difference_ci(a_strata, b_strata) -> tuple[float, float, float]:
-    """``mean(b) / mean(a) - 1`` (stratified means as in :func:`point`) and its 95 %
-    bootstrap interval, *paired*: start ``k`` of a scenario is the same start state for
-    every controller (:func:`perturbed_start` does not depend on the controller), so
-    the same start indices are drawn for ``a`` and ``b`` within each scenario.
-    Strata of unequal lengths fall back to independent resampling of ``a`` and ``b``.
-    ``(value, lo, hi)``; NaN where undefined (see :func:`bootstrap_ci`)."""
-    xa, xb = _strata(a_strata), _strata(b_strata)
-    if len(xa) != len(xb) or not xa:
-        return math.nan, math.nan, math.nan
-    ma, mb = point(xa), point(xb)
-    if not (math.isfinite(ma) and math.isfinite(mb)) or ma == 0.0:
-        return math.nan, math.nan, math.nan
-    v = mb / ma - 1.0
-    if any(a.size < 2 or b.size < 2 for a, b in zip(xa, xb)):
-        return v, math.nan, math.nan
+def _by_start(strata) -> list[np.ndarray]:
+    """Each stratum as a ``(members, starts)`` array (a 1-D stratum: one member)."""
+    out = []
+    for x in strata:
+        x = np.asarray(x, dtype=float)
+        out.append(x.reshape(1, -1) if x.ndim <= 1 else x.reshape(x.shape[0], -1))
+    return out
+
+
+def _paired_bootstrap(xa: list[np.ndarray], xb: list[np.ndarray], stat: str):
+    """``scipy.stats.bootstrap`` of ``stat_b / stat_a - 1`` (the ``stat`` of each
+    stratum's values, averaged over the strata), the start columns of ``a``'s and
+    ``b``'s ``(members, K)`` strata resampled together; the result object."""
     from scipy import stats
 
-    paired = all(a.size == b.size for a, b in zip(xa, xb))
-    if paired:
-        data = tuple(np.stack([a, b]) for a, b in zip(xa, xb))  # (2, K): columns resampled
+    f = _STATS[stat]
+    split = [a.shape[0] for a in xa]
+    data = tuple(np.concatenate([a, b]) for a, b in zip(xa, xb))  # columns resampled
 
-        def statistic(*samples, axis=-1):
-            m = np.mean([s.mean(axis=axis) for s in samples], axis=0)  # (2, B)
-            return m[1] / m[0] - 1.0
+    def flat(s):  # (members, ..., K) -> (..., members * K)
+        s = np.moveaxis(s, 0, -2)
+        return s.reshape(s.shape[:-2] + (-1,))
+
+    def one(s, n):  # a stratum's (members, B, K) resamples -> a's and b's (B,)
+        if stat == "mean":  # every member has K values: the mean of the members' means
+            m = s.mean(axis=-1)  # (the whole array at once: the rounding of a 1-D pair's)
+            return m[:n].mean(axis=0), m[n:].mean(axis=0)
+        return f(flat(s[:n]), axis=-1), f(flat(s[n:]), axis=-1)
+
+    def statistic(*samples, axis=-1):
+        m_a, m_b = np.mean([one(s, n) for s, n in zip(samples, split)], axis=0)
+        return m_b / m_a - 1.0
+
+    return stats.bootstrap(data, statistic, n_resamples=N_RESAMPLES, vectorized=True,
+                           axis=-1, confidence_level=CONFIDENCE, method="percentile",
+                           rng=np.random.default_rng(BOOTSTRAP_SEED))
+
+
+def _paired_point(xa: list[np.ndarray], xb: list[np.ndarray], stat: str) -> float:
+    ma = point([a.ravel() for a in xa], stat)
+    mb = point([b.ravel() for b in xb], stat)
+    if not (math.isfinite(ma) and math.isfinite(mb)) or ma == 0.0:
+        return math.nan
+    return mb / ma - 1.0
+
+
+def relative_difference_ci(a_strata, b_strata, stat: str = "mean"
+                           ) -> tuple[float, float, float]:
+    """``stat(b) / stat(a) - 1`` (stratified as in :func:`point`) and its 95 % bootstrap
+    interval, *paired*: start ``k`` of a scenario is the same start state for every
+    controller (:func:`perturbed_start` does not depend on the controller), so the same
+    start indices are drawn for ``a`` and ``b`` within each scenario.  A stratum is the
+    starts (1-D) or a ``(members, starts)`` array (a pool of training seeds: its column
+    ``k`` is its seeds at start ``k``; the statistic is taken over all its values).
+    Strata of unequal numbers of starts fall back to independent resampling of ``a``
+    and ``b`` (``stat = "mean"``).  ``(value, lo, hi)``; NaN where undefined (see
+    :func:`bootstrap_ci`)."""
+    return _relative_difference(_by_start(a_strata), _by_start(b_strata), stat)[:3]
+
+
+def _relative_difference(xa: list[np.ndarray], xb: list[np.ndarray], stat: str):
+    """:func:`relative_difference_ci` of ``(members, K)`` strata and the bootstrap's
+    result object (None where no bootstrap ran)."""
+    if len(xa) != len(xb) or not xa:
+        return math.nan, math.nan, math.nan, None
+    v = _paired_point(xa, xb, stat)
+    if not math.isfinite(v):
+        return math.nan, math.nan, math.nan, None
+    if any(a.shape[1] < 2 or b.shape[1] < 2 for a, b in zip(xa, xb)):
+        return v, math.nan, math.nan, None
+    if all(np.all(a == a.ravel()[0]) and np.all(b == b.ravel()[0]) for a, b in zip(xa, xb)):
+        return v, v, v, None
+    if all(a.shape[1] == b.shape[1] for a, b in zip(xa, xb)):
+        res = _paired_bootstrap(xa, xb, stat)
     else:
+        from scipy import stats
+
+        if stat != "mean":
+            raise ValueError("unpaired strata: only the mean's interval is defined")
         n = len(xa)
-        data = tuple(xa) + tuple(xb)
+        data = tuple(a.ravel() for a in xa) + tuple(b.ravel() for b in xb)
 
         def statistic(*samples, axis=-1):
             m_a = np.mean([s.mean(axis=axis) for s in samples[:n]], axis=0)
             m_b = np.mean([s.mean(axis=axis) for s in samples[n:]], axis=0)
             return m_b / m_a - 1.0
-    if all(np.all(d == d.ravel()[0]) for d in data):
-        return v, v, v
-    res = stats.bootstrap(data, statistic, n_resamples=N_RESAMPLES, vectorized=True,
-                          axis=-1, confidence_level=CONFIDENCE, method="percentile",
-                          rng=np.random.default_rng(BOOTSTRAP_SEED))
+
+        res = stats.bootstrap(data, statistic, n_resamples=N_RESAMPLES, vectorized=True,
+                              axis=-1, confidence_level=CONFIDENCE, method="percentile",
+                              rng=np.random.default_rng(BOOTSTRAP_SEED))
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return v, min(lo, v), max(hi, v)
+    return v, min(lo, v), max(hi, v), res
+
+
+def paired_test(a_strata, b_strata, stat: str = "mean") -> tuple[float, float, float, float]:
+    """:func:`relative_difference_ci` (paired strata only) and the two-sided bootstrap
+    p-value of "no difference": ``2 min(#{d* <= 0} + 1, #{d* >= 0} + 1) / (B + 1)``
+    (capped at 1) over the ``B`` resampled differences ``d*``, the p-value whose 5 %
+    level is the 95 % percentile interval excluding 0.  ``(value, lo, hi, p)``; ``p``
+    NaN where the interval is, 1 for identical rows, ``0 < p`` always."""
+    xa, xb = _by_start(a_strata), _by_start(b_strata)
+    if len(xa) != len(xb) or not xa or any(a.shape[1] != b.shape[1] for a, b in zip(xa, xb)):
+        raise ValueError("paired_test: the strata must have the same starts")
+    v, lo, hi, res = _relative_difference(xa, xb, stat)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return v, lo, hi, math.nan
+    if all(np.array_equal(a, b) for a, b in zip(xa, xb)):
+        return v, lo, hi, 1.0
+    if res is None:  # every stratum constant: the resampled differences are all v
+        return v, lo, hi, 1.0 if v == 0 else 2.0 / (N_RESAMPLES + 1)
+    d = np.asarray(res.bootstrap_distribution)
+    n = d.size
+    p = 2.0 * min(np.count_nonzero(d <= 0) + 1, np.count_nonzero(d >= 0) + 1) / (n + 1)
+    return v, lo, hi, float(min(1.0, p))
+
+
+def holm(pvalues, alpha: float = 0.05) -> list[bool]:
+    """Holm's step-down: which of the hypotheses with ``pvalues`` are rejected at
+    family-wise level ``alpha`` (the ``i``-th smallest against ``alpha / (m - i)``, ``i``
+    from 0, stopping at the first that is not; NaN is never rejected)."""
+    p = [math.inf if not math.isfinite(x) else float(x) for x in pvalues]
+    order = sorted(range(len(p)), key=lambda i: p[i])
+    out = [False] * len(p)
+    for j, i in enumerate(order):
+        if p[i] > alpha / (len(p) - j):
+            break
+        out[i] = True
+    return out
+
+
+def paired_groups(rows: list, stat: str = "mean", alpha: float = 0.05) -> list[dict]:
+    """Distinguishable groups of rows (lower is better), each row a list of strata with
+    the same starts as every other's (:func:`relative_difference_ci`'s paired strata).
+    The best remaining row (lowest :func:`point` of ``stat``) leads a group; every other
+    remaining row is tested against it (:func:`paired_test`), Holm-adjusted over those
+    tests at ``alpha`` (:func:`holm`); the rows not rejected join the leader's group, the
+    rejected ones go on to the next step.  Per row ``{"group", "rank", "tie", "leader",
+    "value", "lo", "hi", "p"}``: the group number (1 = the best), the competition rank
+    (1 + the number of rows in better groups, shared by the group; ``tie`` when shared),
+    the leader's index and the relative difference to it with its interval and raw
+    p-value.  A row with a NaN value gets a group of its own, after the others."""
+    pts = [point([np.ravel(x) for x in r], stat) if r else math.nan for r in rows]
+    remaining = sorted((i for i in range(len(rows)) if math.isfinite(pts[i])),
+                       key=lambda i: pts[i])
+    out: list[dict] = [{} for _ in rows]
+    group, rank = 0, 1
+    while remaining:
+        group += 1
+        lead, others = remaining[0], remaining[1:]
+        tests = {i: paired_test(rows[lead], rows[i], stat) for i in others}
+        rej = holm([tests[i][3] for i in others], alpha)
+        members = [lead] + [i for i, r in zip(others, rej) if not r]
+        out[lead] = {"group": group, "leader": lead, "value": 0.0, "lo": 0.0, "hi": 0.0,
+                     "p": 1.0}
+        for i in members[1:]:
+            v, lo, hi, p = tests[i]
+            out[i] = {"group": group, "leader": lead, "value": v, "lo": lo, "hi": hi, "p": p}
+        for i in members:
+            out[i].update(rank=rank, tie=len(members) > 1)
+        rank += len(members)
+        remaining = [i for i, r in zip(others, rej) if r]
+    for i in range(len(rows)):
+        if not out[i]:
+            group += 1
+            out[i] = {"group": group, "leader": i, "value": math.nan, "lo": math.nan,
+                      "hi": math.nan, "p": math.nan, "rank": rank, "tie": False}
+            rank += 1
+    return out
 
 
 def overlap_ranks(items: list[tuple[float, float, float]]) -> list[tuple[int, bool]]:

@@ -6,7 +6,9 @@ Each run is one episode of ``DrillString-v0`` of one registered controller
 scenario and seeded start, lasting ``--episode-s`` seconds; every (controller, scenario)
 cell is the mean over ``--starts K`` seeded starts with 95 % bootstrap intervals.  The
 protocol -- the suite (:data:`agents.bench.protocol.SUITE`), the pre-registered held-out
-set (:data:`agents.bench.protocol.HELD_OUT`), the seeded starts, the statistics and the
+sets (:data:`agents.bench.protocol.HELD_OUT`; ``--held-out-set 2``:
+:data:`agents.bench.protocol.HELD_OUT_2`, its K and primary statistic, ranked by
+distinguishable groups), the seeded starts, the statistics and the
 tracks -- is written once in ``docs/benchmark/protocol.md``; the code is
 :mod:`agents.bench` (protocol, runs, stats, board, report, plots, provenance, blocks).
 This module is the command line only.
@@ -30,6 +32,7 @@ Examples (from the repository root)::
 
     python scripts/benchmark.py                                  # the full benchmark
     python scripts/benchmark.py --quick --out /tmp/bench        # CI
+    python scripts/benchmark.py --held-out-set 2 --out results/held2   # the second set, K = 8
     python scripts/benchmark.py --controllers open_loop,pid --scenario wd_rpm=100,ln_mm=3
     python scripts/benchmark.py --variants --no-progress \\
         --update-page docs/benchmark/leaderboard.md --readme-top README.md
@@ -65,6 +68,7 @@ from pathlib import Path  # noqa: E402
 
 from agents.bench import blocks, outputs, report  # noqa: E402
 from agents.bench.protocol import (DEFAULT_EPISODE_S, DEFAULT_STARTS, ENVS,  # noqa: E402
+                                   HELD_OUT_2_SEED, HELD_OUT_2_STARTS, HELD_OUT_2_STATISTIC,
                                    QUICK_EPISODE_S, QUICK_SCENARIOS, QUICK_STARTS,
                                    SCENARIO_KEYS, START_EXTRA_S, START_GAP_M, START_SEED,
                                    SUITE, benchmark_scenarios, parse_scenario)
@@ -135,8 +139,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "default rock and bit)")
     ap.add_argument("--held-out", action=argparse.BooleanOptionalAction, default=None,
                     help="add the benchmark's pre-registered held-out scenarios "
-                         "(agents.bench.protocol.HELD_OUT, before any --scenario; default: on, "
-                         "off with --quick)")
+                         "(agents.bench.protocol.HELD_OUT, or the --held-out-set, before any "
+                         "--scenario; default: on, off with --quick)")
+    ap.add_argument("--held-out-set", choices=("1", "2", "both"), default=None,
+                    help="which pre-registered held-out set: 1 (HELD_OUT, 4 scenarios), 2 "
+                         "(HELD_OUT_2: 12 scenarios drawn from the training box with seed "
+                         f"{HELD_OUT_2_SEED}, ranked by its primary statistic "
+                         f"({HELD_OUT_2_STATISTIC}) with its distinguishable groups; "
+                         f"--starts defaults to {HELD_OUT_2_STARTS}) or both (default 1; "
+                         "naming one turns --held-out on)")
     ap.add_argument("--track", default="main", choices=TRACKS,
                     help="main: every controller in its own observation mode (full or "
                          "surface, exact signals); field: every controller under the env's "
@@ -201,8 +212,15 @@ def parse_args(argv=None) -> argparse.Namespace:
     a.argv = list(sys.argv[1:] if argv is None else argv)
     if a.episode_s is None:
         a.episode_s = QUICK_EPISODE_S if a.quick else DEFAULT_EPISODE_S
+    if a.held_out_set is not None and a.held_out is False:
+        ap.error(f"--held-out-set {a.held_out_set} and --no-held-out contradict each other")
+    if a.held_out_set is not None:
+        a.held_out = True
+    else:
+        a.held_out_set = "1"
     if a.starts is None:
-        a.starts = QUICK_STARTS if a.quick else DEFAULT_STARTS
+        a.starts = (QUICK_STARTS if a.quick else
+                    HELD_OUT_2_STARTS if a.held_out_set in ("2", "both") else DEFAULT_STARTS)
     if not (math.isfinite(a.start_extra_s) and 0.0 <= a.start_extra_s <= 60.0):
         ap.error(f"--start-extra-s must be in [0, 60] s, got {a.start_extra_s:g}")
     if not (math.isfinite(a.start_gap_mm) and 0.0 <= a.start_gap_mm <= 100.0):
@@ -240,7 +258,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error("a controller is listed twice in --controllers")
     if a.held_out is None:
         a.held_out = not a.quick
-    a.scenarios = benchmark_scenarios(a.quick, a.held_out, a.scenario)
+    a.scenarios = benchmark_scenarios(a.quick, a.held_out, a.scenario, a.held_out_set)
     check_pages(ap, a)
     _cli.check_outputs(ap, *outputs.planned(a))
     return a

@@ -435,7 +435,8 @@ def resolve_config(cfg: dict, n_envs: int | None = None, episode_s: float | None
 def eval_scenarios(spec) -> list[tuple[str, dict]]:
     """``[(name, reset options)]`` of the eval block's ``scenarios``: benchmark suite
     names, or ``key=val,...`` strings parsed by the benchmark's ``parse_scenario``
-    (unset keys: the critical point's values)."""
+    (unset keys: the critical point's values); a ``ValueError`` for a scenario of either
+    held-out set (``HELD_OUT``, ``HELD_OUT_2``)."""
     from agents.bench import protocol
 
     out, taken = [], set()
@@ -451,10 +452,11 @@ def eval_scenarios(spec) -> list[tuple[str, dict]]:
                              f"({', '.join(protocol.SUITE)}) nor key=val,...")
         if name in taken:
             raise ValueError(f"eval scenario {name!r} given twice")
-        if any(full == dict(protocol.CRITICAL, **h) for h in protocol.HELD_OUT):
-            raise ValueError(f"eval scenario {name!r} is one of the benchmark's held-out "
-                             "scenarios (agents.bench.protocol.HELD_OUT); checkpoint selection "
-                             "must not see them")
+        for var, held in (("HELD_OUT", protocol.HELD_OUT), ("HELD_OUT_2", protocol.HELD_OUT_2)):
+            if any(full == dict(protocol.CRITICAL, **h) for h in held):
+                raise ValueError(f"eval scenario {name!r} is one of the benchmark's held-out "
+                                 f"scenarios (agents.bench.protocol.{var}); checkpoint "
+                                 "selection must not see them")
         taken.add(name)
         out.append((name, full))
     return out
