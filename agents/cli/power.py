@@ -21,6 +21,7 @@ from pathlib import Path
 
 from agents.bench import power as pw
 from agents.cli import common as _cli
+from agents.cli.args import positive_float, positive_int
 
 
 def _pair(text: str) -> tuple[str, str]:
@@ -30,35 +31,22 @@ def _pair(text: str) -> tuple[str, str]:
     return a.strip(), b.strip()
 
 
+def _probability(text: str) -> float:
+    """argparse type: a number in (0, 1)."""
+    v = positive_float(text)
+    if not v < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1), got {text}")
+    return v
+
+
 def _fractions(text: str) -> list[float]:
-    out = []
-    for item in (s.strip() for s in text.split(",") if s.strip()):
-        try:
-            v = float(item)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {item!r}") from None
-        if not 0.0 < v < 1.0:
-            raise argparse.ArgumentTypeError(f"a relative difference must be in (0, 1), "
-                                             f"got {item}")
-        out.append(v)
+    out = [_probability(s.strip()) for s in text.split(",") if s.strip()]
     if not out:
         raise argparse.ArgumentTypeError("empty list of relative differences")
     return out
 
 
-def _probability(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0.0 < v < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1), got {text}")
-    return v
-
-
 def build_parser() -> argparse.ArgumentParser:
-    from agents.cli.args import positive_int
-
     ap = argparse.ArgumentParser(formatter_class=_cli.RawDescriptionHelpFormatter,
                                  prog="power.py", description=__doc__)
     ap.add_argument("runs", type=Path, help="a benchmark's runs.csv (scripts/benchmark.py --out)")
@@ -73,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="scenarios of the planned set (default 12)")
     ap.add_argument("--delta", type=_fractions, default=[0.05, 0.10, 0.20],
                     metavar="D,D,...",
-                    help="relative differences to resolve, fractions (default 0.05,0.1,0.2)")
+                    help="relative differences to resolve, fractions in (0, 1) (default "
+                         "0.05,0.1,0.2)")
     ap.add_argument("--power", type=_probability, default=0.8, metavar="P",
                     help="target power (default 0.8)")
     ap.add_argument("--alpha", type=_probability, default=0.05, metavar="A",

@@ -157,7 +157,8 @@ def test_script_prints_the_k_table_and_refuses_bad_input(tmp_path):
     for args, msg in (([str(bad)], "not a benchmark runs.csv"),
                       ([str(tmp_path / "none.csv")], "no file"),
                       ([str(path), "--pair", "cl"], "is not A:B"),
-                      ([str(path), "--delta", "0"], "in (0, 1)")):
+                      ([str(path), "--delta", "0"], "argument --delta: must be"),
+                      ([str(path), "--delta", "1.5"], "must be in (0, 1)")):
         proc = subprocess.run([sys.executable, script, *args], capture_output=True,
                               text=True, cwd=ROOT)
         assert proc.returncode == 2 and msg in proc.stderr, (args, proc.stderr)
