@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.bench.protocol import HELD_OUT_2_STATISTIC, held_out_2_names
+from agents.bench.protocol import HELD_OUT_2_AGGREGATE, HELD_OUT_2_STATISTIC, held_out_2_names
 from agents.bench.runs import aggregate
 from agents.bench.stats import bootstrap_ci, overlap_ranks, paired_groups, point
 from agents.controllers import registry
@@ -28,9 +28,10 @@ def _per_start(runs: list[dict]) -> dict:
     return out
 
 
-def _stats(cells: dict, names: list[str], key: str = "si_bha") -> dict:
+def _stats(cells: dict, names: list[str], key: str = "si_bha", agg: str = "mean") -> dict:
     """Mean and IQM with their intervals over ``names`` x starts (stratified by
-    scenario); NaN when a scenario is missing or a value is not finite."""
+    scenario, the scenarios combined by ``agg``: arithmetic ``mean`` or geometric
+    ``geo``); NaN when a scenario is missing or a value is not finite."""
     nan = {"mean": math.nan, "lo": math.nan, "hi": math.nan, "iqm": math.nan,
            "iqm_lo": math.nan, "iqm_hi": math.nan, "n": 0, "strata": []}
     if not names or any(n not in cells for n in names):
@@ -38,9 +39,10 @@ def _stats(cells: dict, names: list[str], key: str = "si_bha") -> dict:
     strata = [[r[key] for r in cells[n]] for n in names]
     if not all(math.isfinite(v) for s in strata for v in s):
         return dict(nan, n=sum(map(len, strata)), strata=strata)
-    lo, hi = bootstrap_ci(strata)
-    qlo, qhi = bootstrap_ci(strata, "iqm")
-    return {"mean": point(strata), "lo": lo, "hi": hi, "iqm": point(strata, "iqm"),
+    lo, hi = bootstrap_ci(strata, "mean", agg)
+    qlo, qhi = bootstrap_ci(strata, "iqm", agg)
+    return {"mean": point(strata, "mean", agg), "lo": lo, "hi": hi,
+            "iqm": point(strata, "iqm", agg),
             "iqm_lo": qlo, "iqm_hi": qhi, "n": sum(map(len, strata)), "strata": strata}
 
 
@@ -66,10 +68,11 @@ def start_strata(cells: dict, names: list[str], key: str = "si_bha") -> list[np.
 
 
 def held_out_2_stats(cells: dict, names: list[str]) -> dict:
-    """The second held-out set's statistics (:data:`HELD_OUT_2_STATISTIC` first): IQM
-    and mean over scenarios x starts with their intervals (:func:`_stats`) and the
-    paired strata (:func:`start_strata`, None when incomplete)."""
-    return dict(_stats(cells, names), by_start=start_strata(cells, names) if names else None)
+    """The second held-out set's statistics: IQM and mean over the starts, combined over
+    the scenarios by :data:`HELD_OUT_2_AGGREGATE`, with their intervals (:func:`_stats`),
+    and the paired strata (:func:`start_strata`, None when incomplete)."""
+    return dict(_stats(cells, names, agg=HELD_OUT_2_AGGREGATE),
+                by_start=start_strata(cells, names) if names else None)
 
 
 def _sidecar(entry) -> dict:
@@ -193,7 +196,7 @@ def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | Non
     n_groups = 0
     if held2:
         gs = paired_groups([d["held2"]["by_start"] or [] for d in ranking],
-                           HELD_OUT_2_STATISTIC)
+                           HELD_OUT_2_STATISTIC, agg=HELD_OUT_2_AGGREGATE)
         for d, g in zip(ranking, gs):
             d["held2_group"] = g
             g["leader"] = ranking[g["leader"]]["controller"]
@@ -202,7 +205,8 @@ def leaderboard(rows: list[dict], scenarios: list[tuple], runs: list[dict] | Non
                                 if math.isfinite(d["suite"]["mean"]) else math.inf))
     out = {"ranking": ranking, "suite": suite, "held": held, "groups": groups}
     if held2:
-        out.update(held2=held2, held2_groups=n_groups, held2_stat=HELD_OUT_2_STATISTIC)
+        out.update(held2=held2, held2_groups=n_groups, held2_stat=HELD_OUT_2_STATISTIC,
+                   held2_agg=HELD_OUT_2_AGGREGATE)
     return out
 
 
@@ -263,6 +267,7 @@ def held_out_2_rows(board: dict) -> list[dict]:
     for d in board["ranking"]:
         s, g = d["held2"], d["held2_group"]
         out.append({"controller": d["controller"], "statistic": board["held2_stat"],
+                    "aggregate": board["held2_agg"],
                     "group": g["group"], "rank": g["rank"], "tie": g["tie"],
                     "leader": g["leader"], "vs_leader": g["value"], "vs_leader_lo": g["lo"],
                     "vs_leader_hi": g["hi"], "p": g["p"], "n": s["n"],

@@ -83,7 +83,9 @@ def plot_intervals(board: dict, path: Path) -> None:
         parts.append(("held", f"held-out ({len(board['held'])} scenarios)", "mean"))
     if board.get("held2"):  # the second held-out set on its primary statistic
         parts.append(("held2", f"held-out set 2 ({len(board['held2'])} scenarios), "
-                               f"{board['held2_stat'].upper()}", board["held2_stat"]))
+                               f"{board['held2_stat'].upper()}"
+                               + (", geometric" if board["held2_agg"] == "geo" else ""),
+                      board["held2_stat"]))
     n = len(ranking)
     fig = Figure(figsize=(5.0 * len(parts) + 2.5, 0.38 * n + 1.4), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(parts), sharey=True))

@@ -9,7 +9,10 @@ enters with its seeds' mean SI at start ``k`` (:func:`pools`).  Within a scenari
 ``d_sk`` vary from start to start with standard deviation ``sigma_s``; the set's
 estimate of the log-ratio is the mean over its ``S`` scenarios of each scenario's
 statistic over its ``K`` starts, so its standard error is ``sigma / sqrt(S K)`` with
-``sigma`` the root mean square of the ``sigma_s`` (:func:`planning_sigma`).  For the
+``sigma`` the root mean square of the ``sigma_s`` (:func:`planning_sigma`): every
+scenario weighted alike on a log scale, as the geometric aggregation over scenarios
+(``agents.bench.stats`` ``agg="geo"``, :data:`agents.bench.protocol.HELD_OUT_2_AGGREGATE`)
+weighs them; an arithmetic mean over scenarios of very different SI levels resolves less.  For the
 mean over starts ``sigma_s`` is the sample SD of the ``d_sk``; for the interquartile
 mean it is the Tukey--McLaughlin SD of a trimmed mean (:func:`trimmed_sd`).  A
 two-sided level-``alpha`` test of "no difference" against a true ratio ``1 + delta``

@@ -117,7 +117,10 @@ HELD_OUT_2: tuple[dict, ...] = (
 #: also makes the IQM's trim (2 of 8 from each end) hold a tail of one start in twelve out
 #: of a cell with probability 0.976 (``agents.bench.power.trim_failure``; K = 6: 0.917).
 #: K does not reduce the seed-to-seed spread of a training configuration (SD of the seeds'
-#: mean log-ratios 0.08-0.22 with 3 seeds), which then dominates a pool's comparison.
+#: mean log-ratios 0.08-0.22 with 3 seeds), which then dominates a pool's comparison.  On
+#: the set itself (the three-controller demonstration run, ``scripts/power.py --part held``)
+#: the paired SDs are larger (IQM 0.11-0.20: its bit-bounce corner) and 12 x 8 resolves
+#: 3.4-6.0 % at 80 % power.
 HELD_OUT_2_STARTS = 8
 #: The primary statistic of :data:`HELD_OUT_2`, fixed before it is run: per scenario the
 #: interquartile mean over the starts (``agents.bench.stats.iqm``), averaged over the
@@ -131,6 +134,18 @@ HELD_OUT_2_STARTS = 8
 #: more than a quarter of the starts (Z-torque's hard-rock cell, 4 of 5) still shows in the
 #: IQM.
 HELD_OUT_2_STATISTIC = "iqm"
+#: How :data:`HELD_OUT_2`'s scenarios are combined, fixed before its full run: the geometric
+#: mean over the scenarios of each one's :data:`HELD_OUT_2_STATISTIC` (a relative difference
+#: is then the geometric mean of the per-scenario ratios: every scenario weighted alike, the
+#: equal-weight log-ratio that :data:`HELD_OUT_2_STARTS` was planned on).  Why not the
+#: arithmetic mean: the set's Latin hypercube reaches the box's hard-rock, high-feed corner,
+#: where every controller bounces the bit (three of the twelve scenarios at SI 2.5-23 under
+#: SoftTorque + fixed absorber, MPC-LQG and a residual PPO seed, the others 0.2-0.9); with the
+#: arithmetic mean those three carry 86 % of the weight and the paired interval of SoftTorque
+#: + fixed absorber against MPC-LQG is [-9, +18] % (geometric: [-1, +8] %).  Decided after a
+#: three-controller demonstration run (``--controllers soft_torque_fixed,mpc_lqg,
+#: ppo_residual_rock_s1``) showed those levels; both aggregations order those three alike.
+HELD_OUT_2_AGGREGATE = "geo"
 #: the held-out sets by name (``--held-out-set``)
 HELD_OUT_SETS: dict[str, tuple[dict, ...]] = {"1": HELD_OUT, "2": HELD_OUT_2}
 DEFAULT_EPISODE_S = 60.0

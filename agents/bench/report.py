@@ -329,6 +329,9 @@ def claims(board: dict) -> list[str]:
 
 
 _STAT_NAMES = {"iqm": "IQM", "mean": "mean"}
+_AGG_SHORT = {"mean": "", "geo": ", geometric over scenarios"}
+_AGG_NAMES = {"mean": "their mean", "geo": "their geometric mean (every scenario weighted "
+                                           "alike, whatever its SI level)"}
 
 
 def _h2(d: dict, board: dict) -> str:
@@ -352,20 +355,23 @@ def held_out_2(board: dict, a) -> list[str]:
     rows = sorted(board["ranking"], key=lambda d: (
         d["held2_group"]["group"], d["held2"][stat] if math.isfinite(d["held2"][stat])
         else math.inf))
+    over = _AGG_NAMES[board["held2_agg"]]
     lines = ["", f"Held-out set 2: the {n} pre-registered scenarios of "
              f"`agents.bench.protocol.HELD_OUT_2` (a Latin hypercube of the training box, "
              f"seed {HELD_OUT_2_SEED}), K = {K} starts per cell. Primary statistic, fixed "
-             f"before the set was run: the {name} over the starts of each scenario, averaged "
-             f"over the scenarios (a pooled row: over its seeds x starts). Ranks: the best "
-             f"remaining row leads a group and every other remaining row is tested against "
-             f"it (paired percentile bootstrap of the relative difference of the {name}, the "
-             f"starts resampled together, {N_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}; "
+             f"before the set's full run: the {name} over the starts of each scenario (a "
+             f"pooled row: over its seeds x starts), {over} over the scenarios. Ranks: the "
+             f"best remaining row leads a group and every other remaining row is tested "
+             f"against it (paired percentile bootstrap of the relative difference of that "
+             f"statistic, the starts resampled together, {N_RESAMPLES} resamples, seed "
+             f"{BOOTSTRAP_SEED}; "
              f"Holm-adjusted over the step's tests, family-wise 5 %); the rows not rejected "
              f"join the group, the step repeats on the rest. "
              f"**{board['held2_groups']} distinguishable group"
              f"{'s' if board['held2_groups'] != 1 else ''}** among {len(rows)} rows.", "",
-             f"| rank | group | controller | kind | obs | {name} SI bha, held-out 2 ({n} × {K}) "
-             f"| vs the group's best (paired) | p | {_STAT_NAMES[other]} SI bha, held-out 2 |",
+             f"| rank | group | controller | kind | obs | {name} SI bha, held-out 2 ({n} × {K}"
+             f"{_AGG_SHORT[board['held2_agg']]}) | vs the group's best (paired) | p | "
+             f"{_STAT_NAMES[other]} SI bha, held-out 2 |",
              "|---:|---:|---|---|---|---:|---:|---:|---:|"]
     for d in rows:
         g = d["held2_group"]
@@ -400,12 +406,12 @@ def held_out_2_claims(board: dict) -> list[str]:
 
     def compare(x, y, label):
         a, b = y["held2"]["by_start"], x["held2"]["by_start"]
-        v, lo, hi = (relative_difference_ci(a, b, stat) if a and b
+        v, lo, hi = (relative_difference_ci(a, b, stat, board["held2_agg"]) if a and b
                      else (math.nan, math.nan, math.nan))
         sep = math.isfinite(hi) and (hi < 0 or lo > 0)
         return (f"{label}: `{x['controller']}` {_h2(x, board)} vs `{y['controller']}` "
-                f"{_h2(y, board)} ({name}); relative difference {_pct(v, lo, hi)} (paired "
-                "by start, seeds pooled): "
+                f"{_h2(y, board)} ({name}{_AGG_SHORT[board['held2_agg']]}); relative "
+                f"difference {_pct(v, lo, hi)} (paired by start, seeds pooled): "
                 + ("the interval excludes 0." if sep else "the interval includes 0.")), \
             (v, lo, hi)
 

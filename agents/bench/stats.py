@@ -42,22 +42,35 @@ def _iqm(x: np.ndarray, axis: int = -1) -> np.ndarray:
 _STATS = {"mean": lambda x, axis=-1: np.mean(x, axis=axis), "iqm": _iqm}
 
 
+def _geo(x, axis=0):
+    """Geometric mean along ``axis`` (NaN where a value is <= 0)."""
+    x = np.asarray(x, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.exp(np.mean(np.log(np.where(x > 0, x, np.nan)), axis=axis))
+
+
+#: how the strata's (scenarios') statistics are combined: their arithmetic mean, or their
+#: geometric mean (each scenario weighted alike on a log scale, whatever its SI level)
+_AGGS = {"mean": lambda x, axis=0: np.mean(x, axis=axis), "geo": _geo}
+
+
 def _strata(strata) -> list[np.ndarray]:
     return [np.asarray(s, dtype=float).ravel() for s in strata]
 
 
-def point(strata, stat: str = "mean") -> float:
-    """The statistic of stratified data: the mean over the strata (scenarios) of each
-    stratum's ``stat`` (``"mean"`` or ``"iqm"``) over its values (starts)."""
+def point(strata, stat: str = "mean", agg: str = "mean") -> float:
+    """The statistic of stratified data: the mean (``agg = "geo"``: the geometric mean)
+    over the strata (scenarios) of each stratum's ``stat`` (``"mean"`` or ``"iqm"``) over
+    its values (starts)."""
     xs = _strata(strata)
     if not xs or any(x.size == 0 for x in xs):
         return math.nan
-    return float(np.mean([_STATS[stat](x) for x in xs]))
+    return float(_AGGS[agg]([_STATS[stat](x) for x in xs]))
 
 
-def bootstrap_ci(strata, stat: str = "mean") -> tuple[float, float]:
+def bootstrap_ci(strata, stat: str = "mean", agg: str = "mean") -> tuple[float, float]:
     """95 % percentile bootstrap interval of :func:`point` (``stat`` over the starts of
-    each stratum, averaged over the strata), resampling the starts within each stratum
+    each stratum, combined over the strata by ``agg``), resampling the starts within each stratum
     (``scipy.stats.bootstrap`` with one sample per stratum, :data:`N_RESAMPLES`, seed
     :data:`BOOTSTRAP_SEED`).  Degenerate cases: all values equal -> ``(v, v)``; a NaN
     value, an empty stratum or a stratum of one value (``K = 1``: no start-to-start
@@ -74,13 +87,13 @@ def bootstrap_ci(strata, stat: str = "mean") -> tuple[float, float]:
     f = _STATS[stat]
 
     def statistic(*samples, axis=-1):
-        return np.mean([f(s, axis=axis) for s in samples], axis=0)
+        return _AGGS[agg]([f(s, axis=axis) for s in samples], axis=0)
 
     res = stats.bootstrap(tuple(xs), statistic, n_resamples=N_RESAMPLES, vectorized=True,
                           axis=-1, confidence_level=CONFIDENCE, method="percentile",
                           rng=np.random.default_rng(BOOTSTRAP_SEED))
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    v = point(xs, stat)  # percentile ends can miss the point by rounding when tight
+    v = point(xs, stat, agg)  # percentile ends can miss the point by rounding when tight
     return min(lo, v), max(hi, v)
 
 
@@ -93,7 +106,8 @@ def _by_start(strata) -> list[np.ndarray]:
     return out
 
 
-def _paired_bootstrap(xa: list[np.ndarray], xb: list[np.ndarray], stat: str):
+def _paired_bootstrap(xa: list[np.ndarray], xb: list[np.ndarray], stat: str,
+                      agg: str = "mean"):
     """``scipy.stats.bootstrap`` of ``stat_b / stat_a - 1`` (the ``stat`` of each
     stratum's values, averaged over the strata), the start columns of ``a``'s and
     ``b``'s ``(members, K)`` strata resampled together; the result object."""
@@ -114,7 +128,7 @@ def _paired_bootstrap(xa: list[np.ndarray], xb: list[np.ndarray], stat: str):
         return f(flat(s[:n]), axis=-1), f(flat(s[n:]), axis=-1)
 
     def statistic(*samples, axis=-1):
-        m_a, m_b = np.mean([one(s, n) for s, n in zip(samples, split)], axis=0)
+        m_a, m_b = _AGGS[agg]([one(s, n) for s, n in zip(samples, split)], axis=0)
         return m_b / m_a - 1.0
 
     return stats.bootstrap(data, statistic, n_resamples=N_RESAMPLES, vectorized=True,
@@ -122,15 +136,16 @@ def _paired_bootstrap(xa: list[np.ndarray], xb: list[np.ndarray], stat: str):
                            rng=np.random.default_rng(BOOTSTRAP_SEED))
 
 
-def _paired_point(xa: list[np.ndarray], xb: list[np.ndarray], stat: str) -> float:
-    ma = point([a.ravel() for a in xa], stat)
-    mb = point([b.ravel() for b in xb], stat)
+def _paired_point(xa: list[np.ndarray], xb: list[np.ndarray], stat: str,
+                  agg: str = "mean") -> float:
+    ma = point([a.ravel() for a in xa], stat, agg)
+    mb = point([b.ravel() for b in xb], stat, agg)
     if not (math.isfinite(ma) and math.isfinite(mb)) or ma == 0.0:
         return math.nan
     return mb / ma - 1.0
 
 
-def relative_difference_ci(a_strata, b_strata, stat: str = "mean"
+def relative_difference_ci(a_strata, b_strata, stat: str = "mean", agg: str = "mean"
                            ) -> tuple[float, float, float]:
     """``stat(b) / stat(a) - 1`` (stratified as in :func:`point`) and its 95 % bootstrap
     interval, *paired*: start ``k`` of a scenario is the same start state for every
@@ -139,17 +154,20 @@ def relative_difference_ci(a_strata, b_strata, stat: str = "mean"
     starts (1-D) or a ``(members, starts)`` array (a pool of training seeds: its column
     ``k`` is its seeds at start ``k``; the statistic is taken over all its values).
     Strata of unequal numbers of starts fall back to independent resampling of ``a``
-    and ``b`` (``stat = "mean"``).  ``(value, lo, hi)``; NaN where undefined (see
-    :func:`bootstrap_ci`)."""
-    return _relative_difference(_by_start(a_strata), _by_start(b_strata), stat)[:3]
+    and ``b`` (``stat = "mean"``).  ``agg = "geo"``: the strata combined by their
+    geometric mean, so the value is the geometric mean over the scenarios of their
+    ``stat`` ratios (every scenario weighted alike, whatever its level).  ``(value, lo,
+    hi)``; NaN where undefined (see :func:`bootstrap_ci`)."""
+    return _relative_difference(_by_start(a_strata), _by_start(b_strata), stat, agg)[:3]
 
 
-def _relative_difference(xa: list[np.ndarray], xb: list[np.ndarray], stat: str):
+def _relative_difference(xa: list[np.ndarray], xb: list[np.ndarray], stat: str,
+                         agg: str = "mean"):
     """:func:`relative_difference_ci` of ``(members, K)`` strata and the bootstrap's
     result object (None where no bootstrap ran)."""
     if len(xa) != len(xb) or not xa:
         return math.nan, math.nan, math.nan, None
-    v = _paired_point(xa, xb, stat)
+    v = _paired_point(xa, xb, stat, agg)
     if not math.isfinite(v):
         return math.nan, math.nan, math.nan, None
     if any(a.shape[1] < 2 or b.shape[1] < 2 for a, b in zip(xa, xb)):
@@ -157,11 +175,11 @@ def _relative_difference(xa: list[np.ndarray], xb: list[np.ndarray], stat: str):
     if all(np.all(a == a.ravel()[0]) and np.all(b == b.ravel()[0]) for a, b in zip(xa, xb)):
         return v, v, v, None
     if all(a.shape[1] == b.shape[1] for a, b in zip(xa, xb)):
-        res = _paired_bootstrap(xa, xb, stat)
+        res = _paired_bootstrap(xa, xb, stat, agg)
     else:
         from scipy import stats
 
-        if stat != "mean":
+        if stat != "mean" or agg != "mean":
             raise ValueError("unpaired strata: only the mean's interval is defined")
         n = len(xa)
         data = tuple(a.ravel() for a in xa) + tuple(b.ravel() for b in xb)
@@ -178,7 +196,8 @@ def _relative_difference(xa: list[np.ndarray], xb: list[np.ndarray], stat: str):
     return v, min(lo, v), max(hi, v), res
 
 
-def paired_test(a_strata, b_strata, stat: str = "mean") -> tuple[float, float, float, float]:
+def paired_test(a_strata, b_strata, stat: str = "mean", agg: str = "mean"
+                ) -> tuple[float, float, float, float]:
     """:func:`relative_difference_ci` (paired strata only) and the two-sided bootstrap
     p-value of "no difference": ``2 min(#{d* <= 0} + 1, #{d* >= 0} + 1) / (B + 1)``
     (capped at 1) over the ``B`` resampled differences ``d*``, the p-value whose 5 %
@@ -187,7 +206,7 @@ def paired_test(a_strata, b_strata, stat: str = "mean") -> tuple[float, float, f
     xa, xb = _by_start(a_strata), _by_start(b_strata)
     if len(xa) != len(xb) or not xa or any(a.shape[1] != b.shape[1] for a, b in zip(xa, xb)):
         raise ValueError("paired_test: the strata must have the same starts")
-    v, lo, hi, res = _relative_difference(xa, xb, stat)
+    v, lo, hi, res = _relative_difference(xa, xb, stat, agg)
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return v, lo, hi, math.nan
     if all(np.array_equal(a, b) for a, b in zip(xa, xb)):
@@ -214,18 +233,19 @@ def holm(pvalues, alpha: float = 0.05) -> list[bool]:
     return out
 
 
-def paired_groups(rows: list, stat: str = "mean", alpha: float = 0.05) -> list[dict]:
+def paired_groups(rows: list, stat: str = "mean", alpha: float = 0.05,
+                  agg: str = "mean") -> list[dict]:
     """Distinguishable groups of rows (lower is better), each row a list of strata with
     the same starts as every other's (:func:`relative_difference_ci`'s paired strata).
-    The best remaining row (lowest :func:`point` of ``stat``) leads a group; every other
-    remaining row is tested against it (:func:`paired_test`), Holm-adjusted over those
-    tests at ``alpha`` (:func:`holm`); the rows not rejected join the leader's group, the
-    rejected ones go on to the next step.  Per row ``{"group", "rank", "tie", "leader",
+    The best remaining row (lowest :func:`point` of ``stat`` and ``agg``) leads a group;
+    every other remaining row is tested against it (:func:`paired_test`), Holm-adjusted
+    over those tests at ``alpha`` (:func:`holm`); the rows not rejected join the leader's
+    group, the rejected ones go on to the next step.  Per row ``{"group", "rank", "tie", "leader",
     "value", "lo", "hi", "p"}``: the group number (1 = the best), the competition rank
     (1 + the number of rows in better groups, shared by the group; ``tie`` when shared),
     the leader's index and the relative difference to it with its interval and raw
     p-value.  A row with a NaN value gets a group of its own, after the others."""
-    pts = [point([np.ravel(x) for x in r], stat) if r else math.nan for r in rows]
+    pts = [point([np.ravel(x) for x in r], stat, agg) if r else math.nan for r in rows]
     remaining = sorted((i for i in range(len(rows)) if math.isfinite(pts[i])),
                        key=lambda i: pts[i])
     out: list[dict] = [{} for _ in rows]
@@ -233,7 +253,7 @@ def paired_groups(rows: list, stat: str = "mean", alpha: float = 0.05) -> list[d
     while remaining:
         group += 1
         lead, others = remaining[0], remaining[1:]
-        tests = {i: paired_test(rows[lead], rows[i], stat) for i in others}
+        tests = {i: paired_test(rows[lead], rows[i], stat, agg) for i in others}
         rej = holm([tests[i][3] for i in others], alpha)
         members = [lead] + [i for i, r in zip(others, rej) if not r]
         out[lead] = {"group": group, "leader": lead, "value": 0.0, "lo": 0.0, "hi": 0.0,

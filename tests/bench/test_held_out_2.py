@@ -176,6 +176,7 @@ def test_board_and_report_rank_set_2_by_groups_on_its_primary_statistic():
                            group_of=lambda c: "rl" if c.startswith("rl") else None)
     assert b["held"] == [] and len(b["held2"]) == len(protocol.HELD_OUT_2)
     assert b["held2_stat"] == protocol.HELD_OUT_2_STATISTIC == "iqm"
+    assert b["held2_agg"] == protocol.HELD_OUT_2_AGGREGATE == "geo"
     by = {d["controller"]: d for d in b["ranking"]}
     assert by["rl (2 seeds)"]["held2"]["by_start"][0].shape == (2, 8)
     assert by["rl (2 seeds)"]["held2_group"]["group"] == 1
@@ -187,7 +188,8 @@ def test_board_and_report_rank_set_2_by_groups_on_its_primary_statistic():
     md = report.markdown(b, a)
     assert "**3 distinguishable groups** among 5 rows" in md
     assert "Held-out set 2, best RL against best classical: `rl (2 seeds)`" in md
-    assert "(IQM); relative difference −22 %" in md and "the interval excludes 0" in md
+    assert ("(IQM, geometric over scenarios); relative difference −22 %" in md
+            and "the interval excludes 0" in md)
 
 
 def test_board_without_set_2_is_unchanged():
@@ -202,3 +204,26 @@ def test_board_without_set_2_is_unchanged():
     a = argparse.Namespace(env="DrillString-v0", episode_s=10.0, starts=8, start_extra_s=5.0,
                            start_gap_mm=1.0, scenarios=scen)
     assert "Held-out set 2" not in report.markdown(b, a)
+
+
+def test_geometric_aggregation_weights_every_scenario_alike():
+    """agg="geo": the paired relative difference is the geometric mean of the per-scenario
+    ratios, so a scenario at 40 times the others' level (the box's bit-bounce corner)
+    counts as one of S; the arithmetic mean lets it decide."""
+    rng = np.random.default_rng(9)
+    a, b = _rows(rng, [0.0, -0.1], n_scen=6, noise=0.0)
+    b[0] = a[0] * 1.3  # one scenario where b is 30 % worse, at 40 x the level
+    a[0], b[0] = 40 * a[0], 40 * b[0]
+    ratios = [np.mean(y) / np.mean(x) for x, y in zip(a, b)]
+    v, lo, hi = relative_difference_ci(a, b, "mean", "geo")
+    assert v == pytest.approx(np.exp(np.mean(np.log(ratios))) - 1)
+    assert v < 0 and hi < 0  # five of six scenarios 10 % better
+    va = relative_difference_ci(a, b, "mean")[0]
+    assert va > 0.2  # the arithmetic mean: the one loud scenario's +30 %
+    from agents.bench.stats import bootstrap_ci, point
+
+    assert point(a, "iqm", "geo") == pytest.approx(
+        np.exp(np.mean([np.log(np.sort(x)[2:6].mean()) for x in a])))
+    lo, hi = bootstrap_ci(a, "iqm", "geo")
+    assert lo <= point(a, "iqm", "geo") <= hi
+
