@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import dynamics as dyn
+from . import multirate as mr
 from .._support import fixedmath as fm
 from . import metrics
 from .options import (RPM, OptionError, bounds_table, check_int, check_option,
@@ -81,6 +82,18 @@ def check_dt(dt) -> float:
 def check_tol(tol) -> float:
     """The local error tolerance, in :data:`TOL_RANGE`."""
     return check_real("tol", tol, *TOL_RANGE)
+
+
+#: integration methods: the single-rate ROS34PW2 (the default and the reference) and the
+#: multirate scheme of :mod:`drill_env.sim.multirate`
+METHODS = ("ros34pw2", "multirate")
+
+
+def check_method(method) -> str:
+    """The integration method, one of :data:`METHODS`."""
+    if not isinstance(method, str) or method not in METHODS:
+        raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    return method
 
 
 def check_cells(n_cells) -> int:
@@ -436,6 +449,11 @@ class Simulator:
         Local error tolerance of the step controller (default :data:`DEFAULT_TOL`).
     n_cells : int
         Cells of the bottom-hole profile over one blade spacing.
+    method : str
+        ``"ros34pw2"`` (default: :func:`drill_env.sim.dynamics.advance`, the reference) or
+        ``"multirate"`` (:func:`drill_env.sim.multirate.advance_mr`: the bit's block
+        sub-stepped inside the slow chain's steps; :attr:`steps` counts the macro steps,
+        :attr:`fast_steps` the sub-steps).
 
     Bounds, checked up front (:class:`drill_env.sim.options.OptionError` names the argument,
     its unit and range; the scenario's own ranges are in :class:`Scenario`):
@@ -456,16 +474,19 @@ class Simulator:
     """
 
     def __init__(self, scenario: Scenario | None = None, dt: float = DEFAULT_DT,
-                 tol: float = DEFAULT_TOL, n_cells: int = DEFAULT_CELLS):
+                 tol: float = DEFAULT_TOL, n_cells: int = DEFAULT_CELLS,
+                 method: str = "ros34pw2"):
         if scenario is not None and not isinstance(scenario, Scenario):
             raise OptionError(f"scenario must be a Scenario, got {type(scenario).__name__}")
         self.scenario = scenario or Scenario()
         self.dt = check_dt(dt)
         self.tol = check_tol(tol)
         self.n_cells = check_cells(n_cells)
+        self.method = check_method(method)
         self.p = self.scenario.params.to_array()
         self._state: SimState | None = None
-        self._hstate = np.zeros(dyn.NHST)
+        self._hstate = np.zeros(mr.NHST_MR if self.method == "multirate" else dyn.NHST)
+        self._kernel = mr.advance_mr if self.method == "multirate" else dyn.advance
 
     # -- state ------------------------------------------------------------------
     def reset_hanging(self) -> None:
@@ -503,9 +524,20 @@ class Simulator:
         return int(self._hstate[1]), int(self._hstate[2])
 
     @property
+    def fast_steps(self) -> tuple[int, int]:
+        """Accepted and rejected sub-steps of the fast block since the last reset (the
+        multirate method; ``(0, 0)`` for the single-rate one)."""
+        if self.method != "multirate":
+            return 0, 0
+        return int(self._hstate[5]), int(self._hstate[6])
+
+    @property
     def forced_steps(self) -> int:
         """Steps accepted at the smallest step although the error estimate was above
-        tolerance (see :func:`drill_env.sim.dynamics.advance`)."""
+        tolerance (see :func:`drill_env.sim.dynamics.advance`; the multirate method's
+        macro steps and fast sub-steps together)."""
+        if self.method == "multirate":
+            return int(self._hstate[3] + self._hstate[7])
         return int(self._hstate[3])
 
     @property
@@ -604,7 +636,7 @@ class Simulator:
                         if sdt > 0 else 1)
                 rec = np.empty((nrec, width))
                 t_before = st.t
-                status, t, nrow = dyn.advance(
+                status, t, nrow = self._kernel(
                     st.y, st.profile, st.meta, st.t, t_stop, self.dt, self.tol, self._hstate,
                     st.drive, self.p, sc.wd, sc.vd, sdt, t_start, rec, acc, t_pause)
                 st.t = t
