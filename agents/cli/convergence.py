@@ -63,7 +63,7 @@ from pathlib import Path
 from agents.cli import common as _cli
 from agents.cli import docblocks
 from drill_env.sim import dynamics as dyn
-from drill_env.sim.simulator import (DEFAULT_DT, DEFAULT_TOL, Scenario, Simulator,
+from drill_env.sim.simulator import (DEFAULT_DT, DEFAULT_TOL, METHODS, Scenario, Simulator,
                                      SimulationDiverged)
 
 #: the validation set: name -> (wd [rpm], vd [mm/s], K_mr [%], C_mr [%])
@@ -99,15 +99,19 @@ def acc_metrics(acc: dict, wd: float, alpha: float = 0.5) -> dict:
             "peak": acc["w_max"] / wd}
 
 
-def run_point(name: str, dt: float, tol: float, gap_nm: float = 0.0) -> dict:
+def run_point(name: str, dt: float, tol: float, gap_nm: float = 0.0,
+              method: str = "ros34pw2") -> dict:
     """One point at one rung: metrics of both windows, steps, wall time; ``gap_nm``
-    starts the bit that many nanometres above the rock (a perturbation of the start)."""
+    starts the bit that many nanometres above the rock (a perturbation of the start);
+    ``method`` the simulator's integration method (``Simulator(method=)``)."""
     wd, vd, k, c = POINTS[name]
     sc = Scenario.paper(wd_rpm=wd, vd_mm_s=vd, kmr_pct=k, cmr_pct=c).replace(
         rock_gap=gap_nm * 1e-9)
-    sim = Simulator(sc, dt=dt, tol=tol)
+    sim = Simulator(sc, dt=dt, tol=tol, method=method)
     sim.reset_hanging()
     out = {"point": name, "dt": dt, "tol": tol, "gap_nm": gap_nm}
+    if method != "ros34pw2":
+        out["method"] = method
     t0 = time.perf_counter()
     try:
         rec_s = sim.run(WINDOWS["start-up"][1], sample_dt=None)
@@ -121,6 +125,8 @@ def run_point(name: str, dt: float, tol: float, gap_nm: float = 0.0) -> dict:
     out["window"] = acc_metrics(rec_w.acc, sc.wd)
     acc_, rej = sim.steps
     out.update(accepted=acc_, rejected=rej, forced=sim.forced_steps)
+    if method != "ros34pw2":
+        out["fast_accepted"], out["fast_rejected"] = sim.fast_steps
     return out
 
 
@@ -421,6 +427,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="judge and write the tables of a previous run's convergence.json "
                          "instead of running (with --update-readme: its README block; "
                          "default: run)")
+    ap.add_argument("--method", choices=METHODS, default="ros34pw2",
+                    help="integration method of the default rung and its perturbed starts "
+                         "(the tighter rungs stay ros34pw2, the reference; default "
+                         "%(default)s)")
+    ap.add_argument("--reference", type=Path, default=None, metavar="JSON",
+                    help="take the tighter rungs and their perturbed starts from this "
+                         "convergence.json of a ros34pw2 run on the same ladder and run "
+                         "only the default rung (default: run every rung)")
     return ap
 
 
@@ -438,6 +452,8 @@ def main(argv=None) -> int:
     if a.update_readme is not None:
         if a.quick or a.points:
             ap.error("--update-readme needs the whole validation set (no --quick/--points)")
+        if a.method != "ros34pw2" or a.reference is not None:
+            ap.error("--update-readme writes the default method's block (no --method/--reference)")
         try:
             docblocks.read_block(a.update_readme.read_text(), BLOCK)
         except (OSError, ValueError) as exc:
@@ -461,11 +477,29 @@ def main(argv=None) -> int:
             ap.error("--update-readme needs the whole validation set")
         wall = prev.get("wall_s", float("nan"))
     else:
-        jobs = [(n, dt, tol, 0.0) for n in names for dt, tol in ladder]
-        jobs += [(n, *rung, g) for n in names for rung in (ladder[-2], ladder[0])
-                 for g in PERTURB_NM]
+        ref = None
+        if a.reference is not None:
+            try:
+                ref = json.loads(a.reference.read_text())
+                if [tuple(r) for r in ref["ladder"]] != [tuple(r) for r in ladder]:
+                    raise ValueError("another ladder")
+                missing = [n for n in names if n not in ref["runs"]]
+                if missing:
+                    raise ValueError(f"no runs of {missing}")
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                ap.error(f"--reference {a.reference}: not a convergence.json of this ladder "
+                         f"({exc})")
+        extra = () if a.method == "ros34pw2" else (a.method,)
+        jobs = [(n, *ladder[0], 0.0, *extra) for n in names]
+        if ref is None:
+            jobs += [(n, dt, tol, 0.0) for n in names for dt, tol in ladder[1:]]
+            jobs += [(n, *ladder[-2], g) for n in names for g in PERTURB_NM]
+        jobs += [(n, *ladder[0], g, *extra) for n in names for g in PERTURB_NM]
         out = journalled_map(run_point, jobs, a.workers, journal)
-        runs = {n: [r for r in out if r["point"] == n and r["gap_nm"] == 0.0] for n in names}
+        if ref is not None:
+            out += [r for n in names for r in ref["runs"][n][1:] + ref["perturbed"][n]]
+        runs = {n: sorted((r for r in out if r["point"] == n and r["gap_nm"] == 0.0),
+                          key=lambda r: -r["dt"]) for n in names}
         perturbed, perturbed_default = (
             {n: [r for r in out if r["point"] == n and r["gap_nm"] != 0.0
                  and (r["dt"], r["tol"]) == tuple(rung)] for n in names}
@@ -481,7 +515,7 @@ def main(argv=None) -> int:
         {"ladder": ladder, "runs": runs, "perturbed": perturbed,
          "perturbed_default": perturbed_default, "verdicts": results,
          "perturb_nm": PERTURB_NM, "reference": ref_rows,
-         "wall_s": wall, "default": [dyn.DEFAULT_TOL]}, indent=1, default=float))
+         "wall_s": wall, "default": [dyn.DEFAULT_TOL], "method": a.method}, indent=1, default=float))
     md = markdown(results, ladder, ref_rows)
     _cli.write_text("--out", a.out / "convergence.md", md)
     with _cli.writing("--out", a.out / "convergence.png"):
