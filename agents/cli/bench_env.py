@@ -168,6 +168,71 @@ def steps_by_contact(make, actions, n_steps: int = 800) -> dict:
     return {"bands": [name for name, _, _ in bands], "table": tab, "off_bottom_s": off_env}
 
 
+def compare_methods(make, actions, n_steps: int = 400, rounds: int = 3) -> dict:
+    """The integration methods of :class:`drill_env.sim.simulator.Simulator` (``method=``)
+    on the same control steps: the env runs ``n_steps`` steps of ``actions`` (its own
+    single-rate kernel), and each control step is integrated again from the row's state
+    before it, with the inputs the step held, by each method's kernel (each carrying its
+    own step-size memory from one control step to the next).  Returns, per method, the
+    kernel CPU time per control step [us] (the median over ``rounds`` rounds, the methods
+    alternating) and the integrator attempts per control step (macro and fast ones for
+    the multirate method); ``"final_dev"`` is the largest deviation of the multirate end
+    states from the single-rate ones in units of the error norm's scale times ``tol``
+    (median over the steps)."""
+    from drill_env.sim import dynamics as dyn
+    from drill_env.sim import multirate as mr
+    env = make()
+    env.reset(seed=1)
+    core = env.unwrapped.core
+    b = core.batch
+    starts = []
+    for i in range(n_steps):
+        y, prof, meta = b.Y[0].copy(), b.PROF[0].copy(), b.META[0].copy()
+        t = float(b.T[0])
+        _, _, te, tr, _ = env.step(actions[i % len(actions)])
+        starts.append((y, prof, meta, b.DRIVE[0].copy(), t))
+        if te or tr:
+            env.reset()
+    kernels = {"ros34pw2": (dyn.advance, dyn.NHST), "multirate": (mr.advance_mr, mr.NHST_MR)}
+    rec = np.empty((1, dyn.NOBS))
+    p, wd, vd = b.P[0], float(b.WD[0]), float(b.VD[0])
+    out = {m: {"cpu_us": [], "attempts": 0.0, "macro": 0.0} for m in kernels}
+    ends = {}
+    for _ in range(rounds):
+        for name, (kern, nh) in kernels.items():
+            hst = np.zeros(nh)
+            cpu = 0
+            fin = []
+            for y0, prof0, meta0, drive, t in starts:
+                y, prof, meta, acc = y0.copy(), prof0.copy(), meta0.copy(), np.zeros(dyn.NACC)
+                c0 = time.process_time_ns()
+                status, _, _ = kern(y, prof, meta, t, t + core.control_dt, b.dt, b.tol, hst,
+                                    drive, p, wd, vd, 0.0, 0.0, rec, acc, np.inf)
+                cpu += time.process_time_ns() - c0
+                if status != dyn.OK:
+                    raise RuntimeError(f"{name} diverged at t = {t:.3f} s")
+                fin.append(y)
+            out[name]["cpu_us"].append(cpu / 1e3 / len(starts))
+            att = hst[1] + hst[2] if name == "ros34pw2" else hst[5] + hst[6]
+            out[name]["attempts"] = att / len(starts)
+            out[name]["macro"] = (hst[1] + hst[2]) / len(starts)
+            ends[name] = np.array(fin)
+    for v in out.values():
+        v["cpu_us"] = float(np.median(v["cpu_us"]))
+    scale = b.tol * (dyn.ERR_SCALE + dyn.ERR_REL * np.abs(ends["ros34pw2"]))
+    dev = np.max(np.abs(ends["multirate"] - ends["ros34pw2"]) / scale, axis=1)
+    out["final_dev"] = float(np.median(dev))
+    return out
+
+
+def print_methods(name: str, res: dict) -> None:
+    r, m = res["ros34pw2"], res["multirate"]
+    print(f"  {name:<20} ros34pw2 {r['cpu_us']:8.0f} us/step {r['attempts']:7.1f} attempts   "
+          f"multirate {m['cpu_us']:8.0f} us/step {m['attempts']:7.1f} fast + {m['macro']:5.1f} "
+          f"macro attempts   speed-up {r['cpu_us'] / m['cpu_us']:5.2f} x   end-state "
+          f"deviation (median) {res['final_dev']:.1f} tol units")
+
+
 def bench_single(make, actions, seconds: float):
     """Steps/s of one scalar env; returns (steps/s, integrator steps per env step)."""
     env = make()
@@ -280,6 +345,10 @@ def build_parser() -> argparse.ArgumentParser:
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0,
                     help="timed seconds per measurement (default 3, in (0, 600])")
+    ap.add_argument("--methods", action="store_true",
+                    help="only compare the integration methods (Simulator(method=)): kernel "
+                         "CPU time and attempts per control step on the same control steps, "
+                         "random and held actions (default: the throughput table)")
     return ap
 
 
@@ -302,6 +371,15 @@ def main(argv=None):
     w2.reset(seed=0)
     a_smooth = w2.unwrapped.physical_to_action(**HELD_INPUTS)
     held1 = np.tile(a_smooth, (m, 1))
+    if args.methods:
+        print("\nintegration methods, kernel only, the same control steps (1 env, 400 steps, "
+              "control period 0.05 s, 3 alternating rounds):")
+        res = {"random actions": compare_methods(lambda: gym.make(ENV_ID), rand1),
+               "held smooth action": compare_methods(
+                   lambda: gym.make(ENV_ID, **smooth_opts), held1)}
+        for name, r in res.items():
+            print_methods(name, r)
+        return res
 
     rows = []
     sps, ks = bench_single(lambda: gym.make(ENV_ID), rand1, s)

@@ -80,6 +80,8 @@ from .dynamics import (A_TIME, ERR_EXP, ERR_REL, ERR_SCALE, GAMMA, H_FLOOR_RIG, 
 from .params import (P_CDS, P_CV, P_G, P_J, P_K, P_KDS, P_LC, P_MA, P_MBIT, P_N, P_RIGID)
 
 NHST_MR = 9
+#: the largest macro step as a multiple of ``h_max`` (the largest fast sub-step)
+MACRO_MULT = 1.0
 F_LO, F_HI = X_A, W + 1  #: the fast block is y[F_LO:F_HI]
 #: the fast states the slow block reads (moments kept) and the slow ones the fast reads
 COUP_F = (X_A, V_A, TH)
@@ -299,15 +301,16 @@ def _undo_cells(prof, meta, pbuf, win, meta0, pend0):
 
 @nb.njit(cache=True)
 def advance_mr(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sample_dt,
-               t_origin, rec, acc, t_pause=math.inf, fixed_macro=False):
+               t_origin, rec, acc, t_pause=math.inf, fixed_macro=False, macro_mult=MACRO_MULT):
     """Integrate from ``t`` to ``t_end`` [s] in place with multirate steps (see the module).
 
     The arguments and the return value ``(status, t, rows_written)`` are those of
     :func:`drill_env.sim.dynamics.advance`, but ``hstate`` has :data:`NHST_MR` slots (see
-    the module).  The macro step is at most ``h_max`` [s] and ends exactly at ``t_end``;
-    samples and step integrals as in ``advance``.  ``fixed_macro``: every macro step is
-    ``h_max`` (or what is left to ``t_end``) and accepted whatever the slow and coupling
-    estimates (the fast sub-steps keep their error control): for order studies.
+    the module).  A fast sub-step is at most ``h_max`` [s], a macro step at most
+    ``macro_mult h_max``; the last ends exactly at ``t_end``; samples and step integrals as
+    in ``advance``.  ``fixed_macro``: every macro step is ``h_max`` (or what is left to
+    ``t_end``) and accepted whatever the slow and coupling estimates (the fast sub-steps
+    keep their error control): for order studies.
     """
     period = 2.0 * math.pi / p[P_N]
     rigid = p[P_RIGID] != 0.0
@@ -363,9 +366,10 @@ def advance_mr(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sa
     for k in range(NUH):
         u1[k] = drive[k]
         u2[k] = drive[k]
+    hmacro = h_max if fixed_macro else macro_mult * h_max
     H = hstate[0]
-    if not (H > 0.0) or H > h_max:
-        H = h_max
+    if not (H > 0.0) or H > hmacro:
+        H = hmacro
     n_sample = 0
     t_sample = t_end + 1.0
     if sample_dt > 0.0:
@@ -374,7 +378,7 @@ def advance_mr(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sa
     want_cum = rec.shape[1] >= NOBS + NACC
     cap = 1
     if sample_dt > 0.0:
-        cap = min(rec.shape[0], int(h_max / sample_dt) + 3)
+        cap = min(rec.shape[0], int(hmacro / sample_dt) + 3)
     sbuf = np.empty((max(cap, 1), 9))  # per sample of a macro step: fast y, S, Sp, t
     nrow = 0
     status = OK
@@ -432,8 +436,8 @@ def advance_mr(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sa
             yc[i] = y[i]
         tf = t
         hf = hfast[0]
-        if not (hf > 0.0) or hf > Hh:
-            hf = Hh
+        if not (hf > 0.0) or hf > h_max:
+            hf = h_max
         h_prev = 0.0
         need_ff = True
         frej = False
@@ -485,8 +489,6 @@ def advance_mr(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sa
                     for i in range(F_LO, F_HI):
                         rf[i] = ff[i]
                 else:
-                    for i in range(NX):
-                        y2[i] = yc[i]
                     for i in range(F_LO, F_HI):
                         acc_y = yc[i]
                         for j in range(st):
@@ -579,7 +581,7 @@ def advance_mr(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sa
                 yc[i] = ynf[i]
             tf = tfn
             h_prev = hh
-            hf = rw_next_step(hh, hf, errf, frej, fclipped, Hh, hfast, H_FLOOR_RIG)
+            hf = rw_next_step(hh, hf, errf, frej, fclipped, h_max, hfast, H_FLOOR_RIG)
             frej = False
             need_ff = True
         # ---- the slow macro step -------------------------------------------------------
@@ -697,7 +699,7 @@ def advance_mr(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sa
         for i in range(NX):
             f1[i] = fn[i]
         if not fixed_macro:
-            H = rw_next_step(Hh, H, err, rejected, clipped, h_max, hstate, H_FLOOR_RIG)
+            H = rw_next_step(Hh, H, err, rejected, clipped, hmacro, hstate, H_FLOOR_RIG)
         rejected = False
         if t >= t_pause:
             break
