@@ -54,6 +54,19 @@ integrand is a fast quantity); a sample row takes the fast states from the sub-s
 Hermite interpolant and the slow ones from the macro step's, the surface as the blade
 found it.  Deterministic, no BLAS/LAPACK, the same operations on every CPU.
 
+**Measured** (2-core EPYC, shared; ``python scripts/bench_env.py --methods``: the same 400
+control steps of 0.05 s integrated by both kernels, CPU time): random actions 964 -> 685 us
+of kernel per control step (1.41x; 915 single-rate attempts against 950 fast + 28 macro
+ones: the fast block still takes the single-rate method's steps, each ~0.6 us instead of
+~1.0, as the bit-rock law evaluation, on the critical path of every stage, costs nearly
+as much in the fast right-hand side, 108 ns, as in the full one, 117 ns); held smooth
+action 1.11x (175 fast attempts, set by the resolution bound).  Validation
+(``scripts/convergence.py --method multirate``): the default rung passes 203 of 208 cells
+against 207 of 208 for ros34pw2 (it misses 90/5 rigid's window stick and peak, where a
+start visits the other stick-slip cycle, and three start-up cells of the chaotic points
+1/10 and 0.01/50).  Known problem: at 0.1 %/1 % (where every rung of the single-rate
+method diverges too) one perturbed start does not return (the macro step collapses).
+
 ``hstate`` (length :data:`NHST_MR`): 0 the next macro step, 1/2/3 macro steps accepted,
 rejected and forced, 4 the next fast sub-step, 5/6/7 fast sub-steps accepted, rejected and
 forced, 8 fast sub-steps shortened by the resolution bound.
