@@ -64,8 +64,10 @@ action 1.11x (175 fast attempts, set by the resolution bound).  Validation
 (``scripts/convergence.py --method multirate``): the default rung passes 203 of 208 cells
 against 207 of 208 for ros34pw2 (it misses 90/5 rigid's window stick and peak, where a
 start visits the other stick-slip cycle, and three start-up cells of the chaotic points
-1/10 and 0.01/50).  Known problem: at 0.1 %/1 % (where every rung of the single-rate
-method diverges too) one perturbed start does not return (the macro step collapses).
+1/10 and 0.01/50).  At 0.1 %/1 % (where every rung of the single-rate
+method diverges too) a macro step shorter than the landing tolerance ``eps_t`` was accepted
+without its sub-step, so a start crawled at the floor instead of stopping (fixed: the
+last sub-step always lands; the start now ends as the single-rate runs do, diverged).
 
 ``hstate`` (length :data:`NHST_MR`): 0 the next macro step, 1/2/3 macro steps accepted,
 rejected and forced, 4 the next fast sub-step, 5/6/7 fast sub-steps accepted, rejected and
@@ -471,8 +473,8 @@ def advance_mr(y, prof, meta, t, t_end, h_max, tol, hstate, drive, p, wd, vd, sa
                 for k in range(7):
                     g0[k] = g1[k]
                 need_ff = False
-            if t_new - tf <= eps_t:
-                break
+            if tf >= t_new:  # (the last sub-step lands on t_new exactly; a macro step
+                break        # shorter than eps_t still takes its one sub-step)
             w2 = -jf[V_BIT, X_BIT]
             if w2 > 0.0 and w2 < RES_W2:
                 hcap = RES_THETA / math.sqrt(w2)
