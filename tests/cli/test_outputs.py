@@ -44,6 +44,7 @@ OUTPUTS = {
     "bench_sim": ({"--json": "file"}, []),
     "bench_sweep": ({"--json": "file"}, []),
     "convergence": ({"--out": "dir", "--update-readme": "existing"}, []),
+    "curves": ({"--out": "dir"}, ["--runs", "g={run}"]),
     "datasets": ({"--out": "dir"}, []),
     "evaluate": ({"--csv": "file"}, [POLICY]),
     "fig_besselink": ({"--out": "file"}, []),
