@@ -26,7 +26,8 @@ Regenerate (from the repository root):
 
     python scripts/benchmark.py --variants --no-progress \\
         --update-page docs/benchmark/leaderboard.md --readme-top README.md
-    python scripts/benchmark.py --track field --no-progress --update-page docs/benchmark/field.md
+    python scripts/benchmark.py --track field --held-out-set both --no-progress \\
+        --out results/field --update-page docs/benchmark/field.md
     python scripts/benchmark.py --quick --controllers open_loop,ppo_residual_rock \\
         --no-progress --out /tmp/bench_quick --update-page tests/data/leaderboard_quick.md
 """
@@ -56,8 +57,8 @@ FIELD = ROOT / "docs" / "benchmark" / "field.md"
 QUICK_REF = ROOT / "tests" / "data" / "leaderboard_quick.md"
 REGEN_PAGE = ("python scripts/benchmark.py --variants --no-progress "
               "--update-page docs/benchmark/leaderboard.md --readme-top README.md")
-REGEN_FIELD = ("python scripts/benchmark.py --track field --no-progress "
-               "--update-page docs/benchmark/field.md")
+REGEN_FIELD = ("python scripts/benchmark.py --track field --held-out-set both --no-progress "
+               "--out results/field --update-page docs/benchmark/field.md")
 REGEN_QUICK = ("python scripts/benchmark.py --quick --controllers open_loop,ppo_residual_rock "
                "--no-progress --out /tmp/bench_quick --update-page "
                "tests/data/leaderboard_quick.md")
