@@ -10,14 +10,14 @@ input is the ``sensing="full"`` observation (every entry of
 :meth:`drill_env.task.rig.DrillCore.exact_observation`), appended to the measured one
 (``sensing="field"``: noisy surface signals and late MWD frames):
 
-=================  =============================================  ===================
-part               input                                          used
-=================  =============================================  ===================
-actor (policy)     the first ``actor_dims`` entries: the measured  training and
-                   observation; the privileged entries are         deployment
-                   multiplied by 0 before the actor's network
-critic (value)     the whole vector: measured + exact state        training only
-=================  =============================================  ===================
+=================  ==================================================  ===================
+part               input                                               used
+=================  ==================================================  ===================
+actor (policy)     the first ``actor_dims`` entries: the measured      training and
+                   observation; the privileged entries are multiplied  deployment
+                   by 0 before the actor's network
+critic (value)     the whole vector: measured + exact state            training only
+=================  ==================================================  ===================
 
 The actor's output is therefore exactly independent of the privileged entries (tested),
 and the deployed controller (:class:`agents.rl.sb3.SB3Policy`) feeds zeros there: it reads
