@@ -3,22 +3,25 @@ interrupted long run keeps (the tests of ``evaluate --csv`` and ``train.py``'s e
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from subproc_util import ROOT, script_env
 
 
-def interrupt_after_first_row(script: str, args, csv_path: Path, timeout: float = 300.0):
+def interrupt_after_first_row(script: str, args, csv_path: Path, timeout: float = 900.0):
     """Run ``python scripts/<script> *args`` from the repository root, send SIGINT as soon
     as ``csv_path`` holds a header and one row (or let it finish), and return
-    ``(returncode, stdout, stderr)``."""
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p))
+    ``(returncode, stdout, stderr)``.
+
+    ``timeout`` bounds the wait for the first row; it is generous because a loaded
+    machine (CI beside a training) takes minutes to import torch and compile the kernels
+    before the first row.  Past it the run is interrupted anyway, so the caller's checks
+    on the CSV fail with the run's output instead of a hang."""
+    env = script_env()
     p = subprocess.Popen([sys.executable, str(ROOT / "scripts" / script), *map(str, args)],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
@@ -29,7 +32,10 @@ def interrupt_after_first_row(script: str, args, csv_path: Path, timeout: float 
                 p.send_signal(signal.SIGINT)
                 break
             time.sleep(0.05)
-        so, se = p.communicate(timeout=120)
+        else:
+            if p.poll() is None:  # no row in time: interrupt, and let the checks fail
+                p.send_signal(signal.SIGINT)
+        so, se = p.communicate(timeout=300)
     finally:
         if p.poll() is None:
             p.kill()

@@ -8,7 +8,10 @@ rock a seeded :func:`agents.bench.protocol.start_gap_m` (k) further below the ha
 advanced a seeded extra :func:`agents.bench.protocol.start_extra_s` (k)) and the same metrics as the
 benchmark are printed per scenario (mean over ``--episodes`` starts 0..N-1), plus the
 mean SI over the suite and over the held-out ones (``--scenario KEY=VAL,...``, and
-``--held-out``: the benchmark's pre-registered set :data:`agents.bench.protocol.HELD_OUT`).
+``--held-out``: the benchmark's pre-registered set :data:`agents.bench.protocol.HELD_OUT`;
+``--held-out-set 2`` or ``both``: its second set :data:`agents.bench.protocol.HELD_OUT_2`).
+The mean over a held-out set here is a plain mean over the scenarios and starts asked
+for; the benchmark's ranking of set 2 uses its pre-registered primary statistic.
 
 SECURITY: SB3 model files (``.zip``) and VecNormalize statistics (``.pkl``) are Python
 pickles -- loading one can execute arbitrary code.  This script loads MODEL and its
@@ -29,6 +32,7 @@ Examples::
 
     python scripts/evaluate.py --allow-untrusted runs/ppo_seed0/best.zip   # your own run
     python scripts/evaluate.py agents/policies/ppo_residual_rock.zip --held-out
+    python scripts/evaluate.py agents/policies/ppo_residual_rock.zip --held-out-set 2
     python scripts/evaluate.py agents/policies/ppo_residual_rock.zip --scenario critical \\
         --scenario wd_rpm=100,ln_mm=3 --episodes 3 --csv /tmp/eval.csv
 """
@@ -114,6 +118,9 @@ def build_parser():
     ap.add_argument("--held-out", action="store_true",
                     help="the benchmark's pre-registered held-out scenarios "
                          "(agents.bench.protocol.HELD_OUT), after the suite or the --scenario ones")
+    ap.add_argument("--held-out-set", choices=("1", "2", "both"), default=None,
+                    help="which pre-registered held-out set: 1 (HELD_OUT), 2 (HELD_OUT_2, "
+                         "12 scenarios) or both (default 1; naming one turns --held-out on)")
     ap.add_argument("--scenario", type=_scenario, action="append", default=[],
                     metavar="NAME|KEY=VAL,...",
                     help="scenario (repeatable): a suite name or a held-out KEY=VAL,... "
@@ -184,8 +191,9 @@ def main(argv=None) -> int:
     obs = a.obs or meta.get("obs", "full")
     action_set = a.action_set or meta.get("action_set", "full")
     scenarios = a.scenario or [(n, dict(o), False) for n, (o, _) in protocol.SUITE.items()]
-    if a.held_out:
-        scenarios += [_held_out(h) for h in protocol.HELD_OUT]
+    if a.held_out or a.held_out_set:
+        for name in protocol.held_out_sets(a.held_out_set or "1"):
+            scenarios += [_held_out(h) for h in protocol.HELD_OUT_SETS[name]]
     names = [s[0] for s in scenarios]
     if len(set(names)) != len(names):
         return _fail("a scenario is given twice")

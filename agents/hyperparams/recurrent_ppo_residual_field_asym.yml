@@ -6,10 +6,15 @@
 # deployed policy reads the field observation alone.  Pinto et al. 2018 (arXiv:1710.06542).
 # The one change against recurrent_ppo_residual_field (an ablation at equal budget):
 #   python scripts/train.py --algo recurrent_ppo --config agents/hyperparams/recurrent_ppo_residual_field_asym.yml --timesteps 200000 --seed S --out runs/recurrent_ppo_residual_field_asym_sS
-# Selection rule, fixed before any result on a held-out set: seeds 0, 1, 2 at 200 k env
-# steps each; each seed's best.* (lowest eval-block mean SI) is shipped and the field
-# track pools the three.  RL Zoo reads no project keys: from this file it trains the
-# symmetric policy.
+# Selection rule, fixed before any result on a held-out set: seeds 0, 1, 2 on the 200 k
+# schedule (the linear learning rate over 200 k, as the symmetric runs), each stopped
+# (Ctrl-C) after its 100 k evaluation -- the compute of one session on 2 cores (31 env
+# steps/s per run with three at once); each seed's best.* (lowest eval-block mean SI over
+# the evaluations at 0, 25, 50, 75, 100 k) is shipped and the field track pools the three.
+# The symmetric pool's shipped checkpoints came at 25 k, 0 and 50 k env steps, so the same
+# rule (best of the first 100 k of the 200 k schedule) ships the same symmetric policies:
+# the two pools are compared at equal budgets.  RL Zoo reads no project keys: from this
+# file it trains the symmetric policy.
 DrillString-v0:
   n_envs: 8
   n_timesteps: !!float 2e5

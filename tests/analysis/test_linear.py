@@ -3,7 +3,6 @@ analysis (drill_env.analysis.linear), checked against the nonlinear right-hand s
 nonlinear simulator."""
 
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -20,6 +19,8 @@ from drill_env.analysis.linear import (OUTPUT_NAMES, _generator, _newton, absorb
                                        stability_map, stability_margin)
 from drill_env.sim.bottomhole import read_surface  # noqa: E402
 from drill_env.sim.simulator import Inputs, Scenario, Simulator, equilibrium_state, operating_point
+
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -698,8 +699,7 @@ def test_maps_match_pointwise_roots():
 
 def test_stability_map_script_runs(tmp_path):
     out = tmp_path / "map.png"
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    env = script_env()
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "stability_map.py"),
                            "--out", str(out), "--json", str(tmp_path / "map.json"),
                            "--n-wd", "4", "--n-vd", "3", "--n-k", "4", "--n-c", "3"],

@@ -12,7 +12,6 @@ import csv
 import importlib.util
 import json
 import math
-import os
 import re
 import subprocess
 import sys
@@ -26,6 +25,8 @@ from agents.bench import board as bench_board
 from agents.bench import runs as bench_runs
 from agents.controllers import registry
 from agents.controllers.base import Controller
+
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "benchmark.py"
@@ -70,10 +71,7 @@ CONTROLLERS = ["open_loop", "fixed_absorber"] if REAL else ["stand_in"]
 
 
 def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
-                                     if env.get("PYTHONPATH") else "")
-    return env
+    return script_env()
 
 
 def _cli(*args, timeout=120):

@@ -49,6 +49,8 @@ from agents.bench import blocks
 from agents.bench.provenance import file_hashes, inputs_sha256
 from agents.bench.report import COMPUTE_PREFIX
 
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "benchmark.py"
 README = ROOT / "README.md"
@@ -165,9 +167,7 @@ def test_quick_reference_matches_a_fresh_run(tmp_path):
     shutil.copyfile(QUICK_REF, copy)
     argv = _replace(_replace(argv, ("--out",), str(tmp_path / "out")),
                     ("--update-page", "--update-readme"), str(copy))
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"]
-                                     if env.get("PYTHONPATH") else "")
+    env = script_env()
     p = subprocess.run([sys.executable, str(SCRIPT), *argv], cwd=ROOT, env=env,
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]

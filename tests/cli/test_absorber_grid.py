@@ -4,12 +4,13 @@ import csv
 import importlib.util
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "absorber_grid.py"
@@ -21,8 +22,7 @@ DETERMINISTIC = tuple(c for c in COLUMNS if c != "wall_s") + (
 
 
 def _run(*args, timeout=300):
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    env = script_env()
     return subprocess.run([sys.executable, str(SCRIPT), *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=timeout)
 

@@ -13,14 +13,14 @@ from pathlib import Path
 
 import pytest
 
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "bench_peer.py"
 
 
 def _env():
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
-    return env
+    return script_env()
 
 
 def _hidden(hide, *args):

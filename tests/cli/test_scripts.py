@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+
 ROOT = Path(__file__).resolve().parents[2]
 SIMULATE = ROOT / "scripts" / "simulate.py"
 
@@ -17,8 +19,7 @@ METRIC_KEYS = ("si_bha", "si_bit", "ssi", "stick_fraction", "stick_period_s",
 
 
 def _run(*args, timeout=600):
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    env = script_env()
     return subprocess.run([sys.executable, str(SIMULATE), *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=timeout)
 
@@ -182,8 +183,7 @@ def test_a_closed_output_pipe_ends_a_script_quietly(capsys):
     141 (as a tool killed by SIGPIPE) and nothing on stderr -- no one-line error, no
     "Exception ignored" from the interpreter's last flush.  A ``BrokenPipeError`` that is
     not the output's (standard output still open) stays a one-line error, exit 2."""
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    env = script_env()
     r, w = os.pipe()
     os.close(r)  # the reader is gone before the script writes
     try:

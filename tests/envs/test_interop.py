@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -38,6 +37,8 @@ import drill_env  # noqa: F401  (registers the ids)
 from agents.rl import train_config, training
 from drill_env.models import ENV_IDS as MODEL_IDS
 from drill_env.envs.registration import ENV_IDS as RIG_IDS
+
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
 
 ROOT = Path(__file__).resolve().parents[2]
 HYPER = ROOT / "agents" / "hyperparams"
@@ -226,8 +227,7 @@ def test_zoo_trains_ppo_yml_and_the_model_loads(env_id, tmp_path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1",
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    env = script_env(NUMBA_NUM_THREADS=1, OMP_NUM_THREADS=1)
     logs = tmp_path / "logs"
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", env_id,
            "--gym-packages", "drill_env", "-conf", str(HYPER / "ppo.yml"), "-f", str(logs),

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import base64
 import json
-import os
 import pathlib
 import pickle
 import shutil
@@ -29,6 +28,8 @@ from pathlib import Path
 import pytest
 
 from agents.controllers import registry
+
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCHMARK = ROOT / "scripts" / "benchmark.py"
@@ -83,8 +84,7 @@ def pol(tmp_path, monkeypatch):
 
 
 def _run(script: Path, *args, policy_dir: Path, timeout=300, trust=True):
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    env = script_env()
     env[registry.POLICY_DIR_ENV] = str(policy_dir)
     if trust:
         env[registry.TRUST_DIR_ENV] = str(policy_dir)

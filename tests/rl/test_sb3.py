@@ -26,6 +26,8 @@ from drill_env.envs.vector import DrillStringVectorEnv  # noqa: E402
 
 torch.set_num_threads(1)
 
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+
 ROOT = Path(__file__).resolve().parents[2]
 TRAIN = ROOT / "scripts" / "train.py"
 EVALUATE = ROOT / "scripts" / "evaluate.py"
@@ -42,8 +44,7 @@ def _load_script(path: Path, name: str):
 
 
 def _subprocess(script: Path, *args, timeout=300):
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    env = script_env()
     return subprocess.run([sys.executable, str(script), *map(str, args)], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=timeout)
 
@@ -224,6 +225,20 @@ def test_evaluate_held_out_runs_the_preregistered_set(trained):
     for h in protocol.HELD_OUT:
         assert protocol.scenario_name(h) in proc.stdout
     assert "mean SI (BHA) over the held-out scenarios" in proc.stdout
+    assert not any(protocol.scenario_name(h) in proc.stdout for h in protocol.HELD_OUT_2)
+
+
+def test_evaluate_held_out_set_2_runs_the_second_set(trained):
+    """``--held-out-set 2`` runs the twelve scenarios of HELD_OUT_2 (and not set 1's)."""
+    from agents.bench import protocol
+
+    proc = _subprocess(EVALUATE, "--allow-untrusted", trained["ppo"] / "ppo.zip",
+                       "--scenario", "critical", "--held-out-set", "2", "--episode-s", "0.2",
+                       timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    for h in protocol.HELD_OUT_2:
+        assert protocol.scenario_name(h) in proc.stdout
+    assert not any(protocol.scenario_name(h) in proc.stdout for h in protocol.HELD_OUT)
 
 
 def test_evaluate_refuses_missing_stats_and_warns_in_help(trained, tmp_path):

@@ -11,6 +11,8 @@ import pytest
 
 from drill_env._support import kernel_cache as kc
 
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -122,8 +124,7 @@ class _Payload:
 
 
 def _kernel_run(cache: Path):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
+    env = script_env(NUMBA_CACHE_DIR=cache)
     p = subprocess.run([sys.executable, "-c", ENV_PY], env=env, capture_output=True,
                        text=True, timeout=600)
     assert p.returncode == 0, p.stderr

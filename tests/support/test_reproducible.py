@@ -46,6 +46,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+
 ROOT = Path(__file__).resolve().parents[2]
 WORKER = ROOT / "tests" / "repro_worker.py"
 #: the machine variants: name -> environment settings (None: unset)
@@ -60,15 +62,12 @@ _UNSET = ("OPENBLAS_CORETYPE", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_CA
 
 
 def _env(settings: dict, tmp: Path) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in _UNSET}
+    env = {k: v for k, v in script_env().items() if k not in _UNSET}
     env.update(settings)
     env["NUMBA_CACHE_DIR"] = str(tmp / "numba")
     env["DRILL_ENV_CACHE"] = str(tmp / "steady")
     env["NUMBA_NUM_THREADS"] = "1"
     env["OPENBLAS_NUM_THREADS"] = "1"
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in
-                                                       env.get("PYTHONPATH", "").split(
-                                                           os.pathsep) if p])
     return env
 
 

@@ -20,6 +20,8 @@ from agents import sweep
 from agents.sweep import table as sweep_table
 from agents.sweep import Spec, SpecError, SweepError, init_ray, read_table, run_sweep
 
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "sweep.py"
 
@@ -45,9 +47,7 @@ def _metrics(rows: list[dict]) -> list[dict]:
 
 
 def _env():
-    env = os.environ.copy()
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
-    return env
+    return script_env()
 
 
 # -- specs ---------------------------------------------------------------------------------

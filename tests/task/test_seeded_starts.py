@@ -16,7 +16,6 @@ ids any client finds.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -27,6 +26,8 @@ import pytest
 
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.envs.registration import ENV_IDS_V1, SEEDED_START
+
+from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
 
 ROOT = Path(__file__).resolve().parents[2]
 MAIN_V1 = tuple(ENV_IDS_V1)
@@ -216,8 +217,7 @@ def test_make_without_import_in_a_fresh_process():
             "obs, info = env.reset(seed=0)\n"
             "print(env.spec.id, env.spec.max_episode_steps, obs.shape, "
             "'drill_env' in sys.modules)\n")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT),
-                                                       os.environ.get("PYTHONPATH", "")]))
+    env = script_env()
     run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, timeout=600, cwd=ROOT / "tests")
     assert run.returncode == 0, run.stderr[-2000:]
