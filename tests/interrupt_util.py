@@ -12,6 +12,10 @@ from pathlib import Path
 from subproc_util import ROOT, script_env
 
 
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def interrupt_after_first_row(script: str, args, csv_path: Path, timeout: float = 900.0):
     """Run ``python scripts/<script> *args`` from the repository root, send SIGINT as soon
     as ``csv_path`` holds a header and one row (or let it finish), and return
@@ -22,9 +26,12 @@ def interrupt_after_first_row(script: str, args, csv_path: Path, timeout: float 
     before the first row.  Past it the run is interrupted anyway, so the caller's checks
     on the CSV fail with the run's output instead of a hang."""
     env = script_env()
+    # SIGINT back to its default in the child: a shell's background job (``nohup ... &``,
+    # a CI runner) ignores it, the ignore is inherited, and Python then never raises
+    # KeyboardInterrupt -- the Ctrl-C under test would be lost
     p = subprocess.Popen([sys.executable, str(ROOT / "scripts" / script), *map(str, args)],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+                         text=True, preexec_fn=_default_sigint)
     try:
         deadline = time.time() + timeout
         while time.time() < deadline and p.poll() is None:
