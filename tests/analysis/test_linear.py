@@ -20,7 +20,7 @@ from drill_env.analysis.linear import (OUTPUT_NAMES, _generator, _newton, absorb
 from drill_env.sim.bottomhole import read_surface  # noqa: E402
 from drill_env.sim.simulator import Inputs, Scenario, Simulator, equilibrium_state, operating_point
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 

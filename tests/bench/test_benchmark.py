@@ -26,7 +26,7 @@ from agents.bench import runs as bench_runs
 from agents.controllers import registry
 from agents.controllers.base import Controller
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "benchmark.py"

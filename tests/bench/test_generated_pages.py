@@ -49,7 +49,7 @@ from agents.bench import blocks
 from agents.bench.provenance import file_hashes, inputs_sha256
 from agents.bench.report import COMPUTE_PREFIX
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "benchmark.py"

@@ -38,7 +38,7 @@ from agents.rl import train_config, training
 from drill_env.models import ENV_IDS as MODEL_IDS
 from drill_env.envs.registration import ENV_IDS as RIG_IDS
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 HYPER = ROOT / "agents" / "hyperparams"

@@ -29,7 +29,7 @@ import pytest
 
 from agents.controllers import registry
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCHMARK = ROOT / "scripts" / "benchmark.py"

@@ -26,7 +26,7 @@ from drill_env.envs.vector import DrillStringVectorEnv  # noqa: E402
 
 torch.set_num_threads(1)
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 TRAIN = ROOT / "scripts" / "train.py"

@@ -11,7 +11,7 @@ import pytest
 
 from drill_env._support import kernel_cache as kc
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 WORKER = ROOT / "tests" / "repro_worker.py"

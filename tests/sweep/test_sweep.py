@@ -20,7 +20,7 @@ from agents import sweep
 from agents.sweep import table as sweep_table
 from agents.sweep import Spec, SpecError, SweepError, init_ray, read_table, run_sweep
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "sweep.py"

@@ -27,7 +27,7 @@ import pytest
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.envs.registration import ENV_IDS_V1, SEEDED_START
 
-from subproc_util import script_env  # noqa: E402  (tests/: the subprocess environment)
+from subproc_util import script_env  # tests/subproc_util.py
 
 ROOT = Path(__file__).resolve().parents[2]
 MAIN_V1 = tuple(ENV_IDS_V1)
