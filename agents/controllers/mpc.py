@@ -323,7 +323,7 @@ class MPCController(LQRController):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         u = self.env
-        rate = np.asarray(u.core.actions.rate, dtype=float)[:2]
+        rate = np.asarray(u.actuator_rate, dtype=float)[:2]
         self._step = np.where(np.isfinite(rate), rate, DEFAULT_RATE) * self.control_dt
         self._v_nom = float(u.action_to_physical(np.zeros(u.action_space.shape))["v_cd"])
         self._ramp(np.zeros(2))

@@ -62,7 +62,7 @@ class RowView:
 
     Provides what :class:`~agents.controllers.base.Controller` and the classical controllers
     read: ``unwrapped`` (itself), ``scenario``, ``action_set``, ``obs_set``,
-    ``control_dt``, ``episode_s``, ``action_space``, ``observation_space``,
+    ``control_dt``, ``episode_s``, ``action_space``, ``observation_space``, ``actuator_rate``,
     :meth:`physical_to_action` and :meth:`action_to_physical`.  ``reset``/``step``
     are not available (the vector env steps all rows at once).
     """
@@ -81,6 +81,11 @@ class RowView:
     @property
     def unwrapped(self):
         return self
+
+    @property
+    def actuator_rate(self) -> np.ndarray:
+        """As :attr:`drill_env.envs.drill_string.CoreViews.actuator_rate` (every row's)."""
+        return np.array(self._venv.core.actions.rate, dtype=float)
 
     @property
     def scenario(self):

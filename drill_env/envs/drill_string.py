@@ -157,6 +157,12 @@ class CoreViews:
         """Names of the action entries (physical inputs), in order."""
         return self.core.actions.names
 
+    @property
+    def actuator_rate(self) -> np.ndarray:
+        """``(4,)`` rate limit of each physical input (``INPUT_NAMES`` order) in
+        normalised units per second (inf: no limit); a copy."""
+        return np.array(self.core.actions.rate, dtype=float)
+
     def _episode_steps(self) -> int:
         """The control steps after which this env truncates an episode."""
         return int(self.core.horizon)

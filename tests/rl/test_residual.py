@@ -67,6 +67,24 @@ def test_zero_residual_is_the_base_controller_in_scalar_envs(obs):
     assert np.all(R[41:] < 0.0)
 
 
+def test_mpc_lqg_runs_as_a_residual_base():
+    """The MPC (it reads the actuator rate limits) runs as a base inside the vector env:
+    a row's zero-residual episode is the scalar env's mpc_lqg episode, reward for reward,
+    under the field preset (its rate limits and noise)."""
+    kw = dict(episode_s=1.0, sensing="field", randomize=RND)
+    venv = ResidualVectorEnv(DrillStringVectorEnv(num_envs=2, **kw), "mpc_lqg", scale=0.3)
+    venv.reset(seed=5)
+    np.testing.assert_array_equal(venv.views[1].actuator_rate,
+                                  venv.env.core.actions.rate)
+    R = np.array([venv.step(np.zeros((2, 4), np.float32))[1] for _ in range(20)])
+    env = gym.make("DrillString-v0", **kw)
+    env.reset(seed=6)
+    assert np.all(np.isfinite(env.unwrapped.actuator_rate[:2]))
+    res = run_episode(env, registry.make("mpc_lqg", env), seed=6)
+    assert res.steps == 20
+    np.testing.assert_allclose(R[:, 1].sum(), res.ret, rtol=1e-12)
+
+
 def test_residual_moves_the_action_and_rejects_nan():
     venv = ResidualVectorEnv(DrillStringVectorEnv(num_envs=2, episode_s=1.0), BASE, BASE_KW,
                              scale=0.25)
