@@ -32,6 +32,15 @@ def _git(*args) -> str | None:
     return p.stdout if p.returncode == 0 else None
 
 
+def commit_state() -> tuple[str | None, bool | None]:
+    """``(commit, dirty)`` of the checkout: the full ``HEAD`` hash and whether a tracked
+    file differs from it (untracked files do not count); ``None`` for what git cannot
+    tell (no git, not a checkout)."""
+    commit = (_git("rev-parse", "HEAD") or "").strip() or None
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return commit, None if status is None else bool(status.strip())
+
+
 def cpu_info() -> dict:
     """The CPU model and whether the SIMD extensions that change floating-point
     dispatch (avx2, fma, avx512f) are present, from ``/proc/cpuinfo``."""
@@ -139,14 +148,13 @@ def provenance(a, wall_s: float | None = None, files=()) -> dict:
             pk[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             pk[name] = None
-    commit = (_git("rev-parse", "HEAD") or "").strip() or None
-    status = _git("status", "--porcelain", "--untracked-files=no")
+    commit, dirty = commit_state()
     hashes = file_hashes(input_files(files, a.controllers))
     proto = protocol(a)
     return {"command": command_line(a), "starts": a.starts, "start_extra_s": a.start_extra_s,
             "start_gap_mm": a.start_gap_mm,
             "episode_s": a.episode_s, "workers": a.workers, "git_commit": commit,
-            "git_dirty": None if status is None else bool(status.strip()),
+            "git_dirty": dirty,
             "physics_hash": drill_env.sim.simulator.physics_hash(),
             "cache_code_hash": drill_env.sim.cache.code_tag(), "packages": pk, "cpu": cpu_info(),
             "python": platform.python_version(), "platform": platform.platform(),
@@ -177,12 +185,11 @@ def tree_line() -> str:
     be re-run number for number."""
     import datetime
 
-    commit = ((_git("rev-parse", "HEAD") or "").strip() or "unknown")[:10]
-    status = _git("status", "--porcelain", "--untracked-files=no")
-    dirty = " (dirty tree)" if status and status.strip() else ""
+    commit, dirty = commit_state()
     cpu = cpu_info()
     day = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
-    return f"commit {commit}{dirty}, CPU {cpu['model']} ({cpu['count']} cores), {day}"
+    return (f"commit {(commit or 'unknown')[:10]}{' (dirty tree)' if dirty else ''}, "
+            f"CPU {cpu['model']} ({cpu['count']} cores), {day}")
 
 
 def command_line(a) -> str:

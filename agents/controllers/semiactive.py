@@ -113,6 +113,7 @@ import numpy as np
 from drill_env.task.rig import ACTION_SETS
 from drill_env._support.fixedla import matvec, round_design
 
+from ..bench.protocol import HELD_OUT_BOX, HELD_OUT_DIGITS
 from .base import Controller, episode_scenario
 from .composite import Composite
 
@@ -570,9 +571,9 @@ class SoftTorqueSemiActive(Composite):
 # -- the tuning on the training box ---------------------------------------------------
 #: seed of the tuning scenarios' draw from the training box
 TUNING_SEED = 20261216
-#: the training box of agents/hyperparams/ppo_residual_rock.yml (``randomize``)
-TRAINING_BOX = {"wd_rpm": (80.0, 170.0), "vd_mm_s": (4.0, 10.0), "eps_mpa": (30.0, 90.0),
-                "sigma_mpa": (30.0, 90.0), "ln_mm": (0.5, 2.6)}
+#: the training box of agents/hyperparams/ppo_residual_rock.yml (``randomize``): the box
+#: the held-out sets are drawn from (one definition, :data:`agents.bench.protocol.HELD_OUT_BOX`)
+TRAINING_BOX = HELD_OUT_BOX
 
 
 def _draw_tuning_scenarios(n: int = 6, seed: int = TUNING_SEED) -> tuple[dict, ...]:
@@ -581,10 +582,9 @@ def _draw_tuning_scenarios(n: int = 6, seed: int = TUNING_SEED) -> tuple[dict, .
     from ..bench.protocol import HELD_OUT
 
     rng = np.random.default_rng(seed)
-    digits = {"wd_rpm": 0, "vd_mm_s": 1, "eps_mpa": 0, "sigma_mpa": 0, "ln_mm": 1}
     out = []
     while len(out) < n:
-        d = {k: round(float(rng.uniform(*TRAINING_BOX[k])), digits[k])
+        d = {k: round(float(rng.uniform(*TRAINING_BOX[k])), HELD_OUT_DIGITS[k])
              for k in sorted(TRAINING_BOX)}
         if d not in HELD_OUT:
             out.append(d)

@@ -145,7 +145,7 @@ def card(controller: str, seeds, episode_s: float, box: dict, config=BOX_CONFIG)
     mappings as JSON text (any Minari storage keeps them)."""
     import drill_env
     import drill_env.sim.simulator
-    from ..bench.provenance import ROOT, _git
+    from ..bench.provenance import ROOT, commit_state
     from ..controllers import registry
 
     e = registry.get(controller)
@@ -153,7 +153,7 @@ def card(controller: str, seeds, episode_s: float, box: dict, config=BOX_CONFIG)
     if "path" in kwargs:  # a policy's files: relative to the repository when inside it
         p = Path(kwargs["path"]).resolve()
         kwargs["path"] = str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p)
-    status = _git("status", "--porcelain", "--untracked-files=no")
+    commit, dirty = commit_state()
     cfg = Path(config).resolve()
     return {"controller": e.name, "controller_kind": e.kind,
             "controller_kwargs": json.dumps(kwargs, sort_keys=True, default=str),
@@ -161,8 +161,8 @@ def card(controller: str, seeds, episode_s: float, box: dict, config=BOX_CONFIG)
             "training_box": json.dumps({k: list(v) for k, v in box.items()}),
             "box_config": str(cfg.relative_to(ROOT)) if cfg.is_relative_to(ROOT) else str(cfg),
             "drill_env_version": drill_env.__version__,
-            "git_commit": (_git("rev-parse", "HEAD") or "").strip() or "unknown",
-            "git_dirty": "unknown" if status is None else str(bool(status.strip())).lower(),
+            "git_commit": commit or "unknown",
+            "git_dirty": "unknown" if dirty is None else str(dirty).lower(),
             "physics_hash": drill_env.sim.simulator.physics_hash()}
 
 

@@ -124,11 +124,13 @@ class DrillVecEnv(VecEnv):
         if self.privileged:
             from gymnasium import spaces
 
+            from drill_env.task.rig import OBS_SPEC
+
             from .asymmetric import privileged_space
 
             clip = float(self._core.observer.clip)
-            n = self._core.exact_observation().shape[1]
-            space = privileged_space(space, spaces.Box(-clip, clip, (n,), dtype=np.float32))
+            space = privileged_space(space, spaces.Box(-clip, clip, (len(OBS_SPEC),),
+                                                       dtype=np.float32))
         super().__init__(venv.num_envs, space, venv.single_action_space)
 
     @property
