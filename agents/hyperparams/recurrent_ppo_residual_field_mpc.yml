@@ -15,6 +15,13 @@
 # evaluation (the budget of the shipped symmetric and asymmetric pools); each seed's
 # best.* (lowest eval-block mean SI over the evaluations at 0, 10, ..., 50 k) is shipped
 # and the field track pools the three.
+# Result (2026-12-25, three runs at once on 2 cores with NUMBA_NUM_THREADS=1, 141-146 env
+# steps/s each): eval-block mean SI at 0 / 10 / 20 / 30 / 40 / 50 k env steps --
+#   seed 0: 0.434 / 0.402 / 0.376 / 0.379 / 0.379 / 0.345 (shipped at 50 k);
+#   seed 1: 0.430 / 0.449 / 0.574 / 0.499 / 0.542 / 0.659 (shipped: the initial policy);
+#   seed 2: 0.431 / 0.403 / 0.346 / 0.378 / 0.479 / 0.414 (shipped at 20 k).
+# low_speed drifted in seed 1 (0.46 -> 1.07 at 20 k -> 1.55) and seed 2 (0.34 at 20 k ->
+# 1.34 at 40 k); seed 0 improved every eval scenario (low_speed 0.46 -> 0.34).
 DrillString-v0:
   n_envs: 8
   n_timesteps: !!float 2e5
