@@ -123,9 +123,9 @@ def main(argv=None) -> int:
     _cli.check_outputs(ap, ("--out", out, "dir"), *(("--out", out / f, "file") for f in (
         "config.yml", "eval.csv", "learning_curve.png")))
 
-    import torch
+    from agents.rl.training import set_threads
 
-    torch.set_num_threads(a.threads)
+    set_threads(a.threads, a.numba_threads)  # counts checked by config_from_args
     from agents.rl.sb3 import _algos
 
     if a.algo not in _algos():

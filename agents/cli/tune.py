@@ -95,7 +95,8 @@ def main(argv=None) -> int:
           + f"; output {out}", flush=True)
     summary = tuning.tune(cfg, a.algo, space, timesteps, seed=a.seed, samples=a.samples,
                           grace_steps=a.grace_steps, out=out, address=a.address,
-                          threads=a.threads, cpus_per_trial=a.cpus_per_trial,
+                          threads=a.threads, numba_threads=a.numba_threads,
+                          cpus_per_trial=a.cpus_per_trial,
                           verbose=0 if a.quiet else 1)
     with _cli.writing("--out", out / "best.yml"):
         best_yml = tuning.write_best_yaml(summary, out / "best.yml", a.algo, argv, a.seed)

@@ -563,7 +563,7 @@ def seed_arg(text: str) -> int:
 def add_config_args(ap) -> None:
     """The options of ``train.py`` and ``tune.py`` that pick and override a config:
     ``--algo --config --timesteps --eval-freq --n-envs --episode-s
-    --randomize-points --seed --threads``."""
+    --randomize-points --seed --threads --numba-threads``."""
     from agents.cli.args import positive_float, positive_int
 
     ap.add_argument("--algo", required=True, choices=ALGO_CHOICES,
@@ -591,6 +591,11 @@ def add_config_args(ap) -> None:
                          "and the training rows' independent streams (training_row_seeds)")
     ap.add_argument("--threads", type=positive_int, default=1,
                     help="torch threads (default 1: two were ~12x slower on 2 cores)")
+    ap.add_argument("--numba-threads", type=positive_int, default=1,
+                    help="numba threads stepping the vector env's rows, at most "
+                         "NUMBA_NUM_THREADS (default 1: on 2 cores beside other jobs, a "
+                         "residual-PPO run with 2 used over 4.9x the CPU per env step: numba's OpenMP workers "
+                         "spin-wait while torch runs)")
 
 
 def config_from_args(ap, a) -> tuple[dict, int]:
@@ -605,6 +610,11 @@ def config_from_args(ap, a) -> tuple[dict, int]:
         check_held_out(env_kwargs(cfg), eval_scenarios(cfg["eval"]["scenarios"]))
         if a.timesteps is not None and a.timesteps > MAX_TIMESTEPS:
             raise ConfigError(f"--timesteps must be in [1, {MAX_TIMESTEPS}], got {a.timesteps}")
+        import numba
+
+        if a.numba_threads > numba.config.NUMBA_NUM_THREADS:
+            raise ConfigError(f"--numba-threads must be <= NUMBA_NUM_THREADS "
+                              f"({numba.config.NUMBA_NUM_THREADS}), got {a.numba_threads}")
     except (OSError, ValueError, argparse.ArgumentTypeError) as exc:
         ap.error(str(exc))
     return cfg, int(a.timesteps or float(cfg.get("n_timesteps", 1e5)))

@@ -39,7 +39,7 @@ __all__ = ["ENV_ID", "META_KEYS", "ALGO_CHOICES", "DEFAULT_EVAL", "load_config",
            "check_held_out", "add_config_args", "config_from_args", "make_callbacks",
            "prefill_start_library", "training_row_seeds", "TRAIN_ROWS_SEED",
            "save_model", "train", "TrainResult", "reward_floor", "RewardFloor", "ConfigError",
-           "check_config", "seed_arg"]
+           "check_config", "seed_arg", "set_threads"]
 
 #: entropy tag of the training rows' seeds (:func:`training_row_seeds`)
 TRAIN_ROWS_SEED = 20261218
@@ -232,6 +232,31 @@ def policy_obs_mode(env_kwargs: dict) -> str:
     ``obs``): a sensing preset's name wins (``"field"``: the env's ``sensing="field"``
     preset), else ``obs`` (default ``"full"``)."""
     return env_kwargs.get("sensing") or env_kwargs.get("obs", "full")
+
+
+def set_threads(torch_threads: int = 1, numba_threads: int = 1) -> None:
+    """Threads of a training process: torch's intra-op threads and the numba threads
+    that step the native vector env's rows (``numba.set_num_threads``; rows are
+    independent, so the episodes are the same bits for any count).
+
+    One of each is the default.  Between two env steps the process runs the policy
+    and the update in torch; numba's OpenMP workers spin-wait for the next parallel
+    region meanwhile, so a second numba thread buys little and takes a core from the
+    other processes (the measurements: ``--numba-threads`` in ``train.py``'s help).
+    ValueError if a count is not a whole number >= 1, or if ``numba_threads`` exceeds
+    the pool numba started with (``NUMBA_NUM_THREADS``)."""
+    import numba
+    import torch
+
+    for name, n in (("torch threads", torch_threads), ("numba threads", numba_threads)):
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"{name} must be a whole number >= 1, got {n!r}")
+    pool = int(numba.config.NUMBA_NUM_THREADS)
+    if numba_threads > pool:
+        raise ValueError(f"numba threads must be <= NUMBA_NUM_THREADS ({pool}), got "
+                         f"{numba_threads}")
+    torch.set_num_threads(int(torch_threads))
+    numba.set_num_threads(int(numba_threads))
 
 
 def prefill_start_library(env_kw: dict, workers: int | None = None) -> int:

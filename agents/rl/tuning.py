@@ -139,15 +139,14 @@ def _plain(v):
 
 
 def _trial(config: dict, base: dict, algo: str, seed: int, timesteps: int,
-           threads: int) -> None:
+           threads: int, numba_threads: int = 1) -> None:
     """One trial (runs in a Ray worker): the training run of ``train.py`` with the
     trial's hyperparameters, reporting every evaluation to Tune."""
-    import torch
     from ray import tune as rt
 
-    from agents.rl.training import train
+    from agents.rl.training import set_threads, train
 
-    torch.set_num_threads(threads)
+    set_threads(threads, numba_threads)
     cfg = apply_config(base, {k: _plain(v) for k, v in config.items()})
     out = Path(rt.get_context().get_trial_dir())
 
@@ -174,7 +173,7 @@ class TuneSummary:
 def tune(base: dict, algo: str, space: dict, timesteps: int, seed: int = 0,
          samples: int = 1, grace_steps: int | None = None, out: Path = Path("runs/tune"),
          address: str | None = None, threads: int = 1, cpus_per_trial: float = 1.0,
-         verbose: int = 1) -> TuneSummary:
+         verbose: int = 1, numba_threads: int = 1) -> TuneSummary:
     """ASHA search over ``space`` around the resolved config ``base``.
 
     Parameters
@@ -198,6 +197,8 @@ def tune(base: dict, algo: str, space: dict, timesteps: int, seed: int = 0,
         Ray cluster (default: the instance already initialised, else a local one).
     threads : int
         Torch threads per trial.
+    numba_threads : int
+        Numba threads per trial (:func:`agents.rl.training.set_threads`).
     cpus_per_trial : float
         Ray CPUs reserved per trial.
     """
@@ -218,7 +219,8 @@ def tune(base: dict, algo: str, space: dict, timesteps: int, seed: int = 0,
                               reduction_factor=2)
         trainable = rt.with_resources(
             rt.with_parameters(_trial, base=base, algo=algo, seed=seed,
-                               timesteps=int(timesteps), threads=threads),
+                               timesteps=int(timesteps), threads=threads,
+                               numba_threads=numba_threads),
             {"cpu": cpus_per_trial})
         out = Path(out).resolve()
         tuner = rt.Tuner(

@@ -336,15 +336,20 @@ def test_registry_hook_runs_a_trained_policy(trained, tmp_path, monkeypatch):
 
 
 def test_training_is_deterministic_given_the_seed(tmp_path):
-    """Two PPO runs with the same seed give the same parameters and eval curve."""
+    """Two PPO runs with the same seed give the same parameters and eval curve, the
+    second with every numba thread stepping the rows (the first: one)."""
+    import numba
+
     train = _load_script(TRAIN, "sb3_train_script_det")
     cfg = _small_config("ppo", tmp_path)
     params, curves = [], []
-    for k in range(2):
+    for k, threads in enumerate((1, numba.config.NUMBA_NUM_THREADS)):
         out = tmp_path / f"run{k}"
         assert train.main(["--algo", "ppo", "--config", str(cfg), "--timesteps", "512",
                            "--seed", "5", "--out", str(out), "--eval-freq", "512",
-                           "--n-envs", "2", "--episode-s", "1", "--no-progress"]) == 0
+                           "--n-envs", "2", "--episode-s", "1", "--no-progress",
+                           "--numba-threads", str(threads)]) == 0
+        assert numba.get_num_threads() == threads
         pol = SB3Policy.from_file(out / "ppo.zip", _policy_env())
         params.append([p.detach().clone() for p in pol.model.policy.parameters()])
         curves.append([r["mean_si"] for r in csv.DictReader(open(out / "eval.csv"))])
@@ -361,6 +366,12 @@ def test_train_rejects_bad_config(tmp_path, capsys):
         train.main(["--algo", "ppo", "--config", str(p)])
     assert ei.value.code == 2
     assert "nowhere" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as ei:
+        train.main(["--algo", "ppo", "--config", str(_small_config("ppo", tmp_path)),
+                    "--numba-threads", "100000"])
+    assert ei.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--numba-threads must be <= NUMBA_NUM_THREADS" in err
 
 
 @pytest.mark.parametrize("algo", ALGOS)
