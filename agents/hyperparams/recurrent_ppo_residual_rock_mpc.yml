@@ -12,6 +12,14 @@
 # stopped after its 100 k evaluation (a third of that pool's budget, which this session
 # could afford); each seed's best.* (lowest eval-block mean SI over the evaluations at
 # 0, 10, ..., 100 k) is shipped and the benchmark pools the three.
+# Result (2026-12-25, three runs at once on 2 cores beside the field benchmark, one numba
+# thread each, 40 env steps/s each): eval-block mean SI (20 s episodes) at 0 / 10 / 20 k
+# and its best and last --
+#   seed 0: 0.882 / 0.975 / 0.980, 1.107 at 100 k (shipped: the initial policy);
+#   seed 1: 0.881 / 0.868 / 0.836 (shipped at 20 k), 0.978 at 100 k;
+#   seed 2: 0.884 / 0.830 / 0.816 (shipped at 20 k), 0.958 at 100 k.
+# The base starts near the shipped surface pool's base (0.90) and no seed improved after
+# 20 k; low_speed rose from 0.99 to 1.3-1.9 in seeds 0 and 2.
 DrillString-v0:
   n_envs: 8
   n_timesteps: !!float 1e6

@@ -42,7 +42,9 @@ SHIPPED = ("ppo_residual_rock", "ppo_residual_rock_s1", "ppo_residual_rock_s2",
            "recurrent_ppo_residual_field_asym", "recurrent_ppo_residual_field_asym_s1",
            "recurrent_ppo_residual_field_asym_s2",
            "recurrent_ppo_residual_field_mpc", "recurrent_ppo_residual_field_mpc_s1",
-           "recurrent_ppo_residual_field_mpc_s2")
+           "recurrent_ppo_residual_field_mpc_s2",
+           "recurrent_ppo_residual_rock_mpc", "recurrent_ppo_residual_rock_mpc_s1",
+           "recurrent_ppo_residual_rock_mpc_s2")
 
 
 class _Payload:
