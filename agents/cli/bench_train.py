@@ -72,12 +72,10 @@ def main(argv=None) -> int:
         ap.error(f"--points must be at most 100,000, got {a.points}")
     if not a.config.is_file() and not a.config.is_absolute():
         a.config = ROOT / a.config
-    import torch
-
     from agents.rl.training import (ConfigError, check_config, env_kwargs, load_config,
-                                    prefill_start_library, resolve_config)
+                                    prefill_start_library, resolve_config, set_threads)
 
-    torch.set_num_threads(1)
+    set_threads(1, 1)  # train.py's defaults: one torch and one numba thread
     try:
         cfg = resolve_config(load_config(a.config), eval_freq=10 ** 9)
         check_config(cfg, a.algo)

@@ -593,9 +593,10 @@ def add_config_args(ap) -> None:
                     help="torch threads (default 1: two were ~12x slower on 2 cores)")
     ap.add_argument("--numba-threads", type=positive_int, default=1,
                     help="numba threads stepping the vector env's rows, at most "
-                         "NUMBA_NUM_THREADS (default 1: on 2 cores beside other jobs, a "
-                         "residual-PPO run with 2 used over 4.9x the CPU per env step: numba's OpenMP workers "
-                         "spin-wait while torch runs)")
+                         "NUMBA_NUM_THREADS (default 1: alone on 2 cores, 2 trained 1.2x "
+                         "faster; two runs at once, the same; with more jobs than cores "
+                         "numba's OpenMP workers spin-wait: at load 6-8 a run with 2 used "
+                         "over 4.9x the CPU per env step)")
 
 
 def config_from_args(ap, a) -> tuple[dict, int]:

@@ -241,9 +241,10 @@ def set_threads(torch_threads: int = 1, numba_threads: int = 1) -> None:
 
     One of each is the default.  Between two env steps the process runs the policy
     and the update in torch; numba's OpenMP workers spin-wait for the next parallel
-    region meanwhile, so a second numba thread buys little and takes a core from the
-    other processes (the measurements: ``--numba-threads`` in ``train.py``'s help).
-    ValueError if a count is not a whole number >= 1, or if ``numba_threads`` exceeds
+    region meanwhile.  Alone on a machine that costs nothing (a second numba thread
+    trained 1.2x faster on 2 cores), but with more jobs than cores the spinning takes
+    the cores from the others (the measurements: ``--numba-threads`` in ``train.py``'s
+    help).  ValueError if a count is not a whole number >= 1, or if ``numba_threads`` exceeds
     the pool numba started with (``NUMBA_NUM_THREADS``)."""
     import numba
     import torch
