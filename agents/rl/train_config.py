@@ -599,6 +599,16 @@ def add_config_args(ap) -> None:
                          "over 4.9x the CPU per env step)")
 
 
+def check_numba_threads(n: int) -> None:
+    """ConfigError unless ``n`` is at most the thread pool numba started with
+    (``NUMBA_NUM_THREADS``): ``numba.set_num_threads`` refuses more."""
+    import numba
+
+    if n > numba.config.NUMBA_NUM_THREADS:
+        raise ConfigError(f"--numba-threads must be <= NUMBA_NUM_THREADS "
+                          f"({numba.config.NUMBA_NUM_THREADS}), got {n}")
+
+
 def config_from_args(ap, a) -> tuple[dict, int]:
     """The resolved config of the :func:`add_config_args` options and its env steps;
     a bad file or eval block is an argparse error (exit status 2)."""
@@ -611,11 +621,7 @@ def config_from_args(ap, a) -> tuple[dict, int]:
         check_held_out(env_kwargs(cfg), eval_scenarios(cfg["eval"]["scenarios"]))
         if a.timesteps is not None and a.timesteps > MAX_TIMESTEPS:
             raise ConfigError(f"--timesteps must be in [1, {MAX_TIMESTEPS}], got {a.timesteps}")
-        import numba
-
-        if a.numba_threads > numba.config.NUMBA_NUM_THREADS:
-            raise ConfigError(f"--numba-threads must be <= NUMBA_NUM_THREADS "
-                              f"({numba.config.NUMBA_NUM_THREADS}), got {a.numba_threads}")
+        check_numba_threads(a.numba_threads)
     except (OSError, ValueError, argparse.ArgumentTypeError) as exc:
         ap.error(str(exc))
     return cfg, int(a.timesteps or float(cfg.get("n_timesteps", 1e5)))

@@ -27,7 +27,8 @@ import numpy as np
 
 from agents.rl.train_config import (ALGO_CHOICES, DEFAULT_EVAL, ENV_ID, META_KEYS, PROJECT_KEYS,
                                     PROJECT_SECTION, ZOO_WRAPPERS, ConfigError, add_config_args,
-                                    algo_kwargs, check_config, check_held_out, config_from_args,
+                                    algo_kwargs, check_config, check_held_out,
+                                    check_numba_threads, config_from_args,
                                     env_kwargs, eval_scenarios, from_file_layout, load_config,
                                     parse_policy_kwargs, policy_kwargs_text, resolve_config,
                                     reward_floor, seed_arg, to_file_layout)
@@ -252,10 +253,7 @@ def set_threads(torch_threads: int = 1, numba_threads: int = 1) -> None:
     for name, n in (("torch threads", torch_threads), ("numba threads", numba_threads)):
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"{name} must be a whole number >= 1, got {n!r}")
-    pool = int(numba.config.NUMBA_NUM_THREADS)
-    if numba_threads > pool:
-        raise ValueError(f"numba threads must be <= NUMBA_NUM_THREADS ({pool}), got "
-                         f"{numba_threads}")
+    check_numba_threads(numba_threads)
     torch.set_num_threads(int(torch_threads))
     numba.set_num_threads(int(numba_threads))
 
