@@ -51,6 +51,7 @@ import gymnasium as gym
 
 from agents.cli import common as _cli
 import drill_env  # noqa: F401  (registers the ids)
+from drill_env.sim.dynamics import STICK_THRESHOLD as STICK_SHARE
 from drill_env.sim.simulator import DEFAULT_DT
 
 ENV_ID = "DrillString-v0"
@@ -141,8 +142,11 @@ def steps_by_contact(make, actions, n_steps: int = 800) -> dict:
     bottom, the bit law's phase at the step's start.  The replay must end on the env's
     own state bit for bit (else ``RuntimeError``).  Returns ``{"bands": names,
     "table": (bands, CONTACT, 4)}`` with the time [s], accepted, rejected and
-    resolution-capped steps (``hstate[4]``) of each cell, and ``"off_bottom_s"``, the
-    env's own off-bottom time over the same control steps.
+    resolution-capped steps (``hstate[4]``) of each cell, ``"off_bottom_s"``, the
+    env's own off-bottom time over the same control steps, and ``"stuck"``: the time [s]
+    and the attempts (accepted + rejected) of the steps that start with the bit stuck
+    (``w < 1 %`` of ``w_d``, the first band of ``bench_sim.PHASES``), what a switched stick
+    phase could save.
     """
     from drill_env.sim import dynamics as dyn
     env = make()
@@ -155,6 +159,7 @@ def steps_by_contact(make, actions, n_steps: int = 800) -> dict:
     rec, obs = np.empty((1, dyn.NOBS)), np.empty(dyn.NOBS)
     period = 2.0 * np.pi / b.P[0, dyn.P_N]
     off_env = 0.0
+    stuck = np.zeros(2)
     for i in range(n_steps):
         y, prof, meta = b.Y[0].copy(), b.PROF[0].copy(), b.META[0].copy()
         hst, acc, t = b.HST[0].copy(), b.ACC[0].copy(), float(b.T[0])
@@ -170,6 +175,7 @@ def steps_by_contact(make, actions, n_steps: int = 800) -> dict:
             u[1] = dyn.drawworks_voltage(drive, t)
             dyn.observe(y, u, prof, period, b.P[0], obs, t)
             before = (acc[dyn.A_OFF], hst[1], hst[2], hst[4])
+            is_stuck = y[dyn.W] < dyn.STICK_THRESHOLD * float(b.WD[0])
             status, t_new, _ = dyn.advance(y, prof, meta, t, t_end, b.dt, b.tol, hst, drive,
                                            b.P[0], float(b.WD[0]), float(b.VD[0]), 0.0, 0.0,
                                            rec, acc, t + 1e-12)
@@ -180,12 +186,15 @@ def steps_by_contact(make, actions, n_steps: int = 800) -> dict:
             c = (0 if off > 0.75 else 3 if off > 0.25
                  else 1 if obs[dyn.O_PHASE] == 1.0 else 2)
             tab[k, c] += (h, hst[1] - before[1], hst[2] - before[2], hst[4] - before[3])
+            if is_stuck:
+                stuck += (h, hst[1] - before[1] + hst[2] - before[2])
             t = t_new
         if not (np.array_equal(y, b.Y[0]) and t == b.T[0]):
             raise RuntimeError(f"the replay of control step {i} left the env's trajectory")
         if te or tr:
             env.reset()
-    return {"bands": [name for name, _, _ in bands], "table": tab, "off_bottom_s": off_env}
+    return {"bands": [name for name, _, _ in bands], "table": tab, "off_bottom_s": off_env,
+            "stuck": stuck}
 
 
 def compare_methods(make, actions, n_steps: int = 400, rounds: int = 3) -> dict:
@@ -495,6 +504,11 @@ def print_contact(split: dict, n_steps: int) -> None:
     print(f"  in flight: {100 * flight:.1f} % of the integrator steps; with every one of them "
           f"free, {(1 - flight) * s_all / n_steps:.0f} per control step would remain "
           f"(at most {1 / (1 - flight):.2f} x fewer)")
+    st_t, st_n = split["stuck"]
+    print(f"  the bit stuck (w < {100 * STICK_SHARE:g} % of w_d at the step's start): "
+          f"{100 * st_t / t_all:.1f} % of the time, {100 * st_n / s_all:.1f} % of the "
+          f"integrator steps; with every one of them free, at most "
+          f"{1 / (1 - st_n / s_all):.2f} x fewer (a switched stick phase)")
 
 
 def build_parser() -> argparse.ArgumentParser:

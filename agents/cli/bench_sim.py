@@ -14,7 +14,10 @@ Then, for each case, where the integrator's work goes over the window ``[60, t_e
 the accepted and rejected steps split by the bit's speed at the step's start (stuck
 below 1 % of the set-point, 1-30 %, 30-150 %, above), against the share of the time the
 bit spends there.  (The kernel pauses after every step, which does not change the
-steps: it returns after a step, never cutting one short.)
+steps: it returns after a step, never cutting one short.)  From the same split over the
+whole run, :func:`stuck_ceiling` bounds what a switched stick phase (the stuck bit
+integrated without the regularised friction, issue 32 item 3) could save: the attempts
+(accepted + rejected) taken while the bit is stuck, over the window and over the run.
 """
 
 from __future__ import annotations
@@ -84,6 +87,17 @@ def steps_by_phase(sim, t_end: float) -> list[dict]:
             for k, (name, _) in enumerate(PHASES)]
 
 
+def stuck_ceiling(*splits: list[dict]) -> tuple[float, float]:
+    """The share of the integrator's attempts (accepted + rejected) that start with the bit
+    stuck (the first band of :data:`PHASES`) over the :func:`steps_by_phase` splits
+    given (consecutive windows of one run), and the ceiling ``1 / (1 - share)``: how
+    many times fewer attempts there would be if every stuck step were free."""
+    stuck = sum(q[0]["n_accepted"] + q[0]["n_rejected"] for q in splits)
+    total = sum(b["n_accepted"] + b["n_rejected"] for q in splits for b in q)
+    share = stuck / total if total else 0.0
+    return share, 1.0 / (1.0 - share) if share < 1.0 else float("inf")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(formatter_class=_cli.HelpFormatter,
                                  description=__doc__.splitlines()[0])
@@ -144,8 +158,13 @@ def main(argv=None) -> int:
         if not args.no_phases and args.t_end > 60.0:
             at60 = Simulator(sc)
             at60.reset_hanging()
+            start_up = steps_by_phase(at60, 60.0)
             at60.run(60.0, sample_dt=None)
             row["phases"] = steps_by_phase(at60, args.t_end)
+            row["stuck_share_window"], row["stuck_ceiling_window"] = stuck_ceiling(
+                row["phases"])
+            row["stuck_share_run"], row["stuck_ceiling_run"] = stuck_ceiling(
+                start_up, row["phases"])
         if not args.no_radau:
             if args.radau_window is None:
                 t_a, dur = 0.0, args.t_end
@@ -194,6 +213,10 @@ def main(argv=None) -> int:
             for q in r["phases"]:
                 print(f"    {q['phase']:>14} {q['time']:6.1%} {q['accepted']:9.1%} "
                       f"{q['rejected']:9.1%} {q['mean_step_s'] * 1e3:13.3f}")
+            print(f"    a switched stick phase saves at most the stuck attempts: "
+                  f"{r['stuck_share_window']:.1%} of the window's ({r['stuck_ceiling_window']:.2f} x "
+                  f"fewer), {r['stuck_share_run']:.1%} of the run's over [0, {args.t_end:g}] s "
+                  f"({r['stuck_ceiling_run']:.2f} x)")
     print(f"peak resident memory of this process: {peak_rss:.0f} MiB "
           f"(Python-side peak during a run: {max(r['py_peak_mb'] for r in rows):.1f} MiB)")
     if args.json:

@@ -40,9 +40,13 @@ import numpy as np
 ENV_ID = "DrillString-v1"
 #: the Minari namespace of the datasets (``<NAMESPACE>/<controller>-v<version>``)
 NAMESPACE = "drill_env/" + ENV_ID
-#: the controllers recorded by default: three classical baselines and the shipped
-#: full-state residual PPO policy
-DEFAULT_CONTROLLERS = ("open_loop", "soft_torque_fixed", "lqr", "ppo_residual_rock")
+#: the controllers recorded by default: the classical baselines (open loop, SoftTorque on
+#: the fixed absorber, LQR, and the linear MPC with full state and with the LQG observer on
+#: the surface signals) and one shipped policy per information track (full state; surface
+#: and field signals, both residuals on ``mpc_lqg``), each in its own observation mode
+DEFAULT_CONTROLLERS = ("open_loop", "soft_torque_fixed", "lqr", "mpc", "mpc_lqg",
+                       "ppo_residual_rock", "recurrent_ppo_residual_rock_mpc",
+                       "recurrent_ppo_residual_field_mpc")
 #: the training config whose ``randomize`` box the episodes' scenarios are drawn from
 BOX_CONFIG = Path(__file__).resolve().parents[1] / "hyperparams" / "ppo_residual_rock.yml"
 #: the metadata keys :func:`card` adds to Minari's own

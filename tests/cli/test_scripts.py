@@ -126,6 +126,14 @@ def test_bench_sim_phase_split_adds_up_to_the_simulators_steps():
         assert sum(q[key] for q in phases) == pytest.approx(1.0)
     stuck = phases[0]
     assert stuck["time"] > 0.0 and stuck["rejected"] > 2.0 * stuck["time"]
+    # the ceiling of a switched stick phase: the stuck attempts' share of the split
+    share, ceiling = bench_sim.stuck_ceiling(phases)
+    n_all = one.steps[0] + one.steps[1]
+    assert share == pytest.approx((stuck["n_accepted"] + stuck["n_rejected"]) / n_all, rel=1e-12)
+    assert ceiling == pytest.approx(1.0 / (1.0 - share), rel=1e-12) and ceiling > 1.0
+    # two consecutive windows pool their attempts
+    both, _ = bench_sim.stuck_ceiling(phases, phases)
+    assert both == pytest.approx(share, rel=1e-12)
 
 
 def test_bench_env_contact_split_replays_the_env_and_adds_up():
@@ -172,6 +180,14 @@ def test_bench_env_contact_split_replays_the_env_and_adds_up():
     assert tab[..., 0].sum() == pytest.approx(n * env.unwrapped.core.control_dt, rel=1e-12)
     flight = tab[:, 0, 0].sum() + 0.5 * tab[:, 3, 0].sum()
     assert flight == pytest.approx(split["off_bottom_s"], rel=1e-9)
+    # the stuck steps (classified at their start) against the env's own stick-time
+    # integral (the trapezoid of w < 1 % w_d): they differ by at most the steps that enter
+    # or leave the stick
+    from drill_env.sim import dynamics as dyn
+    stuck_t, stuck_n = split["stuck"]
+    assert 0.0 <= stuck_n <= hst[1] + hst[2]
+    b = env.unwrapped.core.batch
+    assert stuck_t == pytest.approx(b.ACC[0, dyn.A_STICK], abs=1e-3)
     assert tab[:, 0, 1].sum() > 0 and tab[:, 1:3, 1].sum() > 0
     soft, stiff = tab[0, 0], tab[2, 0]
     assert soft[1] > 0 and stiff[1] > 0
