@@ -10,7 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..task.rig import MAX_ENVS, MAX_HORIZON
+from ..task.rig import MAX_ENVS, MAX_HORIZON, check_threads
 from .drill_string import CoreViews, draw_row, make_core
 from ..sim.options import check_int
 from .._support.pickling import OwnsArrays
@@ -56,6 +56,13 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
       (``termination`` only where terminated); the scalar env's ``info`` is flat,
       so no nested dicts.  It equals what ``SyncVectorEnv`` builds from scalar
       envs.
+    * Threads: ``num_threads`` (default ``None``: numba's current thread count, all
+      cores unless ``NUMBA_NUM_THREADS`` or ``numba.set_num_threads`` says otherwise)
+      spreads the main rig's rows over that many of numba's threads; ``1`` runs the
+      serial kernel (no parallel region), the choice beside torch or in several
+      processes, where numba's idle workers spin and take the cores from the others
+      (the measurements are in ``scripts/train.py --help``).  The rows are independent,
+      so every count gives the same bits.  Variant models advance their rows serially.
     * Rendering: ``render_mode="rgb_array"``; :meth:`render` returns a tuple of
       the ``N`` strip-chart frames.
     * Attributes of the core are readable on the env (``batch``, ``model``, ...).
@@ -66,14 +73,19 @@ class DrillStringVectorEnv(OwnsArrays, CoreViews, VectorEnv):
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
                  render_mode: str | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs):
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 num_threads: int | None = None, **kwargs):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
                              f"None, got {render_mode!r}")
         n = check_int("num_envs", num_envs, 1, MAX_ENVS)
+        threads = check_threads(num_threads)
         self.num_envs = n
         self.render_mode = render_mode
         self.core = make_core(n, render_mode, kwargs, "DrillStringVectorEnv")
+        batch = getattr(self.core, "batch", None)
+        if batch is not None:
+            batch.threads = threads
         self.control_dt = self.core.control_dt
         if max_episode_steps is None:
             max_episode_steps = self.core.horizon

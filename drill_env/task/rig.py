@@ -172,6 +172,32 @@ def _apply_inputs_batch(DRIVE, Y, U, mask):
 
 
 # =====================================================================================
+def check_threads(num_threads) -> int | None:
+    """``num_threads`` for :class:`RigBatch`: ``None`` (numba's current thread count) or a
+    whole number from 1 to ``NUMBA_NUM_THREADS`` (numba's pool size, fixed at start)."""
+    if num_threads is None:
+        return None
+    return check_int("num_threads", num_threads, 1, nb.config.NUMBA_NUM_THREADS)
+
+
+def run_rows(serial, parallel, n: int, threads: int | None, *args):
+    """Call the row kernel ``parallel(*args)`` (a ``prange`` over the rows) or its serial
+    twin: ``serial`` for one row or ``threads == 1`` (no parallel region, so no numba
+    worker spins beside other work), ``parallel`` on numba's current thread count for
+    ``threads is None``, and on ``threads`` of them otherwise (numba's setting restored
+    after the call).  The rows are independent, so every choice gives the same bits."""
+    if n == 1 or threads == 1:
+        return serial(*args)
+    if threads is None:
+        return parallel(*args)
+    prev = nb.get_num_threads()
+    nb.set_num_threads(threads)
+    try:
+        return parallel(*args)
+    finally:
+        nb.set_num_threads(prev)
+
+
 class RigBatch:
     """``N`` rigs as row-stacked kernel arrays, advanced together.
 
@@ -182,11 +208,16 @@ class RigBatch:
     rows of ``TV (4, N)``), ``ACC (N, NACC)`` accumulators (since
     the row's last :meth:`load`/:meth:`rebase`), ``STATUS (N,)`` kernel status,
     ``OBS (N, NOBS)`` observables at the current state (``dynamics.OBS_NAMES``).
+    ``threads``: how many of numba's threads a call spreads the rows over
+    (:func:`run_rows`; ``None``, the default, numba's current count; 1 the serial kernels).
     """
 
     T, T_END, WD, VD = row_views("TV", "``(N,)`` time [s]", "``(N,)`` end of the current "
                                  "advance [s]", "``(N,)`` table-speed set-point [rad/s]",
                                  "``(N,)`` feed set-point [m/s]")
+    #: numba threads of a call (:func:`run_rows`); the class default serves pickles
+    #: made before the attribute existed
+    threads: int | None = None
 
     def __init__(self, n: int, n_cells: int = DEFAULT_CELLS, dt: float = DEFAULT_DT,
                  tol: float = DEFAULT_TOL):
@@ -262,9 +293,9 @@ class RigBatch:
         non-zero status are skipped.  Returns ``STATUS``."""
         np.add(self.T, duration, out=self.T_END)
         # several rigs: spread over numba's threads (independent rows, same bits)
-        kernel = dyn.advance_batch_parallel if self.Y.shape[0] > 1 else dyn.advance_batch
-        kernel(self.Y, self.PROF, self.META, self.T, self.T_END, self.dt, self.tol, self.HST,
-               self.DRIVE, self.P, self.WD, self.VD, self.ACC, self.STATUS, self.OBS)
+        run_rows(dyn.advance_batch, dyn.advance_batch_parallel, self.Y.shape[0], self.threads,
+                 self.Y, self.PROF, self.META, self.T, self.T_END, self.dt, self.tol, self.HST,
+                 self.DRIVE, self.P, self.WD, self.VD, self.ACC, self.STATUS, self.OBS)
         return self.STATUS
 
     def settle(self, duration: np.ndarray) -> np.ndarray:
@@ -1071,9 +1102,9 @@ class DrillCore:
         obs = np.empty((n, self.observer.dim), dtype=np.float32)
         if self._args is None:
             self._args = self._step_args()
-        kernel = sk.step_rows_parallel if n > 1 else sk.step_rows
-        n_term = kernel(np.ascontiguousarray(actions, dtype=np.float64), mask, *self._args,
-                        reward, term, obs, self._info_flat)
+        n_term = run_rows(sk.step_rows, sk.step_rows_parallel, n, b.threads,
+                          np.ascontiguousarray(actions, dtype=np.float64), mask, *self._args,
+                          reward, term, obs, self._info_flat)
         reasons = self.termination.reasons(b, term) if n_term else [None] * n
         if self.history > 0:
             self._record(np.flatnonzero(active) if active is not None else np.arange(n))

@@ -133,6 +133,55 @@ def test_vector_n17_equals_scalar_envs():
             assert np.array_equal(obs[i], o) and rew[i] == r
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_vector_num_threads_gives_the_same_bits(threads, monkeypatch):
+    """``num_threads`` chooses the kernel and its thread count, never the result: 1 runs
+    the serial kernels (the parallel ones are never called), 2 the parallel ones on two
+    threads, with numba's own setting restored after each call; both equal the default
+    env across autoresets and equilibrium settles."""
+    import numba as nb
+
+    from drill_env.sim import dynamics as dyn
+    from drill_env.task import stepkernel as sk
+
+    if threads > nb.config.NUMBA_NUM_THREADS:
+        pytest.skip(f"numba has {nb.config.NUMBA_NUM_THREADS} thread(s)")
+    calls = []
+    for mod, name in ((sk, "step_rows_parallel"), (dyn, "advance_batch_parallel")):
+        orig = getattr(mod, name)
+
+        def spy(*args, _orig=orig, _name=name):
+            calls.append((_name, nb.get_num_threads()))
+            return _orig(*args)
+        monkeypatch.setattr(mod, name, spy)
+    before = nb.get_num_threads()
+
+    def run(**kw):
+        venv = DrillStringVectorEnv(num_envs=3, max_episode_steps=6, **kw, **KW)
+        out = [venv.reset(seed=3)[0]]
+        rng = np.random.default_rng(0)
+        for a in rng.uniform(-1, 1, (14, 3, 4)).astype(np.float32):
+            out += list(venv.step(a)[:4])
+        return venv, out
+
+    venv, mine = run(num_threads=threads)
+    assert venv.batch.threads == threads and nb.get_num_threads() == before
+    if threads == 1:
+        assert calls == []  # the serial kernels only
+    else:
+        assert ("step_rows_parallel", threads) in calls
+        assert {n for _, n in calls} == {threads}
+    calls.clear()
+    ref, theirs = run()
+    assert ref.batch.threads is None and ("step_rows_parallel", before) in calls
+    assert {n for _, n in calls} == {before}
+    assert all(np.array_equal(x, y) for x, y in zip(mine, theirs))
+    with pytest.raises(ValueError, match="num_threads must be a whole number"):
+        DrillStringVectorEnv(num_envs=2, num_threads=0)
+    with pytest.raises(ValueError, match="num_threads"):
+        DrillStringVectorEnv(num_envs=2, num_threads=nb.config.NUMBA_NUM_THREADS + 1)
+
+
 def test_vector_determinism_and_seeds():
     def run(seed):
         venv = DrillStringVectorEnv(num_envs=3, max_episode_steps=6, **KW)
