@@ -11,6 +11,15 @@
 # 200 k schedule, each stopped after its 50 k evaluation (the budget of the other field
 # pools); each seed's best.* (lowest eval-block mean SI over 0, 10, ..., 50 k) is shipped
 # and the field track pools the three.
+# Result (2026-12-25, two runs at once on 2 cores beside a benchmark and a third training,
+# one numba thread each, 71-78 env steps/s): eval-block mean SI at 0 / 10 / 20 / 30 / 40 /
+# 50 k env steps --
+#   seed 0: 0.434 / 0.422 / 0.399 / 0.384 / 0.377 / 0.538 (shipped at 40 k);
+#   seed 1: 0.430 / 0.434 / 0.449 / 0.410 / 0.449 / 0.610 (shipped at 30 k);
+#   seed 2: 0.431 / 0.427 / 0.412 / 0.376 / 0.369 / 0.560 (shipped at 40 k).
+# Every seed improved on the base (0.43), but the drift was not stopped, only delayed:
+# at 50 k low_speed jumped to 1.52, 1.25 and 1.73 (0.36-0.46 before) in all three, while
+# the other five eval scenarios still improved.
 DrillString-v0:
   n_envs: 8
   n_timesteps: !!float 2e5
