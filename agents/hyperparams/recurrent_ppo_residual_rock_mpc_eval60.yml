@@ -12,6 +12,19 @@
 # 300 k schedule, each stopped after its 100 k evaluation; each seed's best.* (lowest
 # eval-block mean SI over 0, 10, ..., 100 k, 60 s episodes) is shipped and the benchmark
 # pools the three.
+# Result (2026-12-25, three runs at once on 2 cores beside two benchmarks, one numba thread
+# each, 44-50 env steps/s): eval-block mean SI (60 s episodes) at 0, 10, ..., 100 k --
+#   seed 0: 0.517 / 0.606 / 0.598 / 0.593 / 0.526 / 0.578 / 0.649 / 0.714 / 0.668 / 0.709 /
+#           0.729 (shipped: the initial policy);
+#   seed 1: 0.516 / 0.510 / 0.651 / 0.709 / 0.694 / 0.602 / 0.553 / 0.540 / 0.549 / 0.562 /
+#           0.587 (shipped at 10 k);
+#   seed 2: 0.517 / 0.487 / 0.478 / 0.509 / 0.576 / 0.594 / 0.673 / 0.670 / 0.626 / 0.629 /
+#           0.573 (shipped at 20 k).
+# The trainings retraced recurrent_ppo_residual_rock_mpc.yml's: seed 0's 100 k checkpoint
+# has the same parameters and normalisation statistics as that run's.  So seeds 0 and 2
+# ship the same policies as that pool (its initial policy and its 20 k checkpoint); seed
+# 1 ships its 10 k checkpoint instead of the 20 k one, which scores 0.651 over 60 s
+# (0.836 over 20 s, where it was the best).
 DrillString-v0:
   n_envs: 8
   n_timesteps: !!float 1e6

@@ -46,7 +46,9 @@ SHIPPED = ("ppo_residual_rock", "ppo_residual_rock_s1", "ppo_residual_rock_s2",
            "recurrent_ppo_residual_field_mpc_kl", "recurrent_ppo_residual_field_mpc_kl_s1",
            "recurrent_ppo_residual_field_mpc_kl_s2",
            "recurrent_ppo_residual_rock_mpc", "recurrent_ppo_residual_rock_mpc_s1",
-           "recurrent_ppo_residual_rock_mpc_s2")
+           "recurrent_ppo_residual_rock_mpc_s2",
+           "recurrent_ppo_residual_rock_mpc_eval60", "recurrent_ppo_residual_rock_mpc_eval60_s1",
+           "recurrent_ppo_residual_rock_mpc_eval60_s2")
 
 
 class _Payload:
