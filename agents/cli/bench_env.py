@@ -51,7 +51,7 @@ import gymnasium as gym
 
 from agents.cli import common as _cli
 import drill_env  # noqa: F401  (registers the ids)
-from drill_env.sim.dynamics import STICK_THRESHOLD as STICK_SHARE
+from drill_env.sim.dynamics import STICK_THRESHOLD
 from drill_env.sim.simulator import DEFAULT_DT
 
 ENV_ID = "DrillString-v0"
@@ -175,7 +175,7 @@ def steps_by_contact(make, actions, n_steps: int = 800) -> dict:
             u[1] = dyn.drawworks_voltage(drive, t)
             dyn.observe(y, u, prof, period, b.P[0], obs, t)
             before = (acc[dyn.A_OFF], hst[1], hst[2], hst[4])
-            is_stuck = y[dyn.W] < dyn.STICK_THRESHOLD * float(b.WD[0])
+            is_stuck = y[dyn.W] < STICK_THRESHOLD * float(b.WD[0])
             status, t_new, _ = dyn.advance(y, prof, meta, t, t_end, b.dt, b.tol, hst, drive,
                                            b.P[0], float(b.WD[0]), float(b.VD[0]), 0.0, 0.0,
                                            rec, acc, t + 1e-12)
@@ -505,7 +505,7 @@ def print_contact(split: dict, n_steps: int) -> None:
           f"free, {(1 - flight) * s_all / n_steps:.0f} per control step would remain "
           f"(at most {1 / (1 - flight):.2f} x fewer)")
     st_t, st_n = split["stuck"]
-    print(f"  the bit stuck (w < {100 * STICK_SHARE:g} % of w_d at the step's start): "
+    print(f"  the bit stuck (w < {100 * STICK_THRESHOLD:g} % of w_d at the step's start): "
           f"{100 * st_t / t_all:.1f} % of the time, {100 * st_n / s_all:.1f} % of the "
           f"integrator steps; with every one of them free, at most "
           f"{1 / (1 - st_n / s_all):.2f} x fewer (a switched stick phase)")
